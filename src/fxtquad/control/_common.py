@@ -1,0 +1,109 @@
+"""Compiled building blocks shared by the controllers.
+
+* :func:`thrust_and_attitude` -- the inverse solution (eq. 78, corrected: erratum E7):
+  total thrust and desired roll/pitch from a desired acceleration.
+* :func:`sigp` -- the smooth fixed-time power ``sig_eps(z)^a`` and its first two
+  derivatives, finite everywhere (no division by an error).
+* :func:`wrap` -- an angle error wrapped to (-pi, pi].
+
+Parameter vectors: every built-in controller's packed parameters start with the
+nominal vehicle model, :data:`MODEL_SIZE` entries in this order:
+``[m, g, Jx, Jy, Jz, moment_gain]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit_helper
+
+M_M, M_G, M_JX, M_JY, M_JZ, M_K = range(6)
+MODEL_SIZE = 6
+
+#: Lower bound on cos(phi)cos(theta) in the thrust law u1 = m (g + a_z)/(cos phi cos theta):
+#: beyond ~78 deg of tilt the thrust stops growing instead of tending to infinity.
+COS_TILT_FLOOR = 0.2
+
+
+def model_vector(vehicle) -> np.ndarray:
+    """The nominal-model block of a controller's parameters, shape (MODEL_SIZE,)."""
+    return np.array([vehicle.m, vehicle.g, vehicle.Jx, vehicle.Jy, vehicle.Jz, vehicle.moment_gain])
+
+
+@jit_helper
+def wrap(a):
+    """Angle wrapped to (-pi, pi] [rad]."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@jit_helper
+def thrust_and_attitude(ax, ay, az, psi, phi, theta, m, g, tilt_max, fz_min):
+    """Inverse solution: thrust and desired attitude for a desired acceleration.
+
+    Parameters
+    ----------
+    ax, ay, az : float
+        Desired world acceleration [m/s^2] (z up).
+    psi : float
+        Desired yaw [rad].
+    phi, theta : float
+        Current roll and pitch [rad] (the thrust law compensates the current tilt,
+        as eq. 61 does).
+    m, g : float
+        Model mass [kg] and gravity [m/s^2].
+    tilt_max : float
+        Largest commanded tilt [rad]; the horizontal demand is scaled down to meet it.
+    fz_min : float
+        Smallest vertical specific force g + a_z [m/s^2] (keeps thrust upward).
+
+    Returns
+    -------
+    u1 : float
+        Total thrust [N].
+    phi_d, theta_d : float
+        Desired roll and pitch [rad], exact inverse of the corrected eq. 6
+        (non-singular for every yaw, unlike the printed eq. 78).
+    """
+    fz = g + az
+    if fz < fz_min:
+        fz = fz_min
+    s = math.sin(psi)
+    c = math.cos(psi)
+    h_fwd = ax * c + ay * s
+    h_lat = ax * s - ay * c
+    h = math.sqrt(ax * ax + ay * ay)
+    h_max = fz * math.tan(tilt_max)
+    if h > h_max:
+        k = h_max / h
+        h_fwd *= k
+        h_lat *= k
+    theta_d = math.atan2(h_fwd, fz)
+    phi_d = math.atan2(h_lat, math.sqrt(h_fwd * h_fwd + fz * fz))
+    cc = math.cos(phi) * math.cos(theta)
+    if cc < COS_TILT_FLOOR:
+        cc = COS_TILT_FLOOR
+    return m * fz / cc, phi_d, theta_d
+
+
+@jit_helper
+def sigp(z, a, eps):
+    """Smooth signed power ``z (z^2 + eps^2)^((a-1)/2)`` and its derivatives.
+
+    For ``|z| >> eps`` this is ``sig(z)^a = |z|^a sgn(z)``; near zero it is linear
+    with slope ``eps^(a-1)``, so it and its first two derivatives are finite at
+    ``z = 0`` exactly (eps > 0).
+
+    Returns
+    -------
+    f, df, d2f : float
+        Value and first and second derivatives with respect to z.
+    """
+    q = z * z + eps * eps
+    h = 0.5 * (a - 1.0)
+    qh = q**h
+    f = z * qh
+    df = qh + 2.0 * h * z * z * qh / q
+    d2f = (6.0 * h * z * qh + 4.0 * h * (h - 1.0) * z * z * z * qh / q) / q
+    return f, df, d2f

@@ -1,0 +1,121 @@
+"""Cascaded PID: the baseline the paper compares against.
+
+Position loop (per axis, e = p_d - p)::
+
+    a = a_d + kp e + kd (v_d - v) + ki xi,     d(xi)/dt = e  (clamped, see below)
+
+then the inverse solution (:func:`~fxtquad.control._common.thrust_and_attitude`)
+gives thrust u1 and desired roll/pitch; the attitude loop (per angle, e = angle_d -
+angle, yaw error wrapped)::
+
+    angular acceleration = kp e - kd rate + ki xi,   u_i = J_i * accel / moment_gain
+
+Anti-windup: each integrator stops integrating when it is at its limit and the error
+would push it further (conditional integration), so |xi| never exceeds the limit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .._jit import jit_controller
+from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
+from ._common import M_G, M_JX, M_JY, M_JZ, M_K, M_M, MODEL_SIZE, model_vector, thrust_and_attitude, wrap
+from .base import KernelController
+
+Gain = Field(ge=0, allow_inf_nan=False)
+
+
+class PIDGains(BaseModel):
+    """Cascaded-PID gains (defaults defined here only). Units: 1/s^2, 1/s, 1/s^3, rad."""
+
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
+
+    kp_xy: float = Field(1.0, ge=0, allow_inf_nan=False)   # 1/s^2
+    kd_xy: float = Field(1.6, ge=0, allow_inf_nan=False)   # 1/s
+    ki_xy: float = Field(0.1, ge=0, allow_inf_nan=False)   # 1/s^3
+    kp_z: float = Field(4.0, ge=0, allow_inf_nan=False)
+    kd_z: float = Field(3.2, ge=0, allow_inf_nan=False)
+    ki_z: float = Field(0.5, ge=0, allow_inf_nan=False)
+    kp_att: float = Field(36.0, ge=0, allow_inf_nan=False)  # 1/s^2
+    kd_att: float = Field(8.4, ge=0, allow_inf_nan=False)   # 1/s
+    ki_att: float = Field(4.0, ge=0, allow_inf_nan=False)   # 1/s^3
+    kp_yaw: float = Field(16.0, ge=0, allow_inf_nan=False)
+    kd_yaw: float = Field(8.0, ge=0, allow_inf_nan=False)
+    ki_yaw: float = Field(1.0, ge=0, allow_inf_nan=False)
+    i_max_pos: float = Field(2.0, gt=0, allow_inf_nan=False)   # m s
+    i_max_att: float = Field(0.5, gt=0, allow_inf_nan=False)   # rad s
+    tilt_max: float = Field(math.radians(35.0), gt=0, lt=math.pi / 2, allow_inf_nan=False)  # rad
+    fz_min: float = Field(1.0, ge=0, allow_inf_nan=False)  # m/s^2, least upward specific force
+
+
+_G0 = MODEL_SIZE
+(G_KPXY, G_KDXY, G_KIXY, G_KPZ, G_KDZ, G_KIZ, G_KPA, G_KDA, G_KIA, G_KPY, G_KDY, G_KIY,
+ G_IMAXP, G_IMAXA, G_TILT, G_FZMIN) = range(_G0, _G0 + 16)
+
+
+@jit_controller
+def pid_kernel(t, x, xc, r, g, u, dxc, aux):
+    m = g[M_M]
+    imp = g[G_IMAXP]
+    ima = g[G_IMAXA]
+    # position loop -------------------------------------------------------
+    ex = r[0] - x[X]
+    ey = r[1] - x[Y]
+    ez = r[2] - x[Z]
+    ax = r[6] + g[G_KPXY] * ex + g[G_KDXY] * (r[3] - x[DX]) + g[G_KIXY] * xc[0]
+    ay = r[7] + g[G_KPXY] * ey + g[G_KDXY] * (r[4] - x[DY]) + g[G_KIXY] * xc[1]
+    az = r[8] + g[G_KPZ] * ez + g[G_KDZ] * (r[5] - x[DZ]) + g[G_KIZ] * xc[2]
+    psi_d = r[15]
+    u1, phi_d, theta_d = thrust_and_attitude(ax, ay, az, psi_d, x[PHI], x[THETA], m, g[M_G],
+                                             g[G_TILT], g[G_FZMIN])
+    # attitude loop -------------------------------------------------------
+    ephi = phi_d - x[PHI]
+    eth = theta_d - x[THETA]
+    epsi = wrap(psi_d - x[PSI])
+    aphi = g[G_KPA] * ephi - g[G_KDA] * x[DPHI] + g[G_KIA] * xc[3]
+    ath = g[G_KPA] * eth - g[G_KDA] * x[DTHETA] + g[G_KIA] * xc[4]
+    apsi = g[G_KPY] * epsi + g[G_KDY] * (r[16] - x[DPSI]) + g[G_KIY] * xc[5]
+    k = g[M_K]
+    u[0] = u1
+    u[1] = g[M_JX] * aphi / k
+    u[2] = g[M_JY] * ath / k
+    u[3] = g[M_JZ] * apsi / k
+    aux[0] = phi_d
+    aux[1] = theta_d
+    # integrators with conditional-integration anti-windup ----------------
+    errs = (ex, ey, ez, ephi, eth, epsi)
+    for i in range(6):
+        lim = imp if i < 3 else ima
+        e = errs[i]
+        if (xc[i] >= lim and e > 0.0) or (xc[i] <= -lim and e < 0.0):
+            dxc[i] = 0.0
+        else:
+            dxc[i] = e
+
+
+class PID(KernelController):
+    """Cascaded PID with anti-windup (see module docstring).
+
+    Parameters
+    ----------
+    gains : PIDGains, optional
+        Defaults are :class:`PIDGains`'s.
+    """
+
+    name = "pid"
+    state_names = ("int_ex", "int_ey", "int_ez", "int_ephi", "int_etheta", "int_epsi")
+    kernel = staticmethod(pid_kernel)
+
+    def __init__(self, gains: PIDGains | None = None):
+        self.gains = gains or PIDGains()
+
+    def params(self, vehicle):
+        gn = self.gains
+        return np.concatenate([model_vector(vehicle), [
+            gn.kp_xy, gn.kd_xy, gn.ki_xy, gn.kp_z, gn.kd_z, gn.ki_z, gn.kp_att, gn.kd_att,
+            gn.ki_att, gn.kp_yaw, gn.kd_yaw, gn.ki_yaw, gn.i_max_pos, gn.i_max_att,
+            gn.tilt_max, gn.fz_min]])

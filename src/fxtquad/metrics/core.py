@@ -1,0 +1,129 @@
+"""Metrics: pure functions of a :class:`~fxtquad.simulation.SimulationResult`.
+
+Error convention: e = reference - actual, per axis x, y, z [m] and yaw [rad]
+(yaw error wrapped to (-pi, pi]). Statistics are over the logged rows; with
+``log_every = 1`` that is every step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..plant.quadrotor import PHI, PSI, THETA, X, Y, Z
+
+AXES = ("x", "y", "z", "yaw")
+#: Default transient window [s] excluded by the ``*_after`` statistics.
+TRANSIENT = 10.0
+#: Default settling tolerance on the position error [m] (2 % of the 1 m step of Fig. 13).
+SETTLING_TOL = 0.02
+
+
+def tracking_errors(result) -> np.ndarray:
+    """(N, 4) errors e = ref - actual for x, y, z [m] and yaw [rad]."""
+    s = result.states
+    r = result.references
+    e = np.column_stack([r[:, 0] - s[:, X], r[:, 1] - s[:, Y], r[:, 2] - s[:, Z], r[:, 15] - s[:, PSI]])
+    e[:, 3] = (e[:, 3] + np.pi) % (2 * np.pi) - np.pi
+    return e
+
+
+def error_stats(e: np.ndarray) -> dict:
+    """RMS, mean-absolute and max-absolute of a 1-D error signal (NaN if empty)."""
+    if e.size == 0:
+        return {"rms": float("nan"), "mae": float("nan"), "max": float("nan")}
+    a = np.abs(e)
+    return {"rms": float(np.sqrt(np.mean(e * e))), "mae": float(np.mean(a)), "max": float(np.max(a))}
+
+
+def settling_time(t: np.ndarray, e: np.ndarray, tol: float) -> float:
+    """Earliest time after which ``|e| <= tol`` for the rest of the signal [s].
+
+    ``e`` may be (N,) or (N, k) (then the Euclidean norm over k is used). Returns
+    ``t[0]`` if the signal never leaves the band and ``inf`` if it ends outside it.
+    """
+    mag = np.abs(e) if e.ndim == 1 else np.linalg.norm(e, axis=1)
+    outside = np.nonzero(mag > tol)[0]
+    if outside.size == 0:
+        return float(t[0])
+    last = outside[-1]
+    if last == len(t) - 1:
+        return float("inf")
+    return float(t[last + 1])
+
+
+def tilt(result) -> np.ndarray:
+    """(N,) tilt of the thrust axis from vertical, acos(cos phi cos theta) [rad]."""
+    c = np.cos(result.states[:, PHI]) * np.cos(result.states[:, THETA])
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def commanded_tilt(result) -> np.ndarray:
+    """(N,) tilt of the controller's desired attitude [rad]."""
+    a = result.desired_attitude
+    return np.arccos(np.clip(np.cos(a[:, 0]) * np.cos(a[:, 1]), -1.0, 1.0))
+
+
+def control_effort(result) -> float:
+    """Integral of the summed squared motor forces, sum_i int F_i^2 dt [N^2 s]."""
+    f = result.motor_forces
+    if len(f) < 2:
+        return 0.0
+    return float(np.trapezoid(np.sum(f * f, axis=1), result.t))
+
+
+def infeasible_share(forces: np.ndarray, f_max: float) -> float:
+    """Share of rows in which any motor force is below 0 or above ``f_max`` [0..1]."""
+    if len(forces) == 0:
+        return float("nan")
+    bad = np.any((forces < 0.0) | (forces > f_max), axis=1)
+    return float(np.mean(bad))
+
+
+def compute_metrics(result, transient: float = TRANSIENT, tol: float = SETTLING_TOL) -> dict:
+    """All standard metrics as a flat, JSON-ready dict.
+
+    Keys (SI units, rad): ``{axis}_{rms|mae|max}`` whole run and
+    ``{axis}_{rms|mae|max}_after`` for t >= ``transient``; ``settling_time_{axis}`` and
+    ``settling_time_position`` (norm of the x, y, z error) to ``tol``; ``max_tilt``,
+    ``max_tilt_after``, ``max_commanded_tilt_after``; ``thrust_min``/``thrust_max``
+    [N]; ``motor_force_min``/``motor_force_max`` [N], ``motor_force_min_after``/
+    ``motor_force_max_after``; ``infeasible_share`` and ``infeasible_share_after``
+    (share of steps with a motor force < 0 or > the vehicle's limit);
+    ``control_effort`` [N^2 s] and ``u{i}_rms``; ``transient``, ``settling_tol``,
+    ``motor_force_limit``, ``duration`` (flown time).
+    """
+    t = result.t
+    e = tracking_errors(result)
+    after = t >= transient
+    m: dict = {"transient": transient, "settling_tol": tol, "duration": float(t[-1] - t[0]) if len(t) else 0.0}
+    for j, ax in enumerate(AXES):
+        for key, val in error_stats(e[:, j]).items():
+            m[f"{ax}_{key}"] = val
+        for key, val in error_stats(e[after, j]).items():
+            m[f"{ax}_{key}_after"] = val
+        m[f"settling_time_{ax}"] = settling_time(t, e[:, j], tol)
+    m["settling_time_position"] = settling_time(t, e[:, :3], tol)
+    tl = tilt(result)
+    ct = commanded_tilt(result)
+    f = result.motor_forces
+    lim = result.vehicle.force_limit
+
+    def _max(a):
+        return float(np.max(a)) if a.size else float("nan")
+
+    def _min(a):
+        return float(np.min(a)) if a.size else float("nan")
+
+    m.update({
+        "max_tilt": _max(tl), "max_tilt_after": _max(tl[after]),
+        "max_commanded_tilt": _max(ct), "max_commanded_tilt_after": _max(ct[after]),
+        "thrust_min": _min(result.inputs[:, 0]), "thrust_max": _max(result.inputs[:, 0]),
+        "motor_force_min": _min(f), "motor_force_max": _max(f),
+        "motor_force_min_after": _min(f[after]), "motor_force_max_after": _max(f[after]),
+        "motor_force_limit": lim,
+        "infeasible_share": infeasible_share(f, lim), "infeasible_share_after": infeasible_share(f[after], lim),
+        "control_effort": control_effort(result),
+    })
+    for i in range(4):
+        m[f"u{i + 1}_rms"] = float(np.sqrt(np.mean(result.inputs[:, i] ** 2))) if len(t) else float("nan")
+    return m

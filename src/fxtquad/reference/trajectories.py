@@ -1,0 +1,94 @@
+"""Closed-form references: the eq. 79 spiral and fixed set-points."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit_reference
+from .base import Reference
+
+
+@jit_reference
+def spiral_kernel(t, p, r):
+    """Eq. 79 generalised: x = R sin(w t), y = R sin(w t + phase), z = z0 + vz t, psi = psi0.
+
+    p = [R (m), w (rad/s), phase (rad), z0 (m), vz (m/s), psi0 (rad)].
+    """
+    rad = p[0]
+    w = p[1]
+    ax = w * t
+    ay = w * t + p[2]
+    sx = math.sin(ax)
+    cx = math.cos(ax)
+    sy = math.sin(ay)
+    cy = math.cos(ay)
+    w2 = w * w
+    r[0] = rad * sx
+    r[1] = rad * sy
+    r[2] = p[3] + p[4] * t
+    r[3] = rad * w * cx
+    r[4] = rad * w * cy
+    r[5] = p[4]
+    r[6] = -rad * w2 * sx
+    r[7] = -rad * w2 * sy
+    r[8] = 0.0
+    r[9] = -rad * w2 * w * cx
+    r[10] = -rad * w2 * w * cy
+    r[11] = 0.0
+    r[12] = rad * w2 * w2 * sx
+    r[13] = rad * w2 * w2 * sy
+    r[14] = 0.0
+    r[15] = p[5]
+    r[16] = 0.0
+    r[17] = 0.0
+
+
+@jit_reference
+def setpoint_kernel(t, p, r):
+    """Constant position and yaw: p = [x, y, z (m), psi (rad)]; all derivatives zero."""
+    for i in range(18):
+        r[i] = 0.0
+    r[0] = p[0]
+    r[1] = p[1]
+    r[2] = p[2]
+    r[15] = p[3]
+
+
+def spiral(radius: float = 8.0, omega: float = 0.2, phase: float = math.pi / 2, z0: float = -8.0,
+           climb_rate: float = 0.2, yaw: float = 0.0) -> Reference:
+    """The paper's spiral (eq. 79) with its printed defaults.
+
+    Parameters
+    ----------
+    radius : float
+        Horizontal amplitude R [m].
+    omega : float
+        Angular rate w [rad/s].
+    phase : float
+        Phase of y relative to x [rad] (pi/2 makes a circle).
+    z0 : float
+        Altitude at t = 0 [m].
+    climb_rate : float
+        Vertical speed [m/s].
+    yaw : float
+        Constant yaw [rad].
+    """
+    return Reference("spiral", spiral_kernel, np.array([radius, omega, phase, z0, climb_rate, yaw], float))
+
+
+def setpoint(position=(0.0, 0.0, 0.0), yaw: float = 0.0, kind: str = "hover") -> Reference:
+    """A fixed point: position [m] and yaw [rad], all derivatives zero."""
+    x, y, z = (float(v) for v in position)
+    return Reference(kind, setpoint_kernel, np.array([x, y, z, float(yaw)]))
+
+
+def step_x(step: float = 1.0, yaw: float = 0.0) -> Reference:
+    """Fig. 13's experiment: fixed point ``step`` m along x; the vehicle starts hovering at the origin."""
+    return setpoint((step, 0.0, 0.0), yaw, kind="step-x")
+
+
+def hover(position=(0.0, 0.0, 0.0), yaw: float = 0.0) -> Reference:
+    """Hold a position [m] and yaw [rad]."""
+    return setpoint(position, yaw, kind="hover")

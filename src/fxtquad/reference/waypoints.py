@@ -1,0 +1,143 @@
+"""Waypoint reference: a CSV of ``t, x, y, z, yaw`` through a smooth quintic spline.
+
+Each channel is a quintic B-spline through the points (``scipy``), clamped with
+zero velocity and acceleration at both ends, so the vehicle starts and stops at
+rest and jerk and snap stay bounded. The spline is stored as piecewise-polynomial
+coefficients and evaluated analytically (with derivatives) inside the compiled
+kernel. Before the first and after the last time the reference holds the end
+point with zero derivatives.
+
+CSV: a header ``t,x,y,z,yaw`` (yaw in rad) or ``t,x,y,z,yaw_deg`` (degrees),
+times in s strictly increasing from >= 0, positions in m, at least two rows.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import make_interp_spline
+
+from .._jit import jit_reference
+from ..errors import InputError
+from .base import Reference
+
+DEGREE = 5
+NCOEF = DEGREE + 1
+
+
+@jit_reference
+def ppoly_kernel(t, p, r):
+    """Evaluate four piecewise quintics (x, y, z, yaw) and derivatives 0..4.
+
+    p = [n, breaks (n+1), coefficients (4 channels x 6 x n, highest power first)].
+    """
+    n = int(p[0])
+    b0 = 1
+    c0 = b0 + n + 1
+    for i in range(18):
+        r[i] = 0.0
+    hold = False
+    if t <= p[b0]:
+        j = 0
+        tau = 0.0
+        hold = True
+    elif t >= p[b0 + n]:
+        j = n - 1
+        tau = p[b0 + n] - p[b0 + n - 1]
+        hold = True
+    else:
+        lo = 0
+        hi = n  # breaks[lo] <= t < breaks[hi]
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if p[b0 + mid] <= t:
+                lo = mid
+            else:
+                hi = mid
+        j = lo
+        tau = t - p[b0 + j]
+    nderiv = 1 if hold else 5
+    for ch in range(4):
+        base = c0 + ch * NCOEF * n
+        for d in range(nderiv):
+            acc = 0.0
+            for k in range(NCOEF - d):
+                power = DEGREE - k  # power of tau in the undifferentiated term
+                fall = 1.0
+                for q in range(d):
+                    fall *= power - q
+                acc = acc * tau + p[base + k * n + j] * fall
+            if ch < 3:
+                r[3 * d + ch] = acc
+            elif d < 3:
+                r[15 + d] = acc
+
+
+def waypoints_from_arrays(t, xyz, yaw) -> Reference:
+    """Build the spline reference from arrays.
+
+    Parameters
+    ----------
+    t : (n,) array_like
+        Times [s], strictly increasing, n >= 2.
+    xyz : (n, 3) array_like
+        Positions [m].
+    yaw : (n,) array_like
+        Yaw [rad].
+    """
+    t = np.asarray(t, float)
+    data = np.column_stack([np.asarray(xyz, float), np.asarray(yaw, float)])
+    n = len(t) - 1
+    clamp = ([(1, 0.0), (2, 0.0)], [(1, 0.0), (2, 0.0)])
+    coefs = np.zeros((4, NCOEF, n))
+    for ch in range(4):
+        spl = make_interp_spline(t, data[:, ch], k=DEGREE, bc_type=clamp)
+        for k in range(NCOEF):
+            nu = DEGREE - k
+            coefs[ch, k] = spl(t[:-1], nu=nu) / math.factorial(nu)
+    params = np.concatenate([[float(n)], t, coefs.ravel()])
+    return Reference("waypoints", ppoly_kernel, params)
+
+
+def load_waypoints(path: str | Path) -> Reference:
+    """Read a waypoint CSV (see module docstring) and build the reference.
+
+    Raises
+    ------
+    InputError
+        Unreadable file, wrong header, non-numeric or non-finite values, fewer than
+        two rows, or times not strictly increasing.
+    """
+    path = Path(path)
+    where = f"reference.file ({path})"
+    try:
+        with path.open(newline="") as fh:
+            rows = [row for row in csv.reader(fh) if row and any(c.strip() for c in row)]
+    except OSError as err:
+        raise InputError(f"{where}: cannot read: {err.strerror}") from None
+    if not rows:
+        raise InputError(f"{where}: empty file")
+    header = [c.strip() for c in rows[0]]
+    if header[:4] != ["t", "x", "y", "z"] or len(header) != 5 or header[4] not in ("yaw", "yaw_deg"):
+        raise InputError(f"{where}: header must be 't,x,y,z,yaw' or 't,x,y,z,yaw_deg', got {','.join(header)!r}")
+    values = []
+    for i, row in enumerate(rows[1:], start=2):
+        if len(row) != 5:
+            raise InputError(f"{where}: line {i}: expected 5 values, got {len(row)}")
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            raise InputError(f"{where}: line {i}: non-numeric value in {row!r}") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(f"{where}: line {i}: values must be finite")
+        values.append(vals)
+    if len(values) < 2:
+        raise InputError(f"{where}: need at least two waypoints, got {len(values)}")
+    arr = np.array(values)
+    if arr[0, 0] < 0 or np.any(np.diff(arr[:, 0]) <= 0):
+        raise InputError(f"{where}: times must start at >= 0 and be strictly increasing")
+    yaw = np.deg2rad(arr[:, 4]) if header[4] == "yaw_deg" else arr[:, 4]
+    return waypoints_from_arrays(arr[:, 0], arr[:, 1:4], yaw)

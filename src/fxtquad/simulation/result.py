@@ -1,0 +1,130 @@
+"""The one result object of a simulation, and how it is written to disk."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from enum import Enum
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from ..plant.quadrotor import PHI, PSI, STATE_COLUMNS, THETA, X, Y, Z
+
+
+class Status(str, Enum):
+    """How a run ended. Every run ends with one of these; none ends with an exception."""
+
+    COMPLETED = "completed"
+    DIVERGED = "diverged"  # a state went non-finite or out of the [limits] box
+    CONTROL_NON_FINITE = "control-non-finite"  # the controller returned NaN or inf
+
+
+#: Time-series columns, in order: name -> (source array, column index). SI units, rad.
+def _columns():
+    cols = [("t", "t", None)]
+    cols += [(name, "states", idx) for name, idx in STATE_COLUMNS]
+    cols += [("x_ref", "references", 0), ("y_ref", "references", 1), ("z_ref", "references", 2),
+             ("psi_ref", "references", 15), ("phi_ref", "desired_attitude", 0),
+             ("theta_ref", "desired_attitude", 1),
+             ("dx_ref", "references", 3), ("dy_ref", "references", 4), ("dz_ref", "references", 5)]
+    cols += [(f"u{i + 1}", "inputs", i) for i in range(4)]
+    cols += [(f"f{i + 1}", "motor_forces", i) for i in range(4)]
+    return cols
+
+
+TIMESERIES_COLUMNS = _columns()
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Everything one run produced. Metrics and plots only read it.
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+        Logged times [s].
+    states : (N, 12) ndarray
+        Plant state in eq. 7 order (see :mod:`fxtquad.plant.quadrotor`).
+    references : (N, 18) ndarray
+        Reference vector (layout in :mod:`fxtquad.reference.base`).
+    inputs : (N, 4) ndarray
+        Eq. 5 inputs applied over the step that starts at each t.
+    motor_forces : (N, 4) ndarray
+        F1..F4 [N] from inverting eq. 5.
+    desired_attitude : (N, 2) ndarray
+        Controller's desired roll and pitch [rad].
+    controller_states : (N, n_c) ndarray
+        Declared controller state.
+    status : Status
+    message : str
+        Human-readable reason (for a divergence: time, state name and value).
+    dt : float
+        Integration step [s].
+    controller : str
+        Controller name.
+    scenario : Scenario
+        The resolved scenario (repeatable exactly).
+    vehicle : Vehicle
+        The plant's parameters.
+    state_names : tuple of str
+        Names of the controller state entries.
+    """
+
+    t: np.ndarray
+    states: np.ndarray
+    references: np.ndarray
+    inputs: np.ndarray
+    motor_forces: np.ndarray
+    desired_attitude: np.ndarray
+    controller_states: np.ndarray
+    status: Status
+    message: str
+    dt: float
+    controller: str
+    scenario: object
+    vehicle: object
+    controller_state_names: tuple = field(default=())
+    fail_time: float | None = None
+
+    # -- convenient views ----------------------------------------------------
+    @property
+    def position(self) -> np.ndarray:
+        """(N, 3) positions x, y, z [m]."""
+        return self.states[:, [X, Y, Z]]
+
+    @property
+    def attitude(self) -> np.ndarray:
+        """(N, 3) roll, pitch, yaw [rad]."""
+        return self.states[:, [PHI, THETA, PSI]]
+
+    @cached_property
+    def metrics(self) -> dict:
+        """Default metrics (see :func:`fxtquad.metrics.compute_metrics`)."""
+        from ..metrics import compute_metrics
+
+        return compute_metrics(self)
+
+    def column(self, name: str) -> np.ndarray:
+        """One time-series column by name (see :data:`TIMESERIES_COLUMNS`)."""
+        for col, src, idx in TIMESERIES_COLUMNS:
+            if col == name:
+                arr = getattr(self, src)
+                return arr if idx is None else arr[:, idx]
+        raise KeyError(name)
+
+    # -- writing -------------------------------------------------------------
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``timeseries.csv``, ``metrics.json`` and ``scenario.toml`` into ``out_dir``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        names = [c[0] for c in TIMESERIES_COLUMNS]
+        data = np.column_stack([self.column(n) for n in names])
+        np.savetxt(out / "timeseries.csv", data, delimiter=",", header=",".join(names), comments="",
+                   fmt="%.10g")
+        payload = {"status": self.status.value, "message": self.message, "controller": self.controller,
+                   "scenario": self.scenario.scenario.name, "dt": self.dt, "metrics": self.metrics}
+        (out / "metrics.json").write_text(json.dumps(payload, indent=2, allow_nan=True) + "\n")
+        (out / "scenario.toml").write_text(self.scenario.to_toml())
+        return out
