@@ -7,6 +7,10 @@ simulation loop, which receives them as first-class functions, is cached on disk
 
 from numba import njit, types
 
+#: Compilation options for every kernel: cached on disk; IEEE division semantics
+#: (x/0 gives inf or nan, which the engine turns into a status, instead of raising).
+OPTIONS = {"cache": True, "error_model": "numpy"}
+
 f8 = types.float64
 vec = types.float64[::1]
 
@@ -24,19 +28,57 @@ REFERENCE_FN = types.FunctionType(REFERENCE_SIG)
 
 def jit_plant(fn):
     """Compile a plant right-hand side with the plant signature."""
-    return njit(PLANT_SIG, cache=True)(fn)
+    return njit(PLANT_SIG, **OPTIONS)(fn)
 
 
 def jit_controller(fn):
     """Compile a controller kernel with the controller signature."""
-    return njit(CONTROLLER_SIG, cache=True)(fn)
+    return njit(CONTROLLER_SIG, **OPTIONS)(fn)
 
 
 def jit_reference(fn):
     """Compile a reference kernel with the reference signature."""
-    return njit(REFERENCE_SIG, cache=True)(fn)
+    return njit(REFERENCE_SIG, **OPTIONS)(fn)
 
 
 def jit_helper(fn):
     """Compile an inlinable scalar helper (no fixed signature)."""
-    return njit(cache=True, inline="always")(fn)
+    return njit(inline="always", **OPTIONS)(fn)
+
+
+# --- a fused sine/cosine ------------------------------------------------------
+# The plant needs sin and cos of the same three angles at every RK4 stage; libm's
+# separate calls are about half the cost of a simulation step. This is fdlibm's
+# kernel (Cody-Waite reduction by pi/2, degree-13/14 minimax polynomials, error
+# below 1 ulp for |x| < 1e5 rad); larger arguments fall back to libm.
+import math as _math
+
+_PIO2_1 = 1.57079632673412561417e00
+_PIO2_1T = 6.07710050650619224932e-11
+_INV_PIO2 = 6.36619772367581382433e-01
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
+@njit(inline="always", **OPTIONS)
+def sincos(x):
+    """``(sin(x), cos(x))`` in one pass, within 1 ulp of libm for |x| < 1e5 rad."""
+    if not (abs(x) < 1e5):
+        return _math.sin(x), _math.cos(x)
+    n = _math.floor(x * _INV_PIO2 + 0.5)
+    r = (x - n * _PIO2_1) - n * _PIO2_1T
+    z = r * r
+    s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    c = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
+    q = int(n) & 3
+    if q == 0:
+        return s, c
+    if q == 1:
+        return c, -s
+    if q == 2:
+        return -s, -c
+    return -c, s

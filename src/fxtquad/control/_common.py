@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit_helper
+from .._jit import jit_helper, sincos
 
 M_M, M_G, M_JX, M_JY, M_JZ, M_K = range(6)
 MODEL_SIZE = 6
@@ -69,8 +69,7 @@ def thrust_and_attitude(ax, ay, az, psi, phi, theta, m, g, tilt_max, fz_min):
     fz = g + az
     if fz < fz_min:
         fz = fz_min
-    s = math.sin(psi)
-    c = math.cos(psi)
+    s, c = sincos(psi)
     h_fwd = ax * c + ay * s
     h_lat = ax * s - ay * c
     h = math.sqrt(ax * ax + ay * ay)
@@ -81,7 +80,7 @@ def thrust_and_attitude(ax, ay, az, psi, phi, theta, m, g, tilt_max, fz_min):
         h_lat *= k
     theta_d = math.atan2(h_fwd, fz)
     phi_d = math.atan2(h_lat, math.sqrt(h_fwd * h_fwd + fz * fz))
-    cc = math.cos(phi) * math.cos(theta)
+    cc = sincos(phi)[1] * sincos(theta)[1]
     if cc < COS_TILT_FLOOR:
         cc = COS_TILT_FLOOR
     return m * fz / cc, phi_d, theta_d

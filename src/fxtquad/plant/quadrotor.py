@@ -15,11 +15,9 @@ entering twice) is kept for the ``paper-eq6`` moment model, as printed.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from .._jit import jit_helper, jit_plant
+from .._jit import jit_helper, jit_plant, sincos
 from .vehicle import P_ARM, P_G, P_JX, P_JY, P_JZ, P_L, P_M
 
 PHI, DPHI, THETA, DTHETA, PSI, DPSI, Z, DZ, X, DX, Y, DY = range(12)
@@ -63,12 +61,9 @@ def state_vector(position, velocity, attitude, rates) -> np.ndarray:
 def quadrotor_rhs(t, x, u, p, dx):
     """Eq. 6 (corrected, erratum E1): ``dx = f(x, u)``; t is unused (time-invariant)."""
     m = p[P_M]
-    sphi = math.sin(x[PHI])
-    cphi = math.cos(x[PHI])
-    sth = math.sin(x[THETA])
-    cth = math.cos(x[THETA])
-    spsi = math.sin(x[PSI])
-    cpsi = math.cos(x[PSI])
+    sphi, cphi = sincos(x[PHI])
+    sth, cth = sincos(x[THETA])
+    spsi, cpsi = sincos(x[PSI])
     a = u[0] / m
     dx[PHI] = x[DPHI]
     dx[THETA] = x[DTHETA]

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit_reference
+from .._jit import jit_reference, sincos
 from .base import Reference
 
 
@@ -20,10 +20,8 @@ def spiral_kernel(t, p, r):
     w = p[1]
     ax = w * t
     ay = w * t + p[2]
-    sx = math.sin(ax)
-    cx = math.cos(ax)
-    sy = math.sin(ay)
-    cy = math.cos(ay)
+    sx, cx = sincos(ax)
+    sy, cy = sincos(ay)
     w2 = w * w
     r[0] = rad * sx
     r[1] = rad * sy

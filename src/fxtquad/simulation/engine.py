@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit, types
 
-from .._jit import CONTROLLER_FN, PLANT_FN, REFERENCE_FN
+from .._jit import CONTROLLER_FN, OPTIONS, PLANT_FN, REFERENCE_FN
 from ..plant.quadrotor import motor_forces
 
 STATUS_COMPLETED = 0
@@ -90,12 +90,17 @@ def _loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds,
         motor_forces(u, larm, f)
         if k % log_every == 0 or k == n_steps or not finite_u:
             T[row] = t
-            X[row] = x
-            R[row] = r
-            U[row] = u
-            F[row] = f
-            A[row] = aux
-            XC[row] = xc
+            for i in range(nx):
+                X[row, i] = x[i]
+            for i in range(ref_size):
+                R[row, i] = r[i]
+            for i in range(4):
+                U[row, i] = u[i]
+                F[row, i] = f[i]
+            A[row, 0] = aux[0]
+            A[row, 1] = aux[1]
+            for i in range(nc):
+                XC[row, i] = xc[i]
             row += 1
         if not finite_u:
             status = 2
@@ -139,4 +144,4 @@ def _loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds,
     return status, k, fail_index, row, T, X, R, U, F, A, XC, fail
 
 
-run_loop = njit(_LOOP_SIG, cache=True)(_loop)
+run_loop = njit(_LOOP_SIG, **OPTIONS)(_loop)

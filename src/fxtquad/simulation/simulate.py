@@ -72,9 +72,8 @@ def simulate(scenario: str | Scenario, controller: str | Controller = "pid", *,
     status_code, k, fail_index, rows, T, X, R, U, F, A, XC, fail = out
     status, message, fail_time = _describe(status_code, k, dt, fail_index, fail[0], ctrl, U[rows - 1])
     return SimulationResult(
-        t=T[:rows].copy(), states=X[:rows].copy(), references=R[:rows].copy(), inputs=U[:rows].copy(),
-        motor_forces=F[:rows].copy(), desired_attitude=A[:rows].copy(),
-        controller_states=XC[:rows].copy(), status=status, message=message, dt=dt,
+        t=T[:rows], states=X[:rows], references=R[:rows], inputs=U[:rows],
+        motor_forces=F[:rows], desired_attitude=A[:rows], controller_states=XC[:rows], status=status, message=message, dt=dt,
         controller=ctrl.name, scenario=sc, vehicle=vehicle,
         controller_state_names=tuple(ctrl.state_names), fail_time=fail_time)
 
