@@ -4,10 +4,18 @@ from __future__ import annotations
 
 from ..errors import InputError
 from .base import Controller, KernelController, PythonController
+from .fxt import FxtBS, FxtGains, FxtIBS
+from .paper import PaperGains, PaperIntended, PaperLiteral
 from .pid import PID, PIDGains
 
-#: name -> zero-argument factory with the default gains.
-REGISTRY: dict[str, type] = {"pid": PID}
+#: name -> zero-argument factory with the default gains (our headline controller first).
+REGISTRY: dict[str, type] = {
+    "fxt-ibs": FxtIBS,
+    "fxt-bs": FxtBS,
+    "paper-literal": PaperLiteral,
+    "paper-intended": PaperIntended,
+    "pid": PID,
+}
 
 
 def controller_names() -> list[str]:
@@ -30,4 +38,5 @@ def make_controller(name: str) -> Controller:
 
 
 __all__ = ["Controller", "KernelController", "PythonController", "PID", "PIDGains", "REGISTRY",
+           "FxtBS", "FxtGains", "FxtIBS", "PaperGains", "PaperIntended", "PaperLiteral",
            "controller_names", "make_controller"]

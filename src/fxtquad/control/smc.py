@@ -1,0 +1,179 @@
+"""Sliding-mode control with a boundary layer, cascaded like the PID.
+
+Position loop, per axis (e = p_d - p, de = v_d - v)::
+
+    s = de + lam e
+    a = a_d + lam de + k s + eta sat(s / phi_b)
+
+so that, ignoring the attitude lag, ``ds/dt = -k s - eta sat(s / phi_b)`` (the
+exponential reaching law with the signum replaced by a saturation). The desired
+acceleration goes through the inverse solution
+(:func:`~fxtquad.control._common.thrust_and_attitude`) for the thrust u1 and the
+desired roll and pitch.
+
+Attitude loop, per angle (e = angle_d - angle, yaw error wrapped)::
+
+    s = de + lam e
+    angular acceleration = dd_angle_d + lam de + k s + eta sat(s / phi_b)
+    u_i = (J_i * angular acceleration - gyroscopic term of eq. 6) / moment_gain
+
+which cancels eq. 6's gyroscopic terms exactly (for the nominal model). Yaw rate and
+acceleration come from the reference; the roll and pitch set-points come from the
+position loop and have no analytic derivative, so a first-order filter of phi_d,
+theta_d (time constant ``tau_d``, declared controller state) supplies the dirty
+derivative ``(angle_d - filtered) / tau_d``; their second derivatives are taken as 0.
+
+Inside the boundary layer ``|s| < phi_b`` the law is linear with slope ``eta / phi_b``
+in s; outside it the reaching term is bounded by ``eta``. Shrinking ``phi_b`` towards
+zero recovers the discontinuous ``sgn(s)`` law and its chattering at the sampling
+rate (with only 1 ms zero-order hold and the attitude lag of the cascade between the
+switching and the plant). The defaults keep the layer thin enough that the residual
+chattering shows on the moment inputs, yet bounded well inside the actuator range.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .._jit import jit_controller, jit_helper
+from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
+from ._common import M_G, M_JX, M_JY, M_JZ, M_K, M_M, MODEL_SIZE, model_vector, thrust_and_attitude, wrap
+from .base import KernelController
+
+
+class SMCGains(BaseModel):
+    """Boundary-layer sliding-mode gains (defaults defined here only).
+
+    Per loop (``xy``: x and y, ``z``, ``att``: roll and pitch, ``yaw``):
+    ``lam`` [1/s] the surface slope, ``k`` [1/s] the linear reaching gain, ``eta``
+    the switching gain [m/s^2 for position, rad/s^2 for attitude], ``phi`` the
+    boundary-layer half-width in s [m/s for position, rad/s for attitude].
+    """
+
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
+
+    lam_xy: float = Field(1.5, gt=0, allow_inf_nan=False)   # 1/s
+    k_xy: float = Field(1.5, ge=0, allow_inf_nan=False)     # 1/s
+    eta_xy: float = Field(0.3, ge=0, allow_inf_nan=False)   # m/s^2
+    phi_xy: float = Field(0.02, gt=0, allow_inf_nan=False)  # m/s
+    lam_z: float = Field(2.0, gt=0, allow_inf_nan=False)
+    k_z: float = Field(2.0, ge=0, allow_inf_nan=False)
+    eta_z: float = Field(0.5, ge=0, allow_inf_nan=False)
+    phi_z: float = Field(0.02, gt=0, allow_inf_nan=False)
+    lam_att: float = Field(10.0, gt=0, allow_inf_nan=False)  # 1/s
+    k_att: float = Field(10.0, ge=0, allow_inf_nan=False)    # 1/s
+    eta_att: float = Field(2.0, ge=0, allow_inf_nan=False)  # rad/s^2
+    phi_att: float = Field(0.02, gt=0, allow_inf_nan=False)  # rad/s
+    lam_yaw: float = Field(6.0, gt=0, allow_inf_nan=False)
+    k_yaw: float = Field(6.0, ge=0, allow_inf_nan=False)
+    eta_yaw: float = Field(1.0, ge=0, allow_inf_nan=False)
+    phi_yaw: float = Field(0.02, gt=0, allow_inf_nan=False)
+    tau_d: float = Field(0.02, gt=0, allow_inf_nan=False)   # s, desired-attitude differentiator
+    tilt_max: float = Field(math.radians(35.0), gt=0, lt=math.pi / 2, allow_inf_nan=False)  # rad
+    fz_min: float = Field(1.0, ge=0, allow_inf_nan=False)  # m/s^2, least upward specific force
+
+
+_G0 = MODEL_SIZE
+(G_LXY, G_KXY, G_EXY, G_PXY, G_LZ, G_KZ, G_EZ, G_PZ, G_LA, G_KA, G_EA, G_PA,
+ G_LY, G_KY, G_EY, G_PY, G_TAU, G_TILT, G_FZMIN) = range(_G0, _G0 + 19)
+N_GAINS = 19
+
+
+@jit_helper
+def sat(z):
+    """Unit saturation: ``z`` clipped to [-1, 1] (the boundary-layer ``sgn``)."""
+    if z > 1.0:
+        return 1.0
+    if z < -1.0:
+        return -1.0
+    return z
+
+
+@jit_helper
+def smc_accel(e, de, dd_ref, lam, k, eta, phi_b):
+    """One surface ``s = de + lam e`` and its reaching-law acceleration.
+
+    Parameters
+    ----------
+    e, de : float
+        Error (reference - actual) and its derivative [m, m/s or rad, rad/s].
+    dd_ref : float
+        Reference second derivative [m/s^2 or rad/s^2].
+    lam, k, eta, phi_b : float
+        Surface slope [1/s], linear reaching gain [1/s], switching gain and
+        boundary-layer half-width (> 0).
+
+    Returns
+    -------
+    float
+        Commanded second derivative ``dd_ref + lam de + k s + eta sat(s / phi_b)``.
+    """
+    s = de + lam * e
+    return dd_ref + lam * de + k * s + eta * sat(s / phi_b)
+
+
+@jit_controller
+def smc_kernel(t, x, xc, r, g, u, dxc, aux):
+    m = g[M_M]
+    # position loop -------------------------------------------------------
+    ax = smc_accel(r[0] - x[X], r[3] - x[DX], r[6], g[G_LXY], g[G_KXY], g[G_EXY], g[G_PXY])
+    ay = smc_accel(r[1] - x[Y], r[4] - x[DY], r[7], g[G_LXY], g[G_KXY], g[G_EXY], g[G_PXY])
+    az = smc_accel(r[2] - x[Z], r[5] - x[DZ], r[8], g[G_LZ], g[G_KZ], g[G_EZ], g[G_PZ])
+    psi_d = r[15]
+    u1, phi_d, theta_d = thrust_and_attitude(ax, ay, az, psi_d, x[PHI], x[THETA], m, g[M_G],
+                                             g[G_TILT], g[G_FZMIN])
+    # desired-attitude differentiator (declared state xc = filtered phi_d, theta_d)
+    tau = g[G_TAU]
+    dphi_d = (phi_d - xc[0]) / tau
+    dtheta_d = (theta_d - xc[1]) / tau
+    # attitude loop -------------------------------------------------------
+    aphi = smc_accel(phi_d - x[PHI], dphi_d - x[DPHI], 0.0, g[G_LA], g[G_KA], g[G_EA], g[G_PA])
+    ath = smc_accel(theta_d - x[THETA], dtheta_d - x[DTHETA], 0.0, g[G_LA], g[G_KA], g[G_EA], g[G_PA])
+    apsi = smc_accel(wrap(psi_d - x[PSI]), r[16] - x[DPSI], r[17], g[G_LY], g[G_KY], g[G_EY], g[G_PY])
+    jx = g[M_JX]
+    jy = g[M_JY]
+    jz = g[M_JZ]
+    k = g[M_K]
+    u[0] = u1
+    u[1] = (jx * aphi - x[DTHETA] * x[DPSI] * (jy - jz)) / k
+    u[2] = (jy * ath - x[DPHI] * x[DPSI] * (jz - jx)) / k
+    u[3] = (jz * apsi - x[DPHI] * x[DTHETA] * (jx - jy)) / k
+    aux[0] = phi_d
+    aux[1] = theta_d
+    dxc[0] = dphi_d
+    dxc[1] = dtheta_d
+
+
+class SMC(KernelController):
+    """Boundary-layer sliding-mode control (see module docstring).
+
+    Controller state: ``phi_d_filt``, ``theta_d_filt`` [rad], the low-passed desired
+    roll and pitch whose difference to the set-points gives their rates.
+
+    Parameters
+    ----------
+    gains : SMCGains, optional
+        Defaults are :class:`SMCGains`'s.
+    """
+
+    name = "smc"
+    state_names = ("phi_d_filt", "theta_d_filt")
+    kernel = staticmethod(smc_kernel)
+
+    def __init__(self, gains: SMCGains | None = None):
+        self.gains = gains or SMCGains()
+
+    def params(self, vehicle):
+        gn = self.gains
+        return np.concatenate([model_vector(vehicle), [
+            gn.lam_xy, gn.k_xy, gn.eta_xy, gn.phi_xy, gn.lam_z, gn.k_z, gn.eta_z, gn.phi_z,
+            gn.lam_att, gn.k_att, gn.eta_att, gn.phi_att, gn.lam_yaw, gn.k_yaw, gn.eta_yaw,
+            gn.phi_yaw, gn.tau_d, gn.tilt_max, gn.fz_min]])
+
+    def initial_state(self, x0, r0, vehicle):
+        """Filter states start at the initial set-points, so the rate estimate starts at 0."""
+        _, _, aux = self.compute(0.0, x0, np.zeros(self.state_size), r0, vehicle)
+        return aux.copy()
