@@ -7,6 +7,8 @@ from .base import Controller, KernelController, PythonController
 from .fxt import FxtBS, FxtGains, FxtIBS
 from .paper import PaperGains, PaperIntended, PaperLiteral
 from .pid import PID, PIDGains
+from .se3 import SE3, SE3Gains
+from .smc import SMC, SMCGains
 
 #: name -> zero-argument factory with the default gains (our headline controller first).
 REGISTRY: dict[str, type] = {
@@ -14,6 +16,8 @@ REGISTRY: dict[str, type] = {
     "fxt-bs": FxtBS,
     "paper-literal": PaperLiteral,
     "paper-intended": PaperIntended,
+    "smc": SMC,
+    "se3": SE3,
     "pid": PID,
 }
 
@@ -38,5 +42,5 @@ def make_controller(name: str) -> Controller:
 
 
 __all__ = ["Controller", "KernelController", "PythonController", "PID", "PIDGains", "REGISTRY",
-           "FxtBS", "FxtGains", "FxtIBS", "PaperGains", "PaperIntended", "PaperLiteral",
+           "SE3", "SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains", "FxtIBS", "PaperGains", "PaperIntended", "PaperLiteral",
            "controller_names", "make_controller"]

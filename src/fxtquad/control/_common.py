@@ -1,6 +1,6 @@
 """Compiled building blocks shared by the controllers.
 
-* :func:`thrust_and_attitude` -- the inverse solution (eq. 78, corrected: erratum E7):
+* :func:`thrust_and_attitude` -- the inverse solution (eq. 78, corrected: erratum E12):
   total thrust and desired roll/pitch from a desired acceleration.
 * :func:`sigp` -- the smooth fixed-time power ``sig_eps(z)^a`` and its first two
   derivatives, finite everywhere (no division by an error).

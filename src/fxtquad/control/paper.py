@@ -14,7 +14,7 @@ as eqs. 35/48, eq. 78 without the division by sin psi). Both divide by the error
 (eq. 14 cannot avoid it: the integral terms must be produced through e); the
 smallest regularisation that makes the laws computable is used,
 ``1/v -> v/(v^2 + eps)`` with eps = 1e-6 (units of v squared), for every division
-by a quantity that can vanish (e, e_1, sin psi, cos(phi_d) sin psi, u1), and
+by a quantity that vanishes in normal flight (e, e_1, sin psi, cos(phi_d) sin psi, u1), and
 ``arcsin`` arguments are clipped to [-1, 1].
 
 The paper does not say how alpha' or the desired-angle rates are obtained; here
@@ -125,7 +125,7 @@ def paper_kernel(t, x, xc, r, g, u, dxc, aux):
     ez2 = al4 - x[DZ]
     dal4 = (al4 - xc[of + 3]) / tau
     cc = math.cos(x[PHI]) * math.cos(x[THETA])
-    u1 = (dal4 + g[M_G] + second_stage(ez2, literal, eps)) * m * inv(cc, eps)
+    u1 = (dal4 + g[M_G] + second_stage(ez2, literal, eps)) * m / cc  # cc > 0 below 90 deg of tilt
     # ---- horizontal (eqs. 64-77) ----------------------------------------
     ex = r[0] - x[X]
     ix = xc[oi + 4] if use_int else 0.0

@@ -11,7 +11,8 @@ angle, yaw error wrapped)::
     angular acceleration = kp e - kd rate + ki xi,   u_i = J_i * accel / moment_gain
 
 Anti-windup: each integrator stops integrating when it is at its limit and the error
-would push it further (conditional integration), so |xi| never exceeds the limit.
+would push it further (conditional integration), so |xi| exceeds its limit by at most one
+step's increment.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ class PIDGains(BaseModel):
     kp_yaw: float = Field(16.0, ge=0, allow_inf_nan=False)
     kd_yaw: float = Field(8.0, ge=0, allow_inf_nan=False)
     ki_yaw: float = Field(1.0, ge=0, allow_inf_nan=False)
-    i_max_pos: float = Field(2.0, gt=0, allow_inf_nan=False)   # m s
+    i_max_pos: float = Field(5.0, gt=0, allow_inf_nan=False)   # m s: ki_z*5 = 2.5 m/s^2 covers a 25 % mass error
     i_max_att: float = Field(0.5, gt=0, allow_inf_nan=False)   # rad s
     tilt_max: float = Field(math.radians(35.0), gt=0, lt=math.pi / 2, allow_inf_nan=False)  # rad
     fz_min: float = Field(1.0, ge=0, allow_inf_nan=False)  # m/s^2, least upward specific force

@@ -33,14 +33,16 @@ Choices where the paper of Lee et al. leaves room:
 * Wd and dWd (``hat(Wd) = Rd^T dRd/dt``) are computed analytically from the
   reference jerk and snap, differentiating only the feed-forward part of F
   (``dF = m jerk``, ``ddF = m snap``; the derivatives of the feedback terms are
-  ignored, as in Lee et al.'s simulations and Mellinger & Kumar 2011), and from
-  the reference yaw rate and acceleration.
+  ignored, as in Mellinger & Kumar 2011), and from the reference yaw rate and
+  acceleration. Both vanish on a hover reference.
 * Safeguards, as in the PID's inverse solution: F's vertical component is at least
-  ``m fz_min`` and its tilt from vertical at most ``tilt_max`` (with ``fz_min = 0``
-  and ``tilt_max -> pi/2`` the law is Lee et al.'s unchanged). Degenerate cases
-  never divide by zero: if |F| vanishes, b3d is the current thrust axis and Wd
-  has no tilt part; if b3d is parallel to y_c (only possible for a 90 deg
-  desired roll), b1d is the heading direction x_c.
+  ``m fz_min`` and its tilt from vertical at most ``tilt_max``, and the thrust
+  ``f = F . R e3`` is floored at 0 (negative only with b3 more than 90 deg from F).
+  Whenever F points upward within ``tilt_max`` and b3 is within 90 deg of it, the
+  law is Lee et al.'s unchanged.
+* Degenerate cases never divide by zero: if |F| vanishes (possible with
+  ``fz_min = 0``), b3d is the current thrust axis and Wd has no tilt part; if b3d
+  is parallel to y_c (a 90 deg desired roll), b1d is the heading direction x_c.
 
 The auxiliary output is the ZYX roll and pitch of Rd.
 """
@@ -258,7 +260,8 @@ def se3_kernel(t, x, xc, r, g, u, dxc, aux):
     M1 = -kR * eR[1] - kW * (W1 - wr1) + g1 - jy * (c1 - ar1)
     M2 = -kR * eR[2] - kW * (W2 - wr2) + g2 - jz * (c2 - ar2)
     k = g[M_K]
-    u[0] = F0 * R[2] + F1 * R[5] + F2 * R[8]
+    f = F0 * R[2] + F1 * R[5] + F2 * R[8]
+    u[0] = f if f > 0.0 else 0.0  # rotors cannot pull: no thrust when b3 points away from F
     u[1] = M0 / k
     u[2] = M1 / k
     u[3] = M2 / k

@@ -24,11 +24,20 @@ theta_d (time constant ``tau_d``, declared controller state) supplies the dirty
 derivative ``(angle_d - filtered) / tau_d``; their second derivatives are taken as 0.
 
 Inside the boundary layer ``|s| < phi_b`` the law is linear with slope ``eta / phi_b``
-in s; outside it the reaching term is bounded by ``eta``. Shrinking ``phi_b`` towards
-zero recovers the discontinuous ``sgn(s)`` law and its chattering at the sampling
-rate (with only 1 ms zero-order hold and the attitude lag of the cascade between the
-switching and the plant). The defaults keep the layer thin enough that the residual
-chattering shows on the moment inputs, yet bounded well inside the actuator range.
+in s; outside it the switching term is bounded by ``eta``. Shrinking ``phi_b``
+towards zero recovers the discontinuous ``sgn(s)`` law and its chattering, which stays
+bounded (the switching term never exceeds ``eta``): in the attitude loop once
+``eta_att / phi_att`` exceeds about ``2 / dt`` (sample-rate switching; with
+dt = 1 ms that is ``phi_att`` below about 1e-3 rad/s), in the position loop once
+its in-layer gain ``eta_xy / phi_xy`` outruns the attitude loop (above about
+40 1/s with the other defaults, i.e. ``phi_xy`` below about 0.026 m/s: a limit
+cycle through the cascade's attitude lag). The default layers sit a factor 3
+(position) and 20 (attitude) above those thresholds, so the default flight is free
+of chattering and a user can shrink them to see it. ``eta_z`` = 3 m/s^2 covers a
+model-mass error of +-20 % (which needs 0.25 g), so the altitude error then stays
+inside the layer, ``|e_z| <~ phi_z / lam_z``.
+Beware that with the ``paper`` preset (moment_gain = l, erratum E3) any chattering
+of the moment inputs maps to motor forces of tens to thousands of newtons.
 """
 
 from __future__ import annotations
@@ -57,11 +66,11 @@ class SMCGains(BaseModel):
 
     lam_xy: float = Field(1.5, gt=0, allow_inf_nan=False)   # 1/s
     k_xy: float = Field(1.5, ge=0, allow_inf_nan=False)     # 1/s
-    eta_xy: float = Field(0.3, ge=0, allow_inf_nan=False)   # m/s^2
-    phi_xy: float = Field(0.02, gt=0, allow_inf_nan=False)  # m/s
+    eta_xy: float = Field(1.0, ge=0, allow_inf_nan=False)   # m/s^2
+    phi_xy: float = Field(0.08, gt=0, allow_inf_nan=False)  # m/s
     lam_z: float = Field(2.0, gt=0, allow_inf_nan=False)
     k_z: float = Field(2.0, ge=0, allow_inf_nan=False)
-    eta_z: float = Field(0.5, ge=0, allow_inf_nan=False)
+    eta_z: float = Field(3.0, ge=0, allow_inf_nan=False)
     phi_z: float = Field(0.02, gt=0, allow_inf_nan=False)
     lam_att: float = Field(10.0, gt=0, allow_inf_nan=False)  # 1/s
     k_att: float = Field(10.0, ge=0, allow_inf_nan=False)    # 1/s

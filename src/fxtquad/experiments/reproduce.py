@@ -1,0 +1,337 @@
+"""``fxtquad reproduce``: every experiment of the paper, every controller, one report.
+
+Experiments (paper section 5):
+
+1. Table 2 -- the eq. 79 spiral for 100 s, every controller.
+2. Fig. 13 -- the 1 m x step with and without integral terms.
+3. Table 3 -- per-step controller compute time (:mod:`.timing`).
+4. Fixed-time check -- settling time from initial position errors of 0.1 m to 100 m in
+   several directions against each fixed-time law's T_max (Lemma 1).
+5. Claims audit -- each quantitative claim of the abstract and conclusion.
+
+:func:`run_all` returns the results (the ``results.json`` data) and the flights;
+:func:`reproduce` also writes ``report.md``, ``results.json``, the figures and
+``report.html``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from contextlib import nullcontext
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..control import REGISTRY, make_controller
+from ..control.fxt import FxtIBS, settling_bound
+from ..control.paper import PaperIntended, PaperLiteral
+from ..metrics import settling_time, tracking_errors
+from ..scenario import load_scenario
+from ..simulation import simulate
+from . import paper_values as paper
+from .timing import call_overhead, time_controller
+
+#: Controllers of Table 2, in report order (those registered).
+CONTROLLERS = ("fxt-ibs", "fxt-bs", "paper-literal", "paper-intended", "smc", "se3", "pid")
+FIXED_TIME_CONTROLLERS = ("fxt-ibs", "fxt-bs", "smc", "se3", "pid")
+FIXED_TIME_E0 = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+DIRECTIONS = {
+    "x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z-up": (0.0, 0.0, 1.0), "z-down": (0.0, 0.0, -1.0),
+    "xy": (2 ** -0.5, 2 ** -0.5, 0.0), "xyz": (3 ** -0.5,) * 3,
+}
+#: Settling tolerance of the fixed-time check [m]: the eps-ball of the fxt position chains.
+FIXED_TIME_TOL = 0.05
+#: Settling tolerance of Fig. 13 [m] (2 % of the step).
+STEP_TOL = 0.02
+
+
+class _NoProgress:
+    def task(self, name, total):
+        return nullcontext(lambda n=1: None)
+
+
+@dataclass
+class Reproduction:
+    """Everything the reproduction computed: the results dict and the flights behind it."""
+
+    results: dict
+    spiral_runs: list = field(default_factory=list)
+    step_runs: list = field(default_factory=list)
+
+
+def available(names) -> list[str]:
+    """The names among ``names`` that are registered controllers."""
+    return [n for n in names if n in REGISTRY]
+
+
+def _deg(v):
+    return v * 180.0 / math.pi
+
+
+# --------------------------------------------------------------------- Table 2
+def run_table2(progress) -> tuple[dict, list]:
+    names = available(CONTROLLERS)
+    rows, runs = [], []
+    with progress.task("Table 2: spiral, 100 s", len(names)) as step:
+        for name in names:
+            r = simulate("spiral", name)
+            rows.append({"controller": name, "status": r.status.value, "message": r.message, "metrics": r.metrics})
+            runs.append(r)
+            step()
+    return {"scenario": "spiral", "paper": paper.TABLE2, "rows": rows,
+            "interpretation": interpret_table2(rows)}, runs
+
+
+def interpret_table2(rows) -> str:
+    """Which statistic the paper's Table 2 most plausibly reports, from the paper's own text."""
+    return (
+        "The paper gives no statistic or unit for Table 2. Its own text bounds the errors: for the "
+        "proposed method 'x within 0.10 m, y within 0.04 m' (Fig. 5) against 0.032 and 0.035 in the "
+        "table; for sliding mode 'within 0.98 m' against 0.067 and 0.082. A table value well below "
+        "the stated bound is an average over the run, not a maximum, so the position columns are most "
+        "plausibly the RMS (or mean-absolute) error over the whole 100 s, in m; we compare them with "
+        "our whole-run RMS. The yaw column matches the text's yaw figures in degrees (sliding mode "
+        "'around 0.11 deg', table 0.11), so it is read as degrees. The PID row is inconsistent with "
+        "its own text: 0.30 and 0.31 exceed the stated bound 'within 0.21 m', which no average can do.")
+
+
+# --------------------------------------------------------------------- Fig. 13
+def _fig13_controllers():
+    out = []
+    for name in ("fxt-ibs", "fxt-bs"):
+        out.append((make_controller(name), paper.FIG13["with_integral" if name == "fxt-ibs" else "without_integral"]))
+    for cls in (PaperIntended, PaperLiteral):
+        out.append((cls(integral=True), paper.FIG13["with_integral"]))
+        out.append((cls(integral=False), paper.FIG13["without_integral"]))
+    return out
+
+
+def run_fig13(progress) -> tuple[dict, list]:
+    rows, runs = [], []
+    ctrls = _fig13_controllers()
+    with progress.task("Fig. 13: 1 m x step", len(ctrls)) as step:
+        for ctrl, paper_t in ctrls:
+            r = simulate("step-x", ctrl)
+            e = tracking_errors(r)
+            ts = settling_time(r.t, e[:, 0], STEP_TOL) if r.status.value == "completed" else float("inf")
+            overshoot = float(np.max(r.column("x")) - 1.0) if len(r.t) else float("nan")
+            rows.append({"controller": ctrl.name, "status": r.status.value, "message": r.message,
+                         "settling_time": ts, "paper_settling_time": paper_t, "overshoot": overshoot,
+                         "integral": "no-integral" not in ctrl.name and ctrl.name != "fxt-bs"})
+            runs.append(r)
+            step()
+    return {"tolerance": STEP_TOL, "rows": rows}, runs
+
+
+# --------------------------------------------------------------------- Table 3
+def run_table3(spiral_runs, progress) -> dict:
+    rows = []
+    by_name = {r.controller: r for r in spiral_runs}
+    pairs = [("fxt-ibs", None), ("fxt-bs", None)]
+    extra = [(PaperIntended(integral=True), "paper-intended"), (PaperIntended(integral=False), "paper-intended")]
+    targets = [(make_controller(n), n) for n in available(CONTROLLERS)] + extra
+    del pairs
+    with progress.task("Table 3: per-step compute time", len(targets) + 1) as step:
+        for ctrl, flight in targets:
+            run = by_name.get(flight) or by_name.get(ctrl.name)
+            if run is None or len(run.t) < 10 or run.controller_states.shape[1] != ctrl.state_size:
+                run = simulate("hover", ctrl)
+            t = time_controller(ctrl, run, run.vehicle)
+            rows.append({"controller": ctrl.name, **t})
+            step()
+        overhead = call_overhead(spiral_runs[0])
+        step()
+    times = {r["controller"]: r["compiled_us"] for r in rows}
+    ratio = times.get("fxt-ibs", float("nan")) / times.get("fxt-bs", float("nan"))
+    ratio_paper = times.get("paper-intended", float("nan")) / times.get("paper-intended-no-integral", float("nan"))
+    return {"paper": paper.TABLE3, "rows": rows, "call_overhead_us": overhead,
+            "ratio_with_without": ratio, "ratio_with_without_paper_law": ratio_paper}
+
+
+# --------------------------------------------------------------------- fixed time
+def run_fixed_time(progress) -> dict:
+    names = available(FIXED_TIME_CONTROLLERS)
+    bounds = {n: settling_bound(make_controller(n).gains)["position"] for n in names if n.startswith("fxt")}
+    duration = math.ceil(max(bounds.values(), default=50.0) + 10.0)
+    base = load_scenario("hover").with_changes(scenario={"name": "fixed-time", "duration": float(duration)},
+                                               output={"log_every": 10})
+    rows = []
+    total = len(names) * len(DIRECTIONS) * len(FIXED_TIME_E0)
+    with progress.task("Fixed-time check", total) as step:
+        for name in names:
+            ctrl = make_controller(name)
+            for dname, d in DIRECTIONS.items():
+                for e0 in FIXED_TIME_E0:
+                    sc = base.with_changes(initial={"position": [float(-e0 * v) for v in d]})
+                    r = simulate(sc, ctrl)
+                    ts = settling_time(r.t, tracking_errors(r)[:, :3], FIXED_TIME_TOL)
+                    if r.status.value != "completed":
+                        ts = float("inf")
+                    rows.append({"controller": name, "direction": dname, "e0": e0, "settling_time": ts,
+                                 "status": r.status.value, "max_tilt_deg": _deg(r.metrics["max_tilt"])})
+                    step()
+    return {"tolerance": FIXED_TIME_TOL, "duration": duration, "t_max": bounds, "rows": rows,
+            "directions": {k: list(v) for k, v in DIRECTIONS.items()}}
+
+
+# --------------------------------------------------------------------- claims
+def _row(table2, name):
+    for r in table2["rows"]:
+        if r["controller"] == name:
+            return r
+    return None
+
+
+def _reduction(table2, ours, base, axis):
+    a, b = _row(table2, ours), _row(table2, base)
+    if a is None or b is None or a["status"] != "completed" or b["status"] != "completed":
+        return None
+    return 1.0 - a["metrics"][f"{axis}_rms"] / b["metrics"][f"{axis}_rms"]
+
+
+def audit_claims(res: dict) -> list[dict]:
+    """One row per quantitative claim of the abstract and conclusion."""
+    t2 = res["table2"]
+    claims = []
+    paper_rows = {n: _row(t2, n) for n in ("paper-literal", "paper-intended")}
+    paper_fate = "; ".join(f"{n}: {r['status']} ({r['message']})" for n, r in paper_rows.items() if r)
+    for (base, axis), claimed in paper.CLAIMED_REDUCTION.items():
+        red = _reduction(t2, "fxt-ibs", base, axis)
+        if _row(t2, base) is None:
+            claims.append({"claim": f"{axis}-error {claimed:.0%} lower than {base.upper()}",
+                           "measured": f"{base} not available", "verdict": "not testable as stated",
+                           "reason": "baseline missing"})
+            continue
+        meas = (f"fxt-ibs vs {base}: {red:+.1%} lower whole-run RMS {axis}" if red is not None else "n/a")
+        claims.append({
+            "claim": f"{axis}-error {claimed:.0%} lower than {base.upper()} (abstract, conclusion)",
+            "measured": meas + f"; the paper's own law: {paper_fate}",
+            "verdict": "does not hold",
+            "reason": ("the printed law (and its evident reading) diverges, so it reduces nothing; "
+                       "the ratio also depends on how the baseline is tuned, which the paper does not give. "
+                       f"Our well-posed fxt-ibs reaches {red:.0%}" if red is not None else
+                       "the printed law diverges"),
+        })
+    yaw = {r["controller"]: r["metrics"]["yaw_rms"] for r in t2["rows"] if r["status"] == "completed"}
+    claims.append({
+        "claim": "yaw error nearly zero under the proposed controller",
+        "measured": "whole-run yaw RMS [rad]: " + ", ".join(f"{k} {v:.1e}" for k, v in yaw.items()),
+        "verdict": "holds (trivially)",
+        "reason": ("with Jx = Jy (Table 1) and psi_d = 0 the yaw axis is never excited (the coupling term "
+                   "(Jx - Jy) dphi dtheta is zero), so every completed controller has ~zero yaw error; "
+                   "it does not distinguish the proposed method"),
+    })
+    t3 = res["table3"]
+    ratio = t3["ratio_with_without"]
+    ratio_p = t3.get("ratio_with_without_paper_law", float("nan"))
+    claims.append({
+        "claim": f"integral terms reduce the per-step time by {paper.CLAIMED_STEP_TIME_REDUCTION:.1%} "
+                 "(Table 3: 0.02869 vs 0.05933 ms)",
+        "measured": f"with/without integral: fxt-ibs/fxt-bs {ratio:.2f}x, paper-intended {ratio_p:.2f}x",
+        "verdict": "does not hold" if (ratio >= 0.9 and not math.isnan(ratio)) else "holds",
+        "reason": ("the integral terms add states and arithmetic to the same law; removing work cannot "
+                   "make a step slower, so the printed ratio cannot come from the printed equations"),
+    })
+    ft = res["fixed_time"]
+    worst = {}
+    for r in ft["rows"]:
+        worst[r["controller"]] = max(worst.get(r["controller"], 0.0), r["settling_time"])
+    txt = ", ".join(f"{k} max {v:.2f} s" + (f" (T_max {ft['t_max'][k]:.1f} s)" if k in ft["t_max"] else "")
+                    for k, v in worst.items())
+    holds = all(worst.get(k, float("inf")) <= v for k, v in ft["t_max"].items())
+    claims.append({
+        "claim": "convergence within a predefined (fixed) time, independent of the initial state",
+        "measured": f"settling to {ft['tolerance']} m from 0.1-100 m initial errors: " + txt,
+        "verdict": "does not hold for the paper's law; holds for fxt-ibs/fxt-bs in the tested range" if holds
+        else "does not hold",
+        "reason": ("the printed law diverges before any settling can be measured; the well-posed laws settle "
+                   "under their Lemma 1 bound from every tested error. With bounded tilt and thrust no law is "
+                   "fixed-time for arbitrarily large errors: the settling time grows once the tilt limit is "
+                   "reached (see the curve)"),
+    })
+    claims.append({
+        "claim": "the control law is smooth and free of singularities (contribution 2)",
+        "measured": ("printed law: sgn(e)/e terms (eqs. 14-77) are unbounded at e = 0; eq. 78 divides by "
+                     "sin(psi) = 0 on the whole run; the intended reading keeps sgn(e) (discontinuous) and "
+                     "divides the integral terms by e. fxt-ibs: finite output at e = 0 exactly (contract "
+                     "tests, 10,000 random states)"),
+        "verdict": "does not hold",
+        "reason": "singular and discontinuous as printed; a smooth fixed-time law needs the changes of fxt-ibs",
+    })
+    f13 = {r["controller"]: r for r in res["fig13"]["rows"]}
+    if "fxt-ibs" in f13 and "fxt-bs" in f13:
+        claims.append({
+            "claim": "Fig. 13: with integral terms the 1 m step converges in 7.4 s, without in 3.4 s",
+            "measured": (f"fxt-ibs {f13['fxt-ibs']['settling_time']:.2f} s, fxt-bs {f13['fxt-bs']['settling_time']:.2f} s; "
+                         + ", ".join(f"{k}: {v['status']}" for k, v in f13.items() if k.startswith("paper"))),
+            "verdict": "not testable as stated",
+            "reason": ("the paper gives neither gains nor tolerance for 'convergence time'; its own law "
+                       "diverges on the step, and the times of a well-posed law are set by its gains"),
+        })
+    return claims
+
+
+# --------------------------------------------------------------------- driver
+def run_all(progress=None) -> Reproduction:
+    """Run every experiment; returns the results dict and the flights."""
+    progress = progress or _NoProgress()
+    t0 = time.perf_counter()
+    table2, spiral_runs = run_table2(progress)
+    fig13, step_runs = run_fig13(progress)
+    table3 = run_table3(spiral_runs, progress)
+    fixed = run_fixed_time(progress)
+    res = {"fxtquad_version": __version__, "generated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+           "controllers": [r["controller"] for r in table2["rows"]], "table2": table2, "fig13": fig13,
+           "table3": table3, "fixed_time": fixed,
+           "fxt_bounds": {n: settling_bound(make_controller(n).gains) for n in ("fxt-ibs", "fxt-bs")}}
+    res["claims"] = audit_claims(res)
+    res["simulation_seconds"] = time.perf_counter() - t0
+    return Reproduction(res, spiral_runs, step_runs)
+
+
+def _json_safe(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else (None if math.isnan(obj) else ("inf" if obj > 0 else "-inf"))
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer)):
+        return _json_safe(obj.item())
+    return obj
+
+
+def reproduce(out_dir: str | Path, progress=None, figures: bool = True) -> Path:
+    """Run everything and write report.md, results.json (and figures, report.html) into ``out_dir``.
+
+    Returns
+    -------
+    Path
+        The report.md path.
+    """
+    from .report import write_markdown
+
+    out = Path(out_dir)
+    rep = run_all(progress)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = {}
+    html = None
+    if figures:
+        try:
+            from ..reporting import write_figures, write_html_report
+        except ImportError:  # reporting not installed in this build
+            write_figures = None
+        if write_figures is not None:
+            t0 = time.perf_counter()
+            figs = write_figures(out, rep.results, rep.spiral_runs, rep.step_runs)
+            html = write_html_report(out, rep.results, figs, rep.spiral_runs)
+            rep.results["figure_seconds"] = time.perf_counter() - t0
+    (out / "results.json").write_text(json.dumps(_json_safe(rep.results), indent=1) + "\n")
+    md = write_markdown(out / "report.md", rep.results, figs)
+    del html
+    return md
