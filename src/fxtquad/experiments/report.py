@@ -39,6 +39,11 @@ def table2_md(t2) -> str:
     for r in t2["rows"]:
         m, p = r["metrics"], _paper_row(r["controller"])
         deg = 180 / math.pi
+        if r["status"] != "completed":
+            rows.append([r["controller"], f"{r['status']} at t = {r['metrics']['duration']:.3g} s",
+                         "—", _f(p["x"]) if p else "", "—", _f(p["y"]) if p else "", "—",
+                         _f(p["z"]) if p else "", "—", _f(p["yaw"]) if p else ""])
+            continue
         rows.append([r["controller"], r["status"],
                      _f(m["x_rms"]), _f(p["x"]) if p else "",
                      _f(m["y_rms"]), _f(p["y"]) if p else "",
@@ -60,11 +65,14 @@ def table2_md(t2) -> str:
         cells.append(f"{_f(m['motor_force_min_after'], '{:.3g}')} .. {_f(m['motor_force_max_after'], '{:.3g}')}")
         cells.append(_f(100 * m["infeasible_share"], "{:.2f}") + " / " + _f(100 * m["infeasible_share_after"], "{:.2f}"))
         rows.append(cells)
+    full_note = ("Statistics of runs that did not complete cover only the time flown before the "
+                 "divergence.")
     full = _table(["controller", "x whole: RMS/MAE/max [m]", "x after 10 s", "y whole", "y after 10 s", "z whole",
                    "z after 10 s", "yaw max [deg]", "max tilt [deg]", "cmd tilt after 10 s [deg]",
                    "motor force [N]", "after 10 s [N]", "infeasible steps [%] whole / after"], rows)
     notes = "\n".join(f"- **{r['controller']}**: {r['message']}" for r in t2["rows"])
-    return main + "\n\nAll statistics (m unless stated):\n\n" + full + "\n\nRun endings:\n\n" + notes
+    return (main + "\n\nAll statistics (m unless stated). " + full_note + "\n\n" + full
+            + "\n\nRun endings:\n\n" + notes)
 
 
 def fig13_md(f13) -> str:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import math
 import time
-from contextlib import nullcontext
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -34,6 +33,7 @@ from ..metrics import settling_time, tracking_errors
 from ..scenario import load_scenario
 from ..simulation import simulate
 from . import paper_values as paper
+from .progress import SilentProgress
 from .timing import call_overhead, time_controller
 
 #: Controllers of Table 2, in report order (those registered).
@@ -48,11 +48,6 @@ DIRECTIONS = {
 FIXED_TIME_TOL = 0.05
 #: Settling tolerance of Fig. 13 [m] (2 % of the step).
 STEP_TOL = 0.02
-
-
-class _NoProgress:
-    def task(self, name, total):
-        return nullcontext(lambda n=1: None)
 
 
 @dataclass
@@ -132,10 +127,9 @@ def run_fig13(progress) -> tuple[dict, list]:
 def run_table3(spiral_runs, progress) -> dict:
     rows = []
     by_name = {r.controller: r for r in spiral_runs}
-    pairs = [("fxt-ibs", None), ("fxt-bs", None)]
-    extra = [(PaperIntended(integral=True), "paper-intended"), (PaperIntended(integral=False), "paper-intended")]
+    # the paper's "without integral" law flies the intended law's states (same layout minus integrals)
+    extra = [(PaperIntended(integral=False), None)]
     targets = [(make_controller(n), n) for n in available(CONTROLLERS)] + extra
-    del pairs
     with progress.task("Table 3: per-step compute time", len(targets) + 1) as step:
         for ctrl, flight in targets:
             run = by_name.get(flight) or by_name.get(ctrl.name)
@@ -207,7 +201,7 @@ def audit_claims(res: dict) -> list[dict]:
                            "measured": f"{base} not available", "verdict": "not testable as stated",
                            "reason": "baseline missing"})
             continue
-        meas = (f"fxt-ibs vs {base}: {red:+.1%} lower whole-run RMS {axis}" if red is not None else "n/a")
+        meas = (f"fxt-ibs vs {base}: whole-run RMS {axis} {red:.1%} lower" if red is not None else "n/a")
         claims.append({
             "claim": f"{axis}-error {claimed:.0%} lower than {base.upper()} (abstract, conclusion)",
             "measured": meas + f"; the paper's own law: {paper_fate}",
@@ -279,7 +273,7 @@ def audit_claims(res: dict) -> list[dict]:
 # --------------------------------------------------------------------- driver
 def run_all(progress=None) -> Reproduction:
     """Run every experiment; returns the results dict and the flights."""
-    progress = progress or _NoProgress()
+    progress = progress or SilentProgress()
     t0 = time.perf_counter()
     table2, spiral_runs = run_table2(progress)
     fig13, step_runs = run_fig13(progress)

@@ -1,0 +1,1 @@
+"""Experiments: the paper's section 5 reproduced (:mod:`.reproduce`), timing, report.md."""
