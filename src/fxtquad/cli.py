@@ -34,8 +34,18 @@ def _fail(err: Exception) -> None:
 
 
 def _check_out_dir(out: Path) -> None:
+    """Reject an output path that cannot become a writable directory (before any work is done)."""
+    import os
+
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a directory")
+    parent = out if out.exists() else out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"--out: {parent} is not a directory, so {out} cannot be created")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"--out: {parent} is not writable")
 
 
 @app.command()
@@ -54,6 +64,9 @@ def run(scenario: str = typer.Option(..., "--scenario", "-s", help="Shipped scen
         ctrl = make_controller(controller)
         result = simulate(sc, ctrl, python=python or None)
         result.save(out)
+    except OSError as err:
+        _fail(InputError(f"--out: cannot write {out}: {err.strerror or err}"))
+        return
     except InputError as err:
         _fail(err)
         return
@@ -61,6 +74,39 @@ def run(scenario: str = typer.Option(..., "--scenario", "-s", help="Shipped scen
     typer.echo(f"{result.status.value}: {result.message}")
     typer.echo(f"rms error x {m['x_rms']:.4g} m, y {m['y_rms']:.4g} m, z {m['z_rms']:.4g} m, "
                f"yaw {m['yaw_rms']:.4g} rad; written to {out}")
+
+
+@app.command()
+def plot(run_dir: Path = typer.Argument(..., help="A directory written by `fxtquad run`."),
+         out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output directory (default RUN_DIR/figures).")):
+    """Draw the standard figures (3D, errors, tracking, motor forces) of one run; never re-simulates."""
+    from .reporting import plot_run
+
+    try:
+        written = plot_run(run_dir, out)
+    except InputError as err:
+        _fail(err)
+        return
+    where = next(iter(written.values())).parent
+    typer.echo(f"{len(written)} figures (PNG and SVG) written to {where}: {', '.join(written)}")
+
+
+@app.command()
+def compare(run_dirs: list[Path] = typer.Argument(..., help="Two or more directories written by `fxtquad run`."),
+            out: Path = typer.Option(Path("compare"), "--out", "-o", help="Output directory.")):
+    """Overlay several runs: errors, 3D paths, and a metrics table (printed, and saved as compare.md)."""
+    from rich.console import Console
+
+    from .reporting import compare_runs
+    from .reporting.workflows import rich_table
+
+    try:
+        cmp = compare_runs(run_dirs, out)
+    except InputError as err:
+        _fail(err)
+        return
+    Console().print(rich_table(cmp.headers, cmp.rows))
+    typer.echo(f"written to {out}: {cmp.markdown.name}, " + ", ".join(f"{s}.png/.svg" for s in cmp.figures))
 
 
 @app.command("list")
@@ -73,6 +119,27 @@ def list_():
     typer.echo("controllers: " + ", ".join(REGISTRY))
     typer.echo("scenarios:   " + ", ".join(shipped_scenarios()))
     typer.echo("presets:     " + ", ".join(PRESETS))
+
+
+@app.command()
+def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", "-o", help="Output directory."),
+              quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars."),
+              no_figures: bool = typer.Option(False, "--no-figures", help="Skip figures and report.html.")):
+    """Re-run every experiment of the paper with every controller; write report.md, results.json,
+    figures/ and report.html."""
+    from .experiments.progress import RichProgress, SilentProgress
+    from .experiments.reproduce import reproduce as run_reproduce
+
+    try:
+        _check_out_dir(out)
+    except InputError as err:
+        _fail(err)
+        return
+    progress = SilentProgress() if quiet else RichProgress()
+    with progress:
+        md = run_reproduce(out, progress=progress, figures=not no_figures)
+    html = out / "report.html"
+    typer.echo(f"report: {md}" + (f" and {html}" if html.exists() else "") + f"; data: {out / 'results.json'}")
 
 
 def main() -> None:

@@ -4,7 +4,7 @@
   total thrust and desired roll/pitch from a desired acceleration.
 * :func:`sigp` -- the smooth fixed-time power ``sig_eps(z)^a`` and its first two
   derivatives, finite everywhere (no division by an error).
-* :func:`wrap` -- an angle error wrapped to (-pi, pi].
+* :func:`wrap` -- an angle error wrapped to [-pi, pi).
 
 Parameter vectors: every built-in controller's packed parameters start with the
 nominal vehicle model, :data:`MODEL_SIZE` entries in this order:
@@ -34,7 +34,7 @@ def model_vector(vehicle) -> np.ndarray:
 
 @jit_helper
 def wrap(a):
-    """Angle wrapped to (-pi, pi] [rad]."""
+    """Angle wrapped to [-pi, pi) [rad]."""
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
 
 

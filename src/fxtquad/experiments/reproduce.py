@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..jsonsafe import json_safe
 from ..control import REGISTRY, make_controller
 from ..control.fxt import FxtIBS, settling_bound
 from ..control.paper import PaperIntended, PaperLiteral
@@ -288,18 +289,6 @@ def run_all(progress=None) -> Reproduction:
     return Reproduction(res, spiral_runs, step_runs)
 
 
-def _json_safe(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else (None if math.isnan(obj) else ("inf" if obj > 0 else "-inf"))
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, (np.floating, np.integer)):
-        return _json_safe(obj.item())
-    return obj
-
-
 def reproduce(out_dir: str | Path, progress=None, figures: bool = True) -> Path:
     """Run everything and write report.md, results.json (and figures, report.html) into ``out_dir``.
 
@@ -325,7 +314,7 @@ def reproduce(out_dir: str | Path, progress=None, figures: bool = True) -> Path:
             figs = write_figures(out, rep.results, rep.spiral_runs, rep.step_runs)
             html = write_html_report(out, rep.results, figs, rep.spiral_runs)
             rep.results["figure_seconds"] = time.perf_counter() - t0
-    (out / "results.json").write_text(json.dumps(_json_safe(rep.results), indent=1) + "\n")
+    (out / "results.json").write_text(json.dumps(json_safe(rep.results), indent=1, allow_nan=False) + "\n")
     md = write_markdown(out / "report.md", rep.results, figs)
     del html
     return md

@@ -1,7 +1,7 @@
 """Metrics: pure functions of a :class:`~fxtquad.simulation.SimulationResult`.
 
 Error convention: e = reference - actual, per axis x, y, z [m] and yaw [rad]
-(yaw error wrapped to (-pi, pi]). Statistics are over the logged rows; with
+(yaw error wrapped to [-pi, pi)). Statistics are over the logged rows; with
 ``log_every = 1`` that is every step.
 """
 
@@ -72,10 +72,11 @@ def control_effort(result) -> float:
 
 
 def infeasible_share(forces: np.ndarray, f_max: float) -> float:
-    """Share of rows in which any motor force is below 0 or above ``f_max`` [0..1]."""
+    """Share of rows in which any motor force is below 0, above ``f_max`` or non-finite [0..1]."""
     if len(forces) == 0:
         return float("nan")
-    bad = np.any((forces < 0.0) | (forces > f_max), axis=1)
+    # written as "not feasible" so that a NaN force (non-finite control) counts as infeasible
+    bad = ~np.all((forces >= 0.0) & (forces <= f_max), axis=1)
     return float(np.mean(bad))
 
 
@@ -88,7 +89,7 @@ def compute_metrics(result, transient: float = TRANSIENT, tol: float = SETTLING_
     ``max_tilt_after``, ``max_commanded_tilt_after``; ``thrust_min``/``thrust_max``
     [N]; ``motor_force_min``/``motor_force_max`` [N], ``motor_force_min_after``/
     ``motor_force_max_after``; ``infeasible_share`` and ``infeasible_share_after``
-    (share of steps with a motor force < 0 or > the vehicle's limit);
+    (share of steps with a motor force < 0, > the vehicle's limit or non-finite);
     ``control_effort`` [N^2 s] and ``u{i}_rms``; ``transient``, ``settling_tol``,
     ``motor_force_limit``, ``duration`` (flown time).
     """

@@ -7,7 +7,7 @@ coefficients and evaluated analytically (with derivatives) inside the compiled
 kernel. Before the first and after the last time the reference holds the end
 point with zero derivatives.
 
-CSV: a header ``t,x,y,z,yaw`` (yaw in rad) or ``t,x,y,z,yaw_deg`` (degrees),
+CSV (UTF-8): a header ``t,x,y,z,yaw`` (yaw in rad) or ``t,x,y,z,yaw_deg`` (degrees),
 times in s strictly increasing from >= 0, positions in m, at least two rows.
 """
 
@@ -114,10 +114,13 @@ def load_waypoints(path: str | Path) -> Reference:
     path = Path(path)
     where = f"reference.file ({path})"
     try:
-        with path.open(newline="") as fh:
+        # utf-8-sig: UTF-8 with or without the byte-order mark spreadsheet programs write
+        with path.open(newline="", encoding="utf-8-sig") as fh:
             rows = [row for row in csv.reader(fh) if row and any(c.strip() for c in row)]
     except OSError as err:
         raise InputError(f"{where}: cannot read: {err.strerror}") from None
+    except UnicodeDecodeError as err:
+        raise InputError(f"{where}: cannot read: not UTF-8 text ({err.reason} at byte {err.start})") from None
     if not rows:
         raise InputError(f"{where}: empty file")
     header = [c.strip() for c in rows[0]]

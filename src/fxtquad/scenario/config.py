@@ -2,7 +2,7 @@
 
 Tables and keys (SI units, angles in rad)::
 
-    [scenario]   name, duration (s), dt (s)
+    [scenario]   name, duration (s, a whole number of steps), dt (s)
     [vehicle]    preset = "paper", and any Vehicle field: m, Jx, Jy, Jz, l, g,
                  moment_model, motor_force_max
     [reference]  kind = "spiral" | "step-x" | "hover" | "waypoints", plus its options
@@ -53,6 +53,10 @@ class ScenarioSection(BaseModel):
         n = self.duration / self.dt
         if n > 5e7:
             raise ValueError(f"duration/dt = {n:.3g} steps is more than the 5e7 allowed")
+        # the engine flies round(duration/dt) steps: anything else would silently fly
+        # a different duration than the one asked for (1 s at dt = 0.6 flew 1.2 s)
+        if abs(n - round(n)) > 1e-6:  # in steps; float error in n is ~1e-16 n
+            raise ValueError(f"duration ({self.duration} s) must be a whole number of steps of dt ({self.dt} s)")
         return self
 
 
@@ -285,13 +289,13 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
     text = str(name_or_path)
     if text in shipped_scenarios() and not Path(text).exists():
         src = resources.files(__package__).joinpath("data", text + ".toml")
-        return _parse_text(src.read_text(), f"scenario {text!r}", base_dir=".")
+        return _parse_text(src.read_text(encoding="utf-8"), f"scenario {text!r}", base_dir=".")
     path = Path(text)
     if not path.exists():
         raise InputError(f"scenario: {text!r} is neither a shipped scenario ({', '.join(shipped_scenarios())}) "
                          "nor an existing file")
     try:
-        raw = path.read_text()
+        raw = path.read_text(encoding="utf-8")  # TOML is UTF-8 whatever the locale
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"scenario: cannot read {text}: {getattr(err, 'strerror', None) or err}") from None
     return _parse_text(raw, text, base_dir=path.parent)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..jsonsafe import json_safe
 from ..plant.quadrotor import PHI, PSI, STATE_COLUMNS, THETA, X, Y, Z
 
 
@@ -125,6 +126,6 @@ class SimulationResult:
                    fmt="%.10g")
         payload = {"status": self.status.value, "message": self.message, "controller": self.controller,
                    "scenario": self.scenario.scenario.name, "dt": self.dt, "metrics": self.metrics}
-        (out / "metrics.json").write_text(json.dumps(payload, indent=2, allow_nan=True) + "\n")
+        (out / "metrics.json").write_text(json.dumps(json_safe(payload), indent=2, allow_nan=False) + "\n")
         (out / "scenario.toml").write_text(self.scenario.to_toml())
         return out

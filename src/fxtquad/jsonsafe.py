@@ -1,0 +1,20 @@
+"""Strict-JSON conversion: NaN becomes null, +-inf the strings "inf"/"-inf", numpy scalars floats."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def json_safe(obj):
+    """A copy of ``obj`` that ``json.dumps(..., allow_nan=False)`` accepts."""
+    if isinstance(obj, (np.floating, np.integer)):
+        obj = obj.item()
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else (None if math.isnan(obj) else ("inf" if obj > 0 else "-inf"))
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
