@@ -1,0 +1,73 @@
+"""`fxtquad reproduce`: every experiment, every controller, the paper beside ours."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from fxtquad.cli import app
+from fxtquad.control import REGISTRY
+from fxtquad.experiments import paper_values as paper
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    res = CliRunner().invoke(app, ["reproduce", "--out", str(out), "--quiet", "--no-figures"])
+    assert res.exit_code == 0, res.output
+    return out, json.loads((out / "results.json").read_text())
+
+
+def test_results_json_is_strict_and_complete(reproduced):
+    out, res = reproduced
+    json.loads((out / "results.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-strict {c}"))
+    assert set(res["controllers"]) == set(REGISTRY)
+    for key in ("table2", "fig13", "table3", "fixed_time", "claims"):
+        assert key in res
+
+
+def test_table2_has_every_controller_and_the_papers_values(reproduced):
+    out, res = reproduced
+    rows = {r["controller"]: r for r in res["table2"]["rows"]}
+    assert res["table2"]["paper"] == paper.TABLE2
+    assert rows["fxt-ibs"]["status"] == "completed"
+    assert rows["paper-literal"]["status"] in ("diverged", "control-non-finite")
+    m = rows["fxt-ibs"]["metrics"]
+    assert m["x_rms"] <= 0.032 and m["y_rms"] <= 0.035 and m["z_rms"] <= 0.002 and m["yaw_rms"] <= 1e-3
+    md = (out / "report.md").read_text()
+    for section in ("Table 2", "Fig. 13", "Table 3", "Fixed-time check", "Claims audit"):
+        assert f"## {section}" in md
+    assert "0.032" in md and "0.02869" not in md.split("## Table 3")[0]
+
+
+def test_fig13_and_table3_carry_the_papers_numbers(reproduced):
+    _, res = reproduced
+    f13 = {r["controller"]: r for r in res["fig13"]["rows"]}
+    assert f13["fxt-ibs"]["paper_settling_time"] == 7.4 and f13["fxt-bs"]["paper_settling_time"] == 3.4
+    assert 0 < f13["fxt-ibs"]["settling_time"] < 20
+    t3 = {r["controller"]: r for r in res["table3"]["rows"]}
+    assert set(REGISTRY) <= set(t3)
+    assert all(r["compiled_us"] > 0 and r["python_us"] > r["compiled_us"] for r in t3.values())
+    assert res["table3"]["paper"] == paper.TABLE3
+
+
+def test_fixed_time_laws_settle_under_their_bound(reproduced):
+    _, res = reproduced
+    ft = res["fixed_time"]
+    assert sorted({r["e0"] for r in ft["rows"]}) == [0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0]
+    assert len({r["direction"] for r in ft["rows"]}) >= 4
+    for name in ("fxt-ibs", "fxt-bs"):
+        worst = max(r["settling_time"] for r in ft["rows"] if r["controller"] == name)
+        assert worst != "inf" and worst < ft["t_max"][name]
+
+
+def test_claims_audit_covers_every_quantitative_claim(reproduced):
+    _, res = reproduced
+    claims = res["claims"]
+    text = " ".join(c["claim"] for c in claims)
+    for needle in ("50%", "80%", "2%", "60%", "yaw", "51.6%", "predefined", "smooth"):
+        assert needle in text
+    assert {c["verdict"].split(" ")[0] for c in claims} <= {"holds", "does", "not"}
+    assert all(c["measured"] and c["reason"] for c in claims)
