@@ -1,0 +1,174 @@
+"""What ``fxtquad plot`` and ``fxtquad compare`` do, usable from Python with the same result.
+
+Both only read run directories written by ``fxtquad run`` (see :mod:`.rundir`); nothing
+is simulated again. Inputs are read and checked before any output is written, so a bad
+run directory leaves the output directory untouched.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import InputError
+from . import figures as F
+from .html import slug
+from .rundir import RunData, load_run, load_runs
+
+_DEG = 180.0 / math.pi
+
+#: Columns of the comparison table: header, metrics key, scale (to the unit in the header).
+COMPARE_COLUMNS = (
+    ("x RMS [m]", "x_rms", 1.0), ("y RMS [m]", "y_rms", 1.0), ("z RMS [m]", "z_rms", 1.0),
+    ("yaw RMS [deg]", "yaw_rms", _DEG),
+    ("x max [m]", "x_max", 1.0), ("y max [m]", "y_max", 1.0), ("z max [m]", "z_max", 1.0),
+    ("settling (pos.) [s]", "settling_time_position", 1.0), ("max tilt [deg]", "max_tilt", _DEG),
+    ("F min [N]", "motor_force_min", 1.0), ("F max [N]", "motor_force_max", 1.0),
+    ("outside F band [%]", "infeasible_share", 100.0),
+)
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} exists and is not a directory")
+
+
+def plot_run(run_dir: str | Path, out_dir: str | Path | None = None) -> dict[str, Path]:
+    """Draw the standard figures of one run directory.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        A directory written by ``fxtquad run``.
+    out_dir : str or Path, optional
+        Where to write; default ``run_dir/figures``.
+
+    Returns
+    -------
+    dict of str to Path
+        Stem -> PNG path: ``<scenario>_3d_<c>``, ``<scenario>_errors_<c>``,
+        ``<scenario>_tracking_<c>``, ``motor_forces_<c>`` (SVG beside each PNG).
+
+    Raises
+    ------
+    InputError
+        Missing or malformed run directory, or ``out_dir`` is a file.
+    """
+    run = load_run(run_dir)
+    out = Path(out_dir) if out_dir is not None else Path(run_dir) / "figures"
+    _check_out(out)
+    c, sc = slug(run.label), slug(run.scenario or "run")
+    figs = {f"{sc}_3d_{c}": F.fig_spiral_3d(run), f"{sc}_errors_{c}": F.fig_spiral_errors(run),
+            f"{sc}_tracking_{c}": F.fig_spiral_tracking(run), f"motor_forces_{c}": F.fig_motor_forces(run)}
+    return {stem: F.save(fig, out, stem) for stem, fig in figs.items()}
+
+
+def metrics_table(runs) -> tuple[list[str], list[list[str]]]:
+    """Headers and text rows of the comparison table (one row per run; angles in deg).
+
+    Parameters
+    ----------
+    runs : sequence of RunData or SimulationResult
+
+    Returns
+    -------
+    headers : list of str
+    rows : list of list of str
+    """
+    from .html import fmt
+
+    headers = ["run", "controller", "scenario", "status"] + [h for h, _, _ in COMPARE_COLUMNS]
+    rows = []
+    for r in runs:
+        m = r.metrics
+        scenario = r.scenario if isinstance(r.scenario, str) else getattr(getattr(r.scenario, "scenario", None),
+                                                                          "name", "")
+        rows.append([F.run_label(r), r.controller, scenario, F.run_status(r)]
+                    + [fmt(m.get(key), scale=scale) for _, key, scale in COMPARE_COLUMNS])
+    return headers, rows
+
+
+def markdown_table(headers, rows) -> str:
+    """A GitHub-flavoured Markdown table."""
+    def cell(v):
+        return str(v).replace("|", "\\|")
+
+    lines = ["| " + " | ".join(cell(h) for h in headers) + " |",
+             "|" + "|".join("---" if i < 4 else "---:" for i in range(len(headers))) + "|"]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def rich_table(headers, rows, title: str = "Run comparison"):
+    """The comparison table as a :class:`rich.table.Table`, transposed for a console:
+    one row per metric, one column per run."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=escape(title))
+    table.add_column(escape(headers[0]), justify="left", no_wrap=True)
+    for row in rows:
+        table.add_column(escape(str(row[0])), justify="right")
+    for i, h in enumerate(headers[1:], start=1):  # units in [...] are text, not rich markup
+        table.add_row(escape(h), *[escape(str(row[i])) for row in rows])
+    return table
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """What :func:`compare_runs` wrote.
+
+    Attributes
+    ----------
+    runs : list of RunData
+    headers, rows : list
+        The metrics table (text cells).
+    figures : dict of str to Path
+        ``errors_all`` and ``paths_3d`` PNG paths.
+    markdown : Path
+        ``compare.md``.
+    """
+
+    runs: list
+    headers: list
+    rows: list
+    figures: dict
+    markdown: Path
+
+
+def compare_runs(run_dirs, out_dir: str | Path) -> Comparison:
+    """Overlay several run directories: errors, 3D paths, and a metrics table.
+
+    Parameters
+    ----------
+    run_dirs : sequence of str or Path
+        At least two directories written by ``fxtquad run``.
+    out_dir : str or Path
+        Receives ``errors_all.{png,svg}``, ``paths_3d.{png,svg}`` and ``compare.md``.
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    InputError
+        Fewer than two runs, a missing or malformed run directory, or ``out_dir`` is a file.
+    """
+    run_dirs = list(run_dirs)
+    if len(run_dirs) < 2:
+        raise InputError(f"compare: give at least two run directories (got {len(run_dirs)})")
+    out = Path(out_dir)
+    _check_out(out)
+    runs: list[RunData] = load_runs(run_dirs)
+    headers, rows = metrics_table(runs)
+    figs = {"errors_all": F.save(F.fig_errors_all(runs), out, "errors_all"),
+            "paths_3d": F.save(F.fig_paths_3d(runs), out, "paths_3d")}
+    lines = ["# Run comparison", "", "Errors e = reference - actual (SI units; angles in degrees).", "",
+             markdown_table(headers, rows), "", "## Runs", ""]
+    lines += [f"- **{r.label}**: `{r.path}`: {r.status}: {r.message}" for r in runs]
+    lines += ["", "## Figures", ""] + [f"![{stem}]({p.name})" for stem, p in figs.items()] + [""]
+    md = out / "compare.md"
+    md.write_text("\n".join(lines), encoding="utf-8")
+    return Comparison(runs=runs, headers=headers, rows=rows, figures=figs, markdown=md)
