@@ -3,13 +3,69 @@
 All kernels are compiled ahead of first use with explicit signatures so that the
 simulation loop, which receives them as first-class functions, is cached on disk
 (``cache=True``) once for every plant/controller/reference combination.
+
+Two details matter for speed and for a correct cache:
+
+* Kernels are compiled without numba's reference-counting runtime (NRT) when they
+  can be: with it, every call atomically increments and decrements the count of
+  each array argument, about a quarter of a simulation step. A kernel that needs the
+  runtime (it allocates an array) is compiled with it instead, transparently.
+* numba checks a cached function against its own source file only, yet a kernel
+  bakes in what it inlines or reads from other modules (helpers such as
+  :func:`sincos`, index constants, the options here). The cache used here is
+  therefore also made stale by any change to the package's sources.
 """
 
+import hashlib
+from pathlib import Path
+
 from numba import njit, types
+from numba.core.caching import FunctionCache
+from numba.core.errors import NumbaError
 
 #: Compilation options for every kernel: cached on disk; IEEE division semantics
 #: (x/0 gives inf or nan, which the engine turns into a status, instead of raising).
 OPTIONS = {"cache": True, "error_model": "numpy"}
+
+
+def _package_digest() -> str:
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+_DIGEST = _package_digest()
+
+
+class _PackageCache(FunctionCache):
+    """numba's on-disk cache, stale as soon as any source file of the package changes."""
+
+    def __init__(self, py_func):
+        super().__init__(py_func)
+        self._cache_file._source_stamp = (self._cache_file._source_stamp, _DIGEST)
+
+
+def compile_cached(fn, sig, **options):
+    """``njit(sig, cache=True, **options)(fn)``, with the package-aware cache (see module doc)."""
+    options.pop("cache", None)
+    disp = njit(cache=True, **options)(fn)
+    try:
+        disp._cache = _PackageCache(disp.py_func)
+    except Exception:  # pragma: no cover - numba internals moved: plain numba caching
+        pass
+    disp.compile(sig)
+    disp.disable_compile()
+    return disp
+
+
+def _jit_kernel(fn, sig):
+    try:
+        return compile_cached(fn, sig, _nrt=False, **OPTIONS)
+    except NumbaError:  # needs the runtime (e.g. allocates an array): slower calls, still correct
+        return compile_cached(fn, sig, **OPTIONS)
+
 
 f8 = types.float64
 vec = types.float64[::1]
@@ -28,17 +84,17 @@ REFERENCE_FN = types.FunctionType(REFERENCE_SIG)
 
 def jit_plant(fn):
     """Compile a plant right-hand side with the plant signature."""
-    return njit(PLANT_SIG, **OPTIONS)(fn)
+    return _jit_kernel(fn, PLANT_SIG)
 
 
 def jit_controller(fn):
     """Compile a controller kernel with the controller signature."""
-    return njit(CONTROLLER_SIG, **OPTIONS)(fn)
+    return _jit_kernel(fn, CONTROLLER_SIG)
 
 
 def jit_reference(fn):
     """Compile a reference kernel with the reference signature."""
-    return njit(REFERENCE_SIG, **OPTIONS)(fn)
+    return _jit_kernel(fn, REFERENCE_SIG)
 
 
 def jit_helper(fn):
@@ -65,16 +121,22 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 @njit(inline="always", **OPTIONS)
 def sincos(x):
     """``(sin(x), cos(x))`` in one pass, within 1 ulp of libm for |x| < 1e5 rad."""
-    if not (abs(x) < 1e5):
+    if abs(x) < 0.78:
+        # below pi/4 the reduction gives n = 0 and r = x exactly: skipping it changes
+        # no bit and shortens the dependency chain (attitude angles are mostly here)
+        r = x
+        q = 0
+    elif abs(x) < 1e5:
+        n = _math.floor(x * _INV_PIO2 + 0.5)
+        r = (x - n * _PIO2_1) - n * _PIO2_1T
+        q = int(n) & 3
+    else:
         return _math.sin(x), _math.cos(x)
-    n = _math.floor(x * _INV_PIO2 + 0.5)
-    r = (x - n * _PIO2_1) - n * _PIO2_1T
     z = r * r
     s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
     hz = 0.5 * z
     w = 1.0 - hz
     c = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
-    q = int(n) & 3
     if q == 0:
         return s, c
     if q == 1:

@@ -4,7 +4,8 @@ One loop serves every plant, controller and reference: they enter as compiled
 first-class functions (signatures in :mod:`fxtquad._jit`), so the loop is compiled
 and cached on disk once. The very same loop body runs uncompiled
 (``run_loop.py_func``) when any block is plain Python; that is the slow path, and it
-gives the same numbers for the same law.
+gives the same numbers for the same law. :func:`run` is the entry point for both: it
+allocates the log arrays (one buffer, see :func:`allocate_log`) and calls either.
 
 Step k (t_k = k dt)::
 
@@ -24,11 +25,12 @@ models slot in as plant or controller wrappers without touching controller code.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit, types
+from numba import types
 
-from .._jit import CONTROLLER_FN, OPTIONS, PLANT_FN, REFERENCE_FN
+from .._jit import CONTROLLER_FN, OPTIONS, PLANT_FN, REFERENCE_FN, compile_cached
 from ..plant.quadrotor import motor_forces
 
 STATUS_COMPLETED = 0
@@ -40,26 +42,34 @@ N_BOUNDS = 5
 
 _vec = types.float64[::1]
 _mat = types.float64[:, ::1]
-_LOOP_SIG = types.Tuple((types.int64, types.int64, types.int64, types.int64, _vec,
-                         _mat, _mat, _mat, _mat, _mat, _mat, _vec))(
+_LOOP_SIG = types.Tuple((types.int64, types.int64, types.int64, types.float64, types.int64))(
     PLANT_FN, CONTROLLER_FN, REFERENCE_FN, _vec, _vec, _vec, _vec, _vec,
-    types.float64, types.int64, types.int64, _vec, types.int64)
+    types.float64, types.int64, types.int64, _vec, _vec, _mat, _mat, _mat, _mat, _mat, _mat)
 
 # state index -> bound slot (paper order: phi dphi theta dtheta psi dpsi z dz x dx y dy)
 _BOUND_SLOT = np.array([2, 3, 2, 3, 2, 3, 0, 1, 0, 1, 0, 1], dtype=np.int64)
 
+#: Largest plant state the loop accepts.
+MAX_STATE_SIZE = 1024
+# The RK4 stage sums read k1..k3 right after the plant wrote them with scalar stores.
+# Left alone, LLVM vectorises those loops, and its 32-byte loads cannot be forwarded
+# from the pending 8-byte stores: a stall of ~8% of a step. Indexing through this
+# constant keeps the loops element by element (same arithmetic, same bits).
+_ORDER = np.arange(MAX_STATE_SIZE, dtype=np.int64)
 
-def _loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds, ref_size):
+
+def _loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds, T, X, R, U, F, A, XC):
+    """Fly the steps, logging into the given arrays (rows of ``n_steps // log_every + 2``).
+
+    Returns ``(status, k, fail_index, fail_value, rows)``: steps flown, the state
+    index and value that failed the divergence check (-1 and nan if none), and the
+    number of logged rows.
+    """
     nx = x0.shape[0]
     nc = xc0.shape[0]
-    n_log = n_steps // log_every + 2
-    T = np.empty(n_log)
-    X = np.empty((n_log, nx))
-    R = np.empty((n_log, ref_size))
-    U = np.empty((n_log, 4))
-    F = np.empty((n_log, 4))
-    A = np.empty((n_log, 2))
-    XC = np.empty((n_log, nc))
+    ref_size = R.shape[1]
+    if nx > MAX_STATE_SIZE:
+        raise ValueError("plant state larger than engine.MAX_STATE_SIZE")
     x = x0.copy()
     xc = xc0.copy()
     r = np.zeros(ref_size)
@@ -72,13 +82,19 @@ def _loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds,
     k3 = np.empty(nx)
     k4 = np.empty(nx)
     xs = np.empty(nx)
-    fail = np.full(1, np.nan)
+    x_bound = np.empty(nx)
+    for i in range(nx):
+        x_bound[i] = bounds[_BOUND_SLOT[i]]
+    xc_bound = bounds[4]
     larm = pp[4]
     status = 0
     fail_index = -1
+    fail_value = math.nan
     row = 0
     k = 0
+    next_log = 0  # the next multiple of log_every (no integer division per step)
     half = 0.5 * dt
+    sixth = dt / 6.0
     while True:
         t = k * dt
         ref(t, pr, r)
@@ -88,7 +104,9 @@ def _loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds,
             if not math.isfinite(u[i]):
                 finite_u = False
         motor_forces(u, larm, f)
-        if k % log_every == 0 or k == n_steps or not finite_u:
+        if k == next_log or k == n_steps or not finite_u:
+            if k == next_log:
+                next_log += log_every
             T[row] = t
             for i in range(nx):
                 X[row, i] = x[i]
@@ -109,39 +127,86 @@ def _loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds,
             break
         # RK4 with u held over the step
         plant(t, x, u, pp, k1)
-        for i in range(nx):
+        for j in range(nx):
+            i = _ORDER[j]  # element by element on purpose (see _ORDER)
             xs[i] = x[i] + half * k1[i]
         plant(t + half, xs, u, pp, k2)
-        for i in range(nx):
+        for j in range(nx):
+            i = _ORDER[j]
             xs[i] = x[i] + half * k2[i]
         plant(t + half, xs, u, pp, k3)
-        for i in range(nx):
+        for j in range(nx):
+            i = _ORDER[j]
             xs[i] = x[i] + dt * k3[i]
         plant(t + dt, xs, u, pp, k4)
-        for i in range(nx):
-            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        for i in range(nc):
-            xc[i] += dt * dxc[i]
         k += 1
-        # divergence check: plant state first, then controller state
+        # update, with the divergence check fused in: plant state first (the rest of x
+        # is never used once a state failed), then controller state
         for i in range(nx):
-            v = x[i]
-            if not math.isfinite(v) or abs(v) > bounds[_BOUND_SLOT[i]]:
+            v = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            x[i] = v
+            if not math.isfinite(v) or abs(v) > x_bound[i]:
                 status = 1
                 fail_index = i
-                fail[0] = v
+                fail_value = v
                 break
-        if status == 0:
-            for i in range(nc):
-                v = xc[i]
-                if not math.isfinite(v) or abs(v) > bounds[4]:
-                    status = 1
-                    fail_index = nx + i
-                    fail[0] = v
-                    break
+        for i in range(nc):
+            v = xc[i] + dt * dxc[i]
+            xc[i] = v
+            if status == 0 and (not math.isfinite(v) or abs(v) > xc_bound):
+                status = 1
+                fail_index = nx + i
+                fail_value = v
         if status != 0:
             break
-    return status, k, fail_index, row, T, X, R, U, F, A, XC, fail
+    return status, k, fail_index, fail_value, row
 
 
-run_loop = njit(_LOOP_SIG, **OPTIONS)(_loop)
+run_loop = compile_cached(_loop, _LOOP_SIG, **OPTIONS)
+
+
+class LoopOutput(NamedTuple):
+    """What :func:`run` returns; the arrays hold the logged rows only."""
+
+    status: int
+    steps: int
+    fail_index: int
+    fail_value: float
+    T: np.ndarray
+    X: np.ndarray
+    R: np.ndarray
+    U: np.ndarray
+    F: np.ndarray
+    A: np.ndarray
+    XC: np.ndarray
+
+
+def allocate_log(n_steps: int, log_every: int, nx: int, ref_size: int, nc: int):
+    """Log arrays ``T, X, R, U, F, A, XC`` for a run, carved from one buffer.
+
+    One large allocation lets the OS back it with huge pages (numpy asks for them),
+    which halves the cost of first touching tens of megabytes of log.
+    """
+    n_log = n_steps // log_every + 2
+    widths = (nx, ref_size, 4, 4, 2, nc)
+    buf = np.empty(n_log * (1 + sum(widths)))
+    out = [buf[:n_log]]
+    start = n_log
+    for w in widths:
+        out.append(buf[start:start + n_log * w].reshape(n_log, w))
+        start += n_log * w
+    return out
+
+
+def run(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds, ref_size,
+        compiled: bool = True) -> LoopOutput:
+    """Allocate the log and fly: :data:`run_loop` (compiled kernels) or :func:`_loop` (Python).
+
+    ``compiled=False`` runs the very same loop body uncompiled, for blocks that are
+    plain Python callables with the kernel signatures.
+    """
+    logs = allocate_log(n_steps, log_every, x0.shape[0], ref_size, xc0.shape[0])
+    loop = run_loop if compiled else _loop
+    status, k, fail_index, fail_value, rows = loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps,
+                                                   log_every, bounds, *logs)
+    return LoopOutput(int(status), int(k), int(fail_index), float(fail_value), *(a[:rows] for a in logs))

@@ -65,15 +65,15 @@ def simulate(scenario: str | Scenario, controller: str | Controller = "pid", *,
     bounds = sc.limits.vector()
     use_python = python if python is not None else not ctrl.compiled
     if not use_python and isinstance(ctrl, KernelController):
-        out = engine.run_loop(quadrotor_rhs, ctrl.kernel, ref.kernel, pp, ctrl.params(model),
-                              ref.params, x0, xc0, dt, n, sc.output.log_every, bounds, REF_SIZE)
+        out = engine.run(quadrotor_rhs, ctrl.kernel, ref.kernel, pp, ctrl.params(model),
+                         ref.params, x0, xc0, dt, n, sc.output.log_every, bounds, REF_SIZE)
     else:
         out = _run_python(ctrl, model, ref, pp, x0, xc0, dt, n, sc.output.log_every, bounds)
-    status_code, k, fail_index, rows, T, X, R, U, F, A, XC, fail = out
-    status, message, fail_time = _describe(status_code, k, dt, fail_index, fail[0], ctrl, U[rows - 1])
+    status, message, fail_time = _describe(out.status, out.steps, dt, out.fail_index, out.fail_value,
+                                           ctrl, out.U[-1])
     return SimulationResult(
-        t=T[:rows], states=X[:rows], references=R[:rows], inputs=U[:rows],
-        motor_forces=F[:rows], desired_attitude=A[:rows], controller_states=XC[:rows], status=status, message=message, dt=dt,
+        t=out.T, states=out.X, references=out.R, inputs=out.U, motor_forces=out.F,
+        desired_attitude=out.A, controller_states=out.XC, status=status, message=message, dt=dt,
         controller=ctrl.name, scenario=sc, vehicle=vehicle,
         controller_state_names=tuple(ctrl.state_names), fail_time=fail_time)
 
@@ -87,8 +87,8 @@ def _run_python(ctrl, model, ref, pp, x0, xc0, dt, n, log_every, bounds):
         dxc[:] = dd
         aux[:] = aa
 
-    return engine._loop(quadrotor_rhs.py_func, ctrl_fn, ref.kernel.py_func, pp, np.zeros(0),
-                        ref.params, x0, xc0, dt, n, log_every, bounds, REF_SIZE)
+    return engine.run(quadrotor_rhs.py_func, ctrl_fn, ref.kernel.py_func, pp, np.zeros(0),
+                      ref.params, x0, xc0, dt, n, log_every, bounds, REF_SIZE, compiled=False)
 
 
 def _describe(code, k, dt, idx, value, ctrl, u_last):
