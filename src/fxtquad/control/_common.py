@@ -39,6 +39,24 @@ def wrap(a):
 
 
 @jit_helper
+def limit_demand(fx, fy, fz, fz_min, tilt_max):
+    """Bound a desired thrust vector: ``fz >= fz_min`` and a tilt atan(|(fx, fy)|/fz) <= tilt_max.
+
+    Units are the caller's (specific force [m/s^2] or force [N]); the horizontal part
+    is scaled down, keeping its direction.
+    """
+    if fz < fz_min:
+        fz = fz_min
+    h = math.sqrt(fx * fx + fy * fy)
+    h_max = fz * math.tan(tilt_max)
+    if h > h_max:
+        k = h_max / h
+        fx *= k
+        fy *= k
+    return fx, fy, fz
+
+
+@jit_helper
 def thrust_and_attitude(ax, ay, az, psi, phi, theta, m, g, tilt_max, fz_min):
     """Inverse solution: thrust and desired attitude for a desired acceleration.
 
@@ -66,18 +84,10 @@ def thrust_and_attitude(ax, ay, az, psi, phi, theta, m, g, tilt_max, fz_min):
         Desired roll and pitch [rad], exact inverse of the corrected eq. 6
         (non-singular for every yaw, unlike the printed eq. 78).
     """
-    fz = g + az
-    if fz < fz_min:
-        fz = fz_min
+    ax, ay, fz = limit_demand(ax, ay, g + az, fz_min, tilt_max)
     s, c = sincos(psi)
     h_fwd = ax * c + ay * s
     h_lat = ax * s - ay * c
-    h = math.sqrt(ax * ax + ay * ay)
-    h_max = fz * math.tan(tilt_max)
-    if h > h_max:
-        k = h_max / h
-        h_fwd *= k
-        h_lat *= k
     theta_d = math.atan2(h_fwd, fz)
     phi_d = math.atan2(h_lat, math.sqrt(h_fwd * h_fwd + fz * fz))
     cc = sincos(phi)[1] * sincos(theta)[1]

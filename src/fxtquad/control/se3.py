@@ -56,7 +56,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import jit_controller, jit_helper, sincos
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
-from ._common import M_G, M_JX, M_JY, M_JZ, M_K, M_M, MODEL_SIZE, model_vector
+from ._common import M_G, M_JX, M_JY, M_JZ, M_K, M_M, MODEL_SIZE, limit_demand, model_vector
 from .base import KernelController
 
 #: |F| [N] and |y_c x b3d| below which the degenerate branches are taken.
@@ -125,15 +125,7 @@ def desired_force(ex0, ex1, ex2, ev0, ev1, ev2, a0, a1, a2, m, g, kx, kv, tilt_m
     f0 = -kx * ex0 - kv * ev0 + m * a0
     f1 = -kx * ex1 - kv * ev1 + m * a1
     f2 = -kx * ex2 - kv * ev2 + m * (a2 + g)
-    if f2 < m * fz_min:
-        f2 = m * fz_min
-    h = math.sqrt(f0 * f0 + f1 * f1)
-    h_max = f2 * math.tan(tilt_max)
-    if h > h_max:
-        s = h_max / h
-        f0 *= s
-        f1 *= s
-    return f0, f1, f2
+    return limit_demand(f0, f1, f2, m * fz_min, tilt_max)
 
 
 @jit_helper
