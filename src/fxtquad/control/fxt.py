@@ -140,6 +140,7 @@ def fxt_channel(e, de, acc_ref, xi, k1, k2, ki1, ki2, eps, integral, band, cross
 
 @jit_controller
 def fxt_kernel(t, x, xc, r, g, u, dxc, aux):
+    """fxt-ibs / fxt-bs law (module docstring); state: 6 integrals if integral, then the 4 filter states."""
     integral = g[G_INT] > 0.5
     o = 6 if integral else 0  # offset of the command-filter states
     epsp = g[G_EPSP]

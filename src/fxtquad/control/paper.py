@@ -95,11 +95,13 @@ def second_stage(e1, literal, eps):
 
 @jit_helper
 def clip1(v):
+    """v clipped to [-1, 1] (the arcsin arguments of eq. 78, erratum E13)."""
     return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
 
 
 @jit_controller
 def paper_kernel(t, x, xc, r, g, u, dxc, aux):
+    """Eqs. 10-78, literal or intended (module docstring); channel order roll, pitch, yaw, z, x, y."""
     literal = g[G_LIT] > 0.5
     use_int = g[G_INT] > 0.5
     k = g[G_K]

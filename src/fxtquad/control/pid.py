@@ -60,6 +60,7 @@ _G0 = MODEL_SIZE
 
 @jit_controller
 def pid_kernel(t, x, xc, r, g, u, dxc, aux):
+    """Cascaded PID (module docstring); state: integrals of the x, y, z, roll, pitch, yaw errors."""
     m = g[M_M]
     imp = g[G_IMAXP]
     ima = g[G_IMAXA]

@@ -221,6 +221,7 @@ def attitude_error(R, Rd):
 
 @jit_controller
 def se3_kernel(t, x, xc, r, g, u, dxc, aux):
+    """Geometric SE(3) tracking law of Lee, Leok and McClamroch (module docstring)."""
     m = g[M_M]
     jx = g[M_JX]
     jy = g[M_JY]

@@ -126,6 +126,7 @@ def smc_accel(e, de, dd_ref, lam, k, eta, phi_b):
 
 @jit_controller
 def smc_kernel(t, x, xc, r, g, u, dxc, aux):
+    """Sliding-mode law with a boundary layer (module docstring)."""
     m = g[M_M]
     # position loop -------------------------------------------------------
     ax = smc_accel(r[0] - x[X], r[3] - x[DX], r[6], g[G_LXY], g[G_KXY], g[G_EXY], g[G_PXY])

@@ -35,6 +35,7 @@ def _paper_row(name):
 
 
 def table2_md(t2) -> str:
+    """Table 2: our whole-run RMS beside the paper's column, then every statistic."""
     rows = []
     for r in t2["rows"]:
         m, p = r["metrics"], _paper_row(r["controller"])
@@ -76,6 +77,7 @@ def table2_md(t2) -> str:
 
 
 def fig13_md(f13) -> str:
+    """Fig. 13: settling times of the x step beside the paper's 7.4 s and 3.4 s."""
     rows = [[r["controller"], r["status"], _f(r["settling_time"], "{:.3g}"), _f(r["paper_settling_time"]),
              _f(r["overshoot"], "{:.3g}")] for r in f13["rows"]]
     return _table(["controller", "status", f"settling time to {f13['tolerance']} m [s]", "paper [s]",
@@ -83,6 +85,7 @@ def fig13_md(f13) -> str:
 
 
 def table3_md(t3) -> str:
+    """Table 3: per-step compute times beside the paper's."""
     rows = [[r["controller"], _f(r["compiled_us"], "{:.3g}"), _f(r["python_us"], "{:.3g}"),
              _f(r["compiled_us"] / 1e3 and 1e3 * t3["paper"]["with_integral_ms"] / r["compiled_us"], "{:.0f}")]
             for r in t3["rows"]]
@@ -95,6 +98,7 @@ def table3_md(t3) -> str:
 
 
 def fixed_time_md(ft) -> str:
+    """Worst settling time per initial error and controller, with each T_max."""
     names = sorted({r["controller"] for r in ft["rows"]}, key=lambda n: [r["controller"] for r in ft["rows"]].index(n))
     e0s = sorted({r["e0"] for r in ft["rows"]})
     rows = []
@@ -110,6 +114,7 @@ def fixed_time_md(ft) -> str:
 
 
 def claims_md(claims) -> str:
+    """The claims audit as a table."""
     return _table(["claim", "measured", "verdict", "reason"],
                   [[c["claim"], c["measured"], f"**{c['verdict']}**", c["reason"]] for c in claims])
 

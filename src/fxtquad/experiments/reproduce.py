@@ -28,7 +28,7 @@ import numpy as np
 from .. import __version__
 from ..jsonsafe import json_safe
 from ..control import REGISTRY, make_controller
-from ..control.fxt import FxtIBS, settling_bound
+from ..control.fxt import settling_bound
 from ..control.paper import PaperIntended, PaperLiteral
 from ..metrics import settling_time, tracking_errors
 from ..scenario import load_scenario
@@ -71,6 +71,7 @@ def _deg(v):
 
 # --------------------------------------------------------------------- Table 2
 def run_table2(progress) -> tuple[dict, list]:
+    """Table 2: the 100-s spiral with every registered controller."""
     names = available(CONTROLLERS)
     rows, runs = [], []
     with progress.task("Table 2: spiral, 100 s", len(names)) as step:
@@ -108,6 +109,7 @@ def _fig13_controllers():
 
 
 def run_fig13(progress) -> tuple[dict, list]:
+    """Fig. 13: the 1 m x step, with and without integral terms (ours and the paper's law)."""
     rows, runs = [], []
     ctrls = _fig13_controllers()
     with progress.task("Fig. 13: 1 m x step", len(ctrls)) as step:
@@ -126,6 +128,7 @@ def run_fig13(progress) -> tuple[dict, list]:
 
 # --------------------------------------------------------------------- Table 3
 def run_table3(spiral_runs, progress) -> dict:
+    """Table 3: per-step compute time of every controller, compiled and pure Python [us]."""
     rows = []
     by_name = {r.controller: r for r in spiral_runs}
     # the paper's "without integral" law flies the intended law's states (same layout minus integrals)
@@ -150,6 +153,7 @@ def run_table3(spiral_runs, progress) -> dict:
 
 # --------------------------------------------------------------------- fixed time
 def run_fixed_time(progress) -> dict:
+    """Settling time to FIXED_TIME_TOL from every initial error and direction, with each T_max."""
     names = available(FIXED_TIME_CONTROLLERS)
     bounds = {n: settling_bound(make_controller(n).gains)["position"] for n in names if n.startswith("fxt")}
     duration = math.ceil(max(bounds.values(), default=50.0) + 10.0)
@@ -303,18 +307,13 @@ def reproduce(out_dir: str | Path, progress=None, figures: bool = True) -> Path:
     rep = run_all(progress)
     out.mkdir(parents=True, exist_ok=True)
     figs = {}
-    html = None
     if figures:
-        try:
-            from ..reporting import write_figures, write_html_report
-        except ImportError:  # reporting not installed in this build
-            write_figures = None
-        if write_figures is not None:
-            t0 = time.perf_counter()
-            figs = write_figures(out, rep.results, rep.spiral_runs, rep.step_runs)
-            html = write_html_report(out, rep.results, figs, rep.spiral_runs)
-            rep.results["figure_seconds"] = time.perf_counter() - t0
+        from ..reporting import write_figures, write_html_report
+
+        t0 = time.perf_counter()
+        figs = write_figures(out, rep.results, rep.spiral_runs, rep.step_runs)
+        write_html_report(out, rep.results, figs, rep.spiral_runs)
+        rep.results["figure_seconds"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(json_safe(rep.results), indent=1, allow_nan=False) + "\n")
     md = write_markdown(out / "report.md", rep.results, figs)
-    del html
     return md

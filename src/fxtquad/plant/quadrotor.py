@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import jit_helper, jit_plant, sincos
-from .vehicle import P_ARM, P_G, P_JX, P_JY, P_JZ, P_L, P_M
+from .vehicle import P_ARM, P_G, P_JX, P_JY, P_JZ, P_M
 
 PHI, DPHI, THETA, DTHETA, PSI, DPSI, Z, DZ, X, DX, Y, DY = range(12)
 STATE_SIZE = 12

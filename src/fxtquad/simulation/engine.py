@@ -32,6 +32,7 @@ from numba import types
 
 from .._jit import CONTROLLER_FN, OPTIONS, PLANT_FN, REFERENCE_FN, compile_cached
 from ..plant.quadrotor import motor_forces
+from ..plant.vehicle import P_L
 
 STATUS_COMPLETED = 0
 STATUS_DIVERGED = 1
@@ -86,7 +87,7 @@ def _loop(plant, ctrl, ref, pp, pc, pr, x0, xc0, dt, n_steps, log_every, bounds,
     for i in range(nx):
         x_bound[i] = bounds[_BOUND_SLOT[i]]
     xc_bound = bounds[4]
-    larm = pp[4]
+    larm = pp[P_L]  # eq. 5's arm for the motor-force inversion
     status = 0
     fail_index = -1
     fail_value = math.nan
