@@ -41,7 +41,8 @@ def table2_md(t2) -> str:
         m, p = r["metrics"], _paper_row(r["controller"])
         deg = 180 / math.pi
         if r["status"] != "completed":
-            rows.append([r["controller"], f"{r['status']} at t = {r['metrics']['duration']:.3g} s",
+            when = r.get("fail_time")
+            rows.append([r["controller"], f"{r['status']} at t = {_f(when, '{:.3g}')} s",
                          "—", _f(p["x"]) if p else "", "—", _f(p["y"]) if p else "", "—",
                          _f(p["z"]) if p else "", "—", _f(p["yaw"]) if p else ""])
             continue

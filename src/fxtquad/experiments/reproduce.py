@@ -77,7 +77,8 @@ def run_table2(progress) -> tuple[dict, list]:
     with progress.task("Table 2: spiral, 100 s", len(names)) as step:
         for name in names:
             r = simulate("spiral", name)
-            rows.append({"controller": name, "status": r.status.value, "message": r.message, "metrics": r.metrics})
+            rows.append({"controller": name, "status": r.status.value, "message": r.message,
+                         "fail_time": r.fail_time, "metrics": r.metrics})
             runs.append(r)
             step()
     return {"scenario": "spiral", "paper": paper.TABLE2, "rows": rows,
