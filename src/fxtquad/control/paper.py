@@ -94,6 +94,18 @@ def second_stage(e1, literal, eps):
 
 
 @jit_helper
+def channel(e, integ, yd_dot, y_dot, alpha_f, k, literal, use_int, eps, tau):
+    """One printed channel: virtual-control error, filtered alpha' and the second-stage term.
+
+    Returns ``(e_2, alpha', T(e_2))`` with ``e_2 = alpha - y'`` (eqs. 16, 31, 44, 57, 70) and
+    ``T`` the bracket of eqs. 22, 35, 48, 61, 74 without alpha' (see :func:`second_stage`).
+    """
+    alpha = first_stage(e, integ, yd_dot, k, literal, use_int, eps)
+    e2 = alpha - y_dot
+    return e2, (alpha - alpha_f) / tau, second_stage(e2, literal, eps)
+
+
+@jit_helper
 def clip1(v):
     """v clipped to [-1, 1] (the arcsin arguments of eq. 78, erratum E13)."""
     return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
@@ -118,29 +130,19 @@ def paper_kernel(t, x, xc, r, g, u, dxc, aux):
     b1 = kk / jx
     b2 = kk / jy
     b3 = kk / jz
-    oi = 0  # integrals (6) if use_int
     of = N_CH if use_int else 0  # alpha filters (6), then the phi_d, theta_d filters (2)
     # ---- altitude (eqs. 51-61) ------------------------------------------
     ez = r[2] - x[Z]
-    iz = xc[oi + 3] if use_int else 0.0
-    al4 = first_stage(ez, iz, r[5], k, literal, use_int, eps)
-    ez2 = al4 - x[DZ]
-    dal4 = (al4 - xc[of + 3]) / tau
+    _, dal4, t4 = channel(ez, xc[3] if use_int else 0.0, r[5], x[DZ], xc[of + 3], k, literal, use_int, eps, tau)
     cc = math.cos(x[PHI]) * math.cos(x[THETA])
-    u1 = (dal4 + g[M_G] + second_stage(ez2, literal, eps)) * m / cc  # cc > 0 below 90 deg of tilt
+    u1 = (dal4 + g[M_G] + t4) * m / cc  # cc > 0 below 90 deg of tilt
     # ---- horizontal (eqs. 64-77) ----------------------------------------
     ex = r[0] - x[X]
-    ix = xc[oi + 4] if use_int else 0.0
-    al5 = first_stage(ex, ix, r[3], k, literal, use_int, eps)
-    ex2 = al5 - x[DX]
-    dal5 = (al5 - xc[of + 4]) / tau
-    ux = (dal5 + second_stage(ex2, literal, eps)) * m * inv(u1, eps)
+    _, dal5, t5 = channel(ex, xc[4] if use_int else 0.0, r[3], x[DX], xc[of + 4], k, literal, use_int, eps, tau)
+    ux = (dal5 + t5) * m * inv(u1, eps)
     ey = r[1] - x[Y]
-    iy = xc[oi + 5] if use_int else 0.0
-    al6 = first_stage(ey, iy, r[4], k, literal, use_int, eps)
-    ey2 = al6 - x[DY]
-    dal6 = (al6 - xc[of + 5]) / tau
-    uy = (dal6 + second_stage(ey2, literal, eps)) * m * inv(u1, eps)
+    _, dal6, t6 = channel(ey, xc[5] if use_int else 0.0, r[4], x[DY], xc[of + 5], k, literal, use_int, eps, tau)
+    uy = (dal6 + t6) * m * inv(u1, eps)
     # ---- inverse solution (eq. 78) --------------------------------------
     spsi, cpsi = sincos(x[PSI])  # eq. 78 uses the measured yaw x_5
     phi_d = math.asin(clip1(ux * spsi - uy * cpsi))
@@ -153,26 +155,20 @@ def paper_kernel(t, x, xc, r, g, u, dxc, aux):
     dtheta_d = (theta_d - xc[of + 7]) / tau
     # ---- attitude (eqs. 10-48) ------------------------------------------
     ephi = phi_d - x[PHI]
-    iphi = xc[oi + 0] if use_int else 0.0
-    al1 = first_stage(ephi, iphi, dphi_d, k, literal, use_int, eps)
-    e1 = al1 - x[DPHI]
-    dal1 = (al1 - xc[of + 0]) / tau
+    _, dal1, t1 = channel(ephi, xc[0] if use_int else 0.0, dphi_d, x[DPHI], xc[of + 0], k, literal, use_int,
+                           eps, tau)
     if literal:  # eq. 22 as printed: -alpha_1' + x4 x6 a1
-        u2 = (second_stage(e1, literal, eps) - dal1 + x[DTHETA] * x[DPSI] * a1) / b1
+        u2 = (t1 - dal1 + x[DTHETA] * x[DPSI] * a1) / b1
     else:  # solved from eq. 21, as eqs. 35 and 48 are
-        u2 = (second_stage(e1, literal, eps) + dal1 - x[DTHETA] * x[DPSI] * a1) / b1
+        u2 = (t1 + dal1 - x[DTHETA] * x[DPSI] * a1) / b1
     eth = theta_d - x[THETA]
-    ith = xc[oi + 1] if use_int else 0.0
-    al2 = first_stage(eth, ith, dtheta_d, k, literal, use_int, eps)
-    e2 = al2 - x[DTHETA]
-    dal2 = (al2 - xc[of + 1]) / tau
-    u3 = (second_stage(e2, literal, eps) + dal2 - x[DPHI] * x[DPSI] * a2) / b2
+    _, dal2, t2 = channel(eth, xc[1] if use_int else 0.0, dtheta_d, x[DTHETA], xc[of + 1], k, literal, use_int,
+                           eps, tau)
+    u3 = (t2 + dal2 - x[DPHI] * x[DPSI] * a2) / b2
     epsi = r[15] - x[PSI]
-    ipsi = xc[oi + 2] if use_int else 0.0
-    al3 = first_stage(epsi, ipsi, r[16], k, literal, use_int, eps)
-    e3 = al3 - x[DPSI]
-    dal3 = (al3 - xc[of + 2]) / tau
-    u4 = (second_stage(e3, literal, eps) + dal3 - x[DPHI] * x[DTHETA] * a3) / b3
+    _, dal3, t3 = channel(epsi, xc[2] if use_int else 0.0, r[16], x[DPSI], xc[of + 2], k, literal, use_int,
+                           eps, tau)
+    u4 = (t3 + dal3 - x[DPHI] * x[DTHETA] * a3) / b3
     u[0] = u1
     u[1] = u2
     u[2] = u3
@@ -180,12 +176,12 @@ def paper_kernel(t, x, xc, r, g, u, dxc, aux):
     aux[0] = phi_d
     aux[1] = theta_d
     if use_int:
-        dxc[oi + 0] = ephi
-        dxc[oi + 1] = eth
-        dxc[oi + 2] = epsi
-        dxc[oi + 3] = ez
-        dxc[oi + 4] = ex
-        dxc[oi + 5] = ey
+        dxc[0] = ephi
+        dxc[1] = eth
+        dxc[2] = epsi
+        dxc[3] = ez
+        dxc[4] = ex
+        dxc[5] = ey
     dxc[of + 0] = dal1
     dxc[of + 1] = dal2
     dxc[of + 2] = dal3
