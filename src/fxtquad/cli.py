@@ -13,7 +13,7 @@ from typing import Optional
 
 import typer
 
-from .errors import InputError
+from .errors import InputError, check_out_dir
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Quadrotor trajectory-tracking benchmark (fixed-time integral backstepping and baselines).")
@@ -33,21 +33,6 @@ def _fail(err: Exception) -> None:
     raise typer.Exit(2)
 
 
-def _check_out_dir(out: Path) -> None:
-    """Reject an output path that cannot become a writable directory (before any work is done)."""
-    import os
-
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out} exists and is not a directory")
-    parent = out if out.exists() else out.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise InputError(f"--out: {parent} is not a directory, so {out} cannot be created")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"--out: {parent} is not writable")
-
-
 @app.command()
 def run(scenario: str = typer.Option(..., "--scenario", "-s", help="Shipped scenario name or TOML file."),
         controller: str = typer.Option("pid", "--controller", "-c", help="Controller name (see `fxtquad list`)."),
@@ -59,14 +44,14 @@ def run(scenario: str = typer.Option(..., "--scenario", "-s", help="Shipped scen
     from .simulation import simulate
 
     try:
-        _check_out_dir(out)
+        check_out_dir(out)
         sc = load_scenario(scenario)
         ctrl = make_controller(controller)
         result = simulate(sc, ctrl, python=python or None)
-        result.save(out)
-    except OSError as err:
-        _fail(InputError(f"--out: cannot write {out}: {err.strerror or err}"))
-        return
+        try:
+            result.save(out)
+        except OSError as err:
+            raise InputError(f"--out: cannot write {out}: {err.strerror or err}") from None
     except InputError as err:
         _fail(err)
         return
@@ -84,6 +69,9 @@ def plot(run_dir: Path = typer.Argument(..., help="A directory written by `fxtqu
 
     try:
         written = plot_run(run_dir, out)
+    except OSError as err:
+        _fail(InputError(f"plot: {err.strerror or err}: {str(err.filename or run_dir)[:80]}"))
+        return
     except InputError as err:
         _fail(err)
         return
@@ -102,6 +90,9 @@ def compare(run_dirs: list[Path] = typer.Argument(..., help="Two or more directo
 
     try:
         cmp = compare_runs(run_dirs, out)
+    except OSError as err:
+        _fail(InputError(f"compare: {err.strerror or err}: {str(err.filename or out)[:80]}"))
+        return
     except InputError as err:
         _fail(err)
         return
@@ -131,7 +122,7 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", "-o", hel
     from .experiments.reproduce import reproduce as run_reproduce
 
     try:
-        _check_out_dir(out)
+        check_out_dir(out)
     except InputError as err:
         _fail(err)
         return

@@ -8,3 +8,26 @@ and exits with code 2.
 
 class InputError(ValueError):
     """Bad user input; ``str(err)`` is one line naming the field."""
+
+
+def check_out_dir(out, field: str = "--out") -> None:
+    """Raise :class:`InputError` unless ``out`` is, or can be created as, a writable directory.
+
+    Nothing is created: the check runs before any work so that bad input leaves the disk as it was.
+    """
+    import os
+    from pathlib import Path
+
+    out = Path(out)
+    try:
+        if out.exists() and not out.is_dir():
+            raise InputError(f"{field}: {out} exists and is not a directory")
+        parent = out if out.exists() else out.parent
+        while not parent.exists():
+            parent = parent.parent
+    except (OSError, ValueError) as err:  # name too long, NUL byte, ...
+        raise InputError(f"{field}: not a usable path ({err})") from None
+    if not parent.is_dir():
+        raise InputError(f"{field}: {parent} is not a directory, so {out} cannot be created")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{field}: {parent} is not writable")

@@ -12,19 +12,20 @@ which equals ``k1 sig(z)^1/2 + k2 sig(z)^3/2`` for |z| >> eps, is linear with sl
 (no division by an error; exponents 1/2, 3/2 make every power a square root).
 
 Channel with integral action (``fxt-ibs``), for a second-order channel
-``y'' = v`` with reference y_r and error ``e = y_r - y`` (declared state xi, xi' = e)::
+``y'' = v`` with reference y_r and error ``e = y_r - y`` (declared state xi)::
 
-    z0 = xi
-    z1 = e + Phi0(z0)                                  # e is the virtual control of xi
-    alpha = y_r' + Phi0'(z0) e + z0 + Phi1(z1)         # desired rate, with cross term z0
+    z0 = xi,                          xi' = w e     (w = 1 while |e| <= band, else 0)
+    z1 = e + Phi0(z0)                               # e is the virtual control of xi
+    alpha = y_r' + w (Phi0'(z0) e + z0) + Phi1(z1)  # desired rate, with cross term z0
     z2 = alpha - y'
-    v  = alpha' + z1 + Phi2(z2)                        # alpha' analytic (Phi'' finite)
+    v  = alpha' + z1/lambda + Phi2(z2)              # alpha' analytic (Phi'' finite)
 
-With V = (z0^2 + z1^2 + z2^2)/2 the cross terms cancel and
-``V' = -z0 Phi0(z0) - z1 Phi1(z1) - z2 Phi2(z2)``, so by Lemma 1 (eq. 3, v3 = 4)
+With V = (z0^2 + z1^2 + lambda z2^2)/2 the cross terms cancel and
+``V' = -w z0 Phi0(z0) - z1 Phi1(z1) - lambda z2 Phi2(z2)``, so by Lemma 1 (eq. 3, v3 = 4)
 every channel reaches the eps-neighbourhood of zero before T_max (docs/fxt-ibs.md
 gives the bound for the default gains, :func:`settling_bound` computes it). At
 steady state xi' = e = 0: a constant disturbance is rejected (integral action).
+lambda = 1/cross_pos for the position chains, 1 for the attitude chains.
 ``fxt-bs`` drops stage 0 (z1 = e): the paper's "without integral" case.
 
 Attitude references: desired roll and pitch come from the inverse solution; their

@@ -7,8 +7,10 @@ TABLE2 = {
     "smc": {"x": 0.067, "y": 0.082, "z": 0.051, "yaw": 0.11},
     "fxt-ibs": {"x": 0.032, "y": 0.035, "z": 0.002, "yaw": 0.0},
 }
-#: Which of our controllers stands in each paper row.
-TABLE2_ROW_FOR = {"pid": "pid", "smc": "smc", "fxt-ibs": "proposed (fxt-ibs / paper-*)"}
+#: Which paper row each of our controllers stands beside (the "proposed method" row goes with
+#: our headline law and with the paper's law itself; fxt-bs and se3 have no printed row).
+PAPER_ROW_FOR = {"pid": "pid", "smc": "smc", "fxt-ibs": "fxt-ibs", "paper-literal": "fxt-ibs",
+                 "paper-intended": "fxt-ibs"}
 
 #: Error bounds stated in the text of section 5 (m for position, deg for yaw).
 TEXT_BOUNDS = {

@@ -27,11 +27,8 @@ def _table(header, rows):
 
 
 def _paper_row(name):
-    if name in paper.TABLE2:
-        return paper.TABLE2[name]
-    if name.startswith("paper") or name.startswith("fxt"):
-        return paper.TABLE2["fxt-ibs"]
-    return None
+    row = paper.PAPER_ROW_FOR.get(name)
+    return paper.TABLE2[row] if row else None
 
 
 def table2_md(t2) -> str:

@@ -85,7 +85,8 @@ def compute_metrics(result, transient: float = TRANSIENT, tol: float = SETTLING_
 
     Keys (SI units, rad): ``{axis}_{rms|mae|max}`` whole run and
     ``{axis}_{rms|mae|max}_after`` for t >= ``transient``; ``settling_time_{axis}`` and
-    ``settling_time_position`` (norm of the x, y, z error) to ``tol``; ``max_tilt``,
+    ``settling_time_position`` (norm of the x, y, z error) to ``tol`` (``inf`` for a run that
+    did not complete); ``max_tilt``,
     ``max_tilt_after``, ``max_commanded_tilt_after``; ``thrust_min``/``thrust_max``
     [N]; ``motor_force_min``/``motor_force_max`` [N], ``motor_force_min_after``/
     ``motor_force_max_after``; ``infeasible_share`` and ``infeasible_share_after``
@@ -96,14 +97,16 @@ def compute_metrics(result, transient: float = TRANSIENT, tol: float = SETTLING_
     t = result.t
     e = tracking_errors(result)
     after = t >= transient
+    # a run that did not complete never settled: its last logged rows precede the failure
+    done = getattr(result.status, "value", result.status) == "completed"
     m: dict = {"transient": transient, "settling_tol": tol, "duration": float(t[-1] - t[0]) if len(t) else 0.0}
     for j, ax in enumerate(AXES):
         for key, val in error_stats(e[:, j]).items():
             m[f"{ax}_{key}"] = val
         for key, val in error_stats(e[after, j]).items():
             m[f"{ax}_{key}_after"] = val
-        m[f"settling_time_{ax}"] = settling_time(t, e[:, j], tol)
-    m["settling_time_position"] = settling_time(t, e[:, :3], tol)
+        m[f"settling_time_{ax}"] = settling_time(t, e[:, j], tol) if done else float("inf")
+    m["settling_time_position"] = settling_time(t, e[:, :3], tol) if done else float("inf")
     tl = tilt(result)
     ct = commanded_tilt(result)
     f = result.motor_forces

@@ -83,7 +83,11 @@ def setpoint(position=(0.0, 0.0, 0.0), yaw: float = 0.0, kind: str = "hover") ->
 
 
 def step_x(step: float = 1.0, yaw: float = 0.0) -> Reference:
-    """Fig. 13's experiment: fixed point ``step`` m along x; the vehicle starts hovering at the origin."""
+    """Fig. 13's experiment: a fixed point ``step`` m along x.
+
+    The shipped ``step-x`` scenario starts the vehicle hovering at the origin through its
+    ``[initial]`` table; without one, a scenario starts on the reference (the default).
+    """
     return setpoint((step, 0.0, 0.0), yaw, kind="step-x")
 
 

@@ -26,6 +26,10 @@ from .base import Reference
 
 DEGREE = 5
 NCOEF = DEGREE + 1
+#: Limits on a waypoint file: closest spacing [s], last time [s], largest |value| [m or rad].
+MIN_INTERVAL = 1e-3
+MAX_TIME = 1e7
+MAX_VALUE = 1e6
 
 
 @jit_reference
@@ -94,11 +98,16 @@ def waypoints_from_arrays(t, xyz, yaw) -> Reference:
     clamp = ([(1, 0.0), (2, 0.0)], [(1, 0.0), (2, 0.0)])
     coefs = np.zeros((4, NCOEF, n))
     for ch in range(4):
-        spl = make_interp_spline(t, data[:, ch], k=DEGREE, bc_type=clamp)
+        try:
+            spl = make_interp_spline(t, data[:, ch], k=DEGREE, bc_type=clamp)
+        except (ValueError, np.linalg.LinAlgError) as err:
+            raise InputError(f"reference.file: cannot fit a spline through the waypoints: {err}") from None
         for k in range(NCOEF):
             nu = DEGREE - k
             coefs[ch, k] = spl(t[:-1], nu=nu) / math.factorial(nu)
     params = np.concatenate([[float(n)], t, coefs.ravel()])
+    if not np.all(np.isfinite(params)):
+        raise InputError("reference.file: the waypoints give a non-finite spline")
     return Reference("waypoints", ppoly_kernel, params)
 
 
@@ -117,10 +126,10 @@ def load_waypoints(path: str | Path) -> Reference:
         # utf-8-sig: UTF-8 with or without the byte-order mark spreadsheet programs write
         with path.open(newline="", encoding="utf-8-sig") as fh:
             rows = [row for row in csv.reader(fh) if row and any(c.strip() for c in row)]
-    except OSError as err:
-        raise InputError(f"{where}: cannot read: {err.strerror}") from None
     except UnicodeDecodeError as err:
         raise InputError(f"{where}: cannot read: not UTF-8 text ({err.reason} at byte {err.start})") from None
+    except (OSError, ValueError) as err:  # ValueError: e.g. an embedded NUL in the path
+        raise InputError(f"{where}: cannot read: {getattr(err, 'strerror', None) or err}") from None
     if not rows:
         raise InputError(f"{where}: empty file")
     header = [c.strip() for c in rows[0]]
@@ -131,6 +140,8 @@ def load_waypoints(path: str | Path) -> Reference:
         if len(row) != 5:
             raise InputError(f"{where}: line {i}: expected 5 values, got {len(row)}")
         try:
+            if any("_" in c for c in row):  # float() would read 1_0 as 10
+                raise ValueError
             vals = [float(c) for c in row]
         except ValueError:
             raise InputError(f"{where}: line {i}: non-numeric value in {row!r}") from None
@@ -142,5 +153,9 @@ def load_waypoints(path: str | Path) -> Reference:
     arr = np.array(values)
     if arr[0, 0] < 0 or np.any(np.diff(arr[:, 0]) <= 0):
         raise InputError(f"{where}: times must start at >= 0 and be strictly increasing")
+    if np.any(np.diff(arr[:, 0]) < MIN_INTERVAL) or arr[-1, 0] > MAX_TIME:
+        raise InputError(f"{where}: waypoints must be at least {MIN_INTERVAL} s apart and end by {MAX_TIME:g} s")
+    if np.any(np.abs(arr[:, 1:]) > MAX_VALUE):
+        raise InputError(f"{where}: positions and yaw must stay within +-{MAX_VALUE:g}")
     yaw = np.deg2rad(arr[:, 4]) if header[4] == "yaw_deg" else arr[:, 4]
     return waypoints_from_arrays(arr[:, 0], arr[:, 1:4], yaw)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..experiments.paper_values import PAPER_ROW_FOR
 from . import figures as F
 
 _DEG = 180.0 / math.pi
@@ -307,9 +308,11 @@ def _section_table2(t2: dict) -> str:
     body = []
     for r in rows:
         m = r.get("metrics") or {}
-        p = paper.get(r.get("controller")) or {}
-        body.append([r.get("controller", ""), _status_cell(r.get("status")),
-                     fmt(m.get("x_rms")), fmt(m.get("y_rms")), fmt(m.get("z_rms")), fmt(m.get("yaw_rms"), scale=_DEG),
+        p = paper.get(PAPER_ROW_FOR.get(r.get("controller"), "")) or {}
+        ok = r.get("status") == "completed"  # a diverged run's statistics cover only its first steps
+        cells = ([fmt(m.get("x_rms")), fmt(m.get("y_rms")), fmt(m.get("z_rms")), fmt(m.get("yaw_rms"), scale=_DEG)]
+                 if ok else ["—"] * 4)
+        body.append([r.get("controller", ""), _status_cell(r.get("status")), *cells,
                      fmt(p.get("x")), fmt(p.get("y")), fmt(p.get("z")), fmt(p.get("yaw"))])
     for name, p in paper.items():  # paper rows we did not fly
         if name not in {r.get("controller") for r in rows}:
@@ -325,6 +328,10 @@ def _section_table2(t2: dict) -> str:
     body2 = []
     for r in rows:
         m = r.get("metrics") or {}
+        if r.get("status") != "completed":
+            body2.append([r.get("controller", "")] + [f"{r.get('status')}: {r.get('message', '')}"]
+                         + [""] * 11)
+            continue
         body2.append([r.get("controller", ""), fmt(m.get("x_rms_after")), fmt(m.get("y_rms_after")),
                       fmt(m.get("z_rms_after")), fmt(m.get("yaw_rms_after"), scale=_DEG), fmt(m.get("x_max")),
                       fmt(m.get("y_max")), fmt(m.get("z_max")), fmt(m.get("settling_time_position")),

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, check_out_dir
 from . import figures as F
 from .html import slug
 from .rundir import RunData, load_run, load_runs
@@ -30,8 +30,7 @@ COMPARE_COLUMNS = (
 
 
 def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out} exists and is not a directory")
+    check_out_dir(out)
 
 
 def plot_run(run_dir: str | Path, out_dir: str | Path | None = None) -> dict[str, Path]:

@@ -36,6 +36,8 @@ Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 Vec3 = Annotated[list[Finite], Len(3, 3)]
 
 _STRICT = ConfigDict(strict=True, extra="forbid", frozen=True)
+#: Largest number of logged rows a run may hold in memory (~400 B each).
+MAX_LOG_ROWS = 5_000_000
 
 
 class ScenarioSection(BaseModel):
@@ -162,6 +164,14 @@ class Scenario(BaseModel):
     #: Directory that relative paths (waypoint files) are resolved against.
     base_dir: str = Field(default=".", exclude=True)
 
+    @model_validator(mode="after")
+    def _log_fits(self):
+        rows = self.n_steps // self.output.log_every + 1
+        if rows > MAX_LOG_ROWS:
+            raise ValueError(f"the run would log {rows:.3g} rows (about {rows * 400 / 2**30:.1f} GiB), more than "
+                             f"the {MAX_LOG_ROWS:.0e} allowed: raise output.log_every or shorten the run")
+        return self
+
     # -- building the objects ------------------------------------------------
     def build_vehicle(self):
         """The validated :class:`~fxtquad.plant.Vehicle` (preset + overrides)."""
@@ -287,11 +297,15 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
     if isinstance(name_or_path, Scenario):
         return name_or_path
     text = str(name_or_path)
-    if text in shipped_scenarios() and not Path(text).exists():
+    try:
+        exists = Path(text).exists()
+    except (OSError, ValueError) as err:  # a name too long for the file system, a NUL byte, ...
+        raise InputError(f"scenario: {text[:60]!r}...: not a usable path ({err})") from None
+    if text in shipped_scenarios() and not exists:
         src = resources.files(__package__).joinpath("data", text + ".toml")
         return _parse_text(src.read_text(encoding="utf-8"), f"scenario {text!r}", base_dir=".")
     path = Path(text)
-    if not path.exists():
+    if not exists:
         raise InputError(f"scenario: {text!r} is neither a shipped scenario ({', '.join(shipped_scenarios())}) "
                          "nor an existing file")
     try:
@@ -302,6 +316,7 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
 
 
 def _parse_text(raw: str, where: str, base_dir) -> Scenario:
+    raw = raw.removeprefix("\ufeff")  # a UTF-8 byte-order mark, as some editors write
     if not raw.strip():
         raise InputError(f"scenario: {where} is empty")
     try:

@@ -48,9 +48,13 @@ def simulate(scenario: str | Scenario, controller: str | Controller = "pid", *,
     InputError
         Unknown scenario or controller, or an invalid scenario.
     """
+    from ..plant.vehicle import Vehicle
+
     sc = load_scenario(scenario).resolved()
     ctrl = resolve_controller(controller)
     vehicle = sc.build_vehicle()
+    if model is not None and not isinstance(model, Vehicle):
+        raise InputError(f"model: expected a fxtquad.plant.Vehicle, got {type(model).__name__}")
     model = model or vehicle
     ref = sc.build_reference()
     x0 = sc.initial_state()
@@ -59,6 +63,7 @@ def simulate(scenario: str | Scenario, controller: str | Controller = "pid", *,
     if xc0.shape != (ctrl.state_size,):
         raise InputError(f"controller {ctrl.name!r}: initial_state has shape {xc0.shape}, "
                          f"expected ({ctrl.state_size},)")
+    _check_outputs(ctrl, x0, xc0, r0, model)
     dt = sc.scenario.dt
     n = sc.n_steps
     pp = vehicle.pack()
@@ -76,6 +81,18 @@ def simulate(scenario: str | Scenario, controller: str | Controller = "pid", *,
         desired_attitude=out.A, controller_states=out.XC, status=status, message=message, dt=dt,
         controller=ctrl.name, scenario=sc, vehicle=vehicle,
         controller_state_names=tuple(ctrl.state_names), fail_time=fail_time)
+
+
+def _check_outputs(ctrl, x0, xc0, r0, model) -> None:
+    """One call before the run: a law returning the wrong shapes is an input error, not a crash."""
+    try:
+        out = ctrl.compute(0.0, x0.copy(), xc0.copy(), r0.copy(), model)
+        u, dxc, aux = (np.asarray(v, dtype=float) for v in out)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"controller {ctrl.name!r}: compute() must return (u, dxc[, aux]) arrays: {err}") from None
+    for what, arr, shape in (("u", u, (4,)), ("dxc", dxc, (ctrl.state_size,)), ("aux", aux, (2,))):
+        if arr.shape != shape:
+            raise InputError(f"controller {ctrl.name!r}: {what} has shape {arr.shape}, expected {shape}")
 
 
 def _run_python(ctrl, model, ref, pp, x0, xc0, dt, n, log_every, bounds):
