@@ -20,3 +20,26 @@ def test_custom_controller_example_flies(capsys):
     result = ns["result"]
     assert result.status == fxtquad.Status.COMPLETED
     assert result.metrics["x_rms"] < 1.0
+
+
+def test_documented_default_gains_match_the_gains_classes():
+    from fxtquad import control
+
+    src = (DOCS / "controllers.md").read_text()
+    section = src.split("## Default gains", 1)[1]
+    checked = 0
+    for line in section.splitlines():
+        m = re.match(r"\*\*.*\*\* \(`(\w+)`\): (.*)", line)
+        if not m:
+            continue
+        defaults = getattr(control, m.group(1))().model_dump()
+        documented = dict(re.findall(r"`(\w+) = ([^`]+)`", m.group(2)))
+        assert documented.keys() == defaults.keys(), m.group(1)
+        for key, text in documented.items():
+            val = defaults[key]
+            if isinstance(val, bool):
+                assert text == str(val)
+            else:
+                assert float(text) == float(f"{val:.6g}"), (m.group(1), key)
+            checked += 1
+    assert checked > 50
