@@ -71,3 +71,11 @@ def test_claims_audit_covers_every_quantitative_claim(reproduced):
         assert needle in text
     assert {c["verdict"].split(" ")[0] for c in claims} <= {"holds", "does", "not"}
     assert all(c["measured"] and c["reason"] for c in claims)
+
+
+def test_paper_law_is_flown_with_every_alpha_filter(reproduced):
+    _, res = reproduced
+    ps = res["paper_sensitivity"]
+    assert len(ps["rows"]) == 4 * len(ps["taus"])
+    assert {r["status"] for r in ps["rows"]} <= {"completed", "diverged", "control-non-finite"}
+    assert all(r["fail_time"] is None or r["fail_time"] > 0 for r in ps["rows"])

@@ -111,6 +111,21 @@ def fixed_time_md(ft) -> str:
               f"{ft['tolerance']} m (runs of {ft['duration']} s; 'never' = not settled by then).")
 
 
+def sensitivity_md(ps) -> str:
+    """The paper's law on the spiral for each alpha' filter time constant."""
+    names = list(dict.fromkeys(r["controller"] for r in ps["rows"]))
+    rows = []
+    for n in names:
+        cells = [n]
+        for tau in ps["taus"]:
+            r = next(r for r in ps["rows"] if r["controller"] == n and r["filter_tau"] == tau)
+            cells.append("completed" if r["status"] == "completed" else f"{r['status']} at {_f(r['fail_time'], '{:.3g}')} s")
+        rows.append(cells)
+    return (_table(["law"] + [f"tau = {t:g} s" for t in ps["taus"]], rows)
+            + "\n\nThe paper never says how alpha' is obtained (E15); the divergence does not depend on that "
+              "choice.")
+
+
 def claims_md(claims) -> str:
     """The claims audit as a table."""
     return _table(["claim", "measured", "verdict", "reason"],
@@ -139,6 +154,8 @@ def write_markdown(path: Path, res: dict, figures: dict | None = None) -> Path:
         "## Fixed-time check: settling time against initial error",
         fixed_time_md(res["fixed_time"]),
         "Lemma 1 bounds of the fixed-time laws for their default gains:\n\n" + bounds,
+        "## The paper's law against the alpha' filter",
+        sensitivity_md(res["paper_sensitivity"]) if "paper_sensitivity" in res else "not run",
         "## Claims audit",
         claims_md(res["claims"]),
     ]

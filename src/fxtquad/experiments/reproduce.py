@@ -127,6 +127,28 @@ def run_fig13(progress) -> tuple[dict, list]:
     return {"tolerance": STEP_TOL, "rows": rows}, runs
 
 
+# --------------------------------------------------------------------- paper-law sensitivity
+#: Time constants [s] of the filter that supplies alpha' to the paper's law (E15).
+PAPER_FILTER_TAUS = (0.005, 0.02, 0.1, 0.5, 2.0)
+
+
+def run_paper_sensitivity(progress) -> dict:
+    """Does the paper's law diverge only because of our alpha' filter? Fly it with several tau."""
+    from ..control.paper import PaperGains
+
+    rows = []
+    variants = [(cls, integral) for cls in (PaperIntended, PaperLiteral) for integral in (True, False)]
+    with progress.task("Paper law vs alpha' filter", len(variants) * len(PAPER_FILTER_TAUS)) as step:
+        for cls, integral in variants:
+            for tau in PAPER_FILTER_TAUS:
+                ctrl = cls(PaperGains(filter_tau=tau), integral=integral)
+                r = simulate("spiral", ctrl)
+                rows.append({"controller": ctrl.name, "filter_tau": tau, "status": r.status.value,
+                             "fail_time": r.fail_time, "message": r.message})
+                step()
+    return {"scenario": "spiral", "taus": list(PAPER_FILTER_TAUS), "rows": rows}
+
+
 # --------------------------------------------------------------------- Table 3
 def run_table3(spiral_runs, progress) -> dict:
     """Table 3: per-step compute time of every controller, compiled and pure Python [us]."""
@@ -199,7 +221,13 @@ def audit_claims(res: dict) -> list[dict]:
     t2 = res["table2"]
     claims = []
     paper_rows = {n: _row(t2, n) for n in ("paper-literal", "paper-intended")}
-    paper_fate = "; ".join(f"{n}: {r['status']} ({r['message']})" for n, r in paper_rows.items() if r)
+    paper_fate = ", ".join(f"{n} {r['status']} at {r['fail_time'] * 1e3:.0f} ms" if r.get("fail_time") is not None
+                           else f"{n} {r['status']}" for n, r in paper_rows.items() if r)
+    sens = res.get("paper_sensitivity", {}).get("rows", [])
+    if sens:
+        n_div = sum(r["status"] != "completed" for r in sens)
+        taus = res["paper_sensitivity"]["taus"]
+        paper_fate += f"; {n_div} of {len(sens)} flights with alpha' filters of {min(taus)}-{max(taus)} s diverge"
     for (base, axis), claimed in paper.CLAIMED_REDUCTION.items():
         red = _reduction(t2, "fxt-ibs", base, axis)
         if _row(t2, base) is None:
@@ -285,9 +313,10 @@ def run_all(progress=None) -> Reproduction:
     fig13, step_runs = run_fig13(progress)
     table3 = run_table3(spiral_runs, progress)
     fixed = run_fixed_time(progress)
+    sens = run_paper_sensitivity(progress)
     res = {"fxtquad_version": __version__, "generated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
            "controllers": [r["controller"] for r in table2["rows"]], "table2": table2, "fig13": fig13,
-           "table3": table3, "fixed_time": fixed,
+           "table3": table3, "fixed_time": fixed, "paper_sensitivity": sens,
            "fxt_bounds": {n: settling_bound(make_controller(n).gains) for n in ("fxt-ibs", "fxt-bs")}}
     res["claims"] = audit_claims(res)
     res["simulation_seconds"] = time.perf_counter() - t0

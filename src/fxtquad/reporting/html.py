@@ -413,6 +413,16 @@ def _section_fixed_time(ft: dict) -> str:
     return "\n".join(parts)
 
 
+def _section_sensitivity(ps: dict) -> str:
+    if not ps:
+        return _missing("Sensitivity of the paper's law to the alpha' filter")
+    rows = [[r.get("controller", ""), fmt(r.get("filter_tau")), _status_cell(r.get("status")),
+             fmt(r.get("fail_time")), r.get("message", "")] for r in ps.get("rows") or []]
+    return ("<p>The paper never says how the derivative of its virtual controls is obtained (erratum E15); "
+            "here the law flies the spiral with first-order filters of several time constants.</p>"
+            + _table(["law", "filter tau [s]", "status", "at t [s]", "message"], rows))
+
+
 def _section_claims(claims) -> str:
     if not claims:
         return _missing("Claims audit")
@@ -489,6 +499,8 @@ def write_html_report(out_dir, results: dict, figures: dict, spiral_runs) -> Pat
         ("fig13", "Fig. 13: step with and without the integral term", _section_fig13(results.get("fig13") or {})),
         ("table3", "Table 3: compute time per step", _section_table3(results.get("table3") or {})),
         ("fixed-time", "Fixed-time convergence", _section_fixed_time(results.get("fixed_time") or {})),
+        ("sensitivity", "The paper's law against the alpha' filter",
+         _section_sensitivity(results.get("paper_sensitivity") or {})),
     ]
     if by_section["other"]:
         sections.append(("other", "Other figures", ""))
