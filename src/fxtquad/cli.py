@@ -8,6 +8,7 @@ no traceback unless ``--debug``; no output directory is created or changed).
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Optional
 
@@ -33,6 +34,17 @@ def _fail(err: Exception) -> None:
     raise typer.Exit(2)
 
 
+@contextmanager
+def _bad_input(what: str):
+    """Turn InputError (and file-system errors, labelled ``what``) into one line and exit code 2."""
+    try:
+        yield
+    except InputError as err:
+        _fail(err)
+    except OSError as err:
+        _fail(InputError(f"{what}: {err.strerror or err}: {str(err.filename or '')[:80]}"))
+
+
 @app.command()
 def run(scenario: str = typer.Option(..., "--scenario", "-s", help="Shipped scenario name or TOML file."),
         controller: str = typer.Option("pid", "--controller", "-c", help="Controller name (see `fxtquad list`)."),
@@ -43,18 +55,12 @@ def run(scenario: str = typer.Option(..., "--scenario", "-s", help="Shipped scen
     from .scenario import load_scenario
     from .simulation import simulate
 
-    try:
+    with _bad_input("--out"):
         check_out_dir(out)
         sc = load_scenario(scenario)
         ctrl = make_controller(controller)
         result = simulate(sc, ctrl, python=python or None)
-        try:
-            result.save(out)
-        except OSError as err:
-            raise InputError(f"--out: cannot write {out}: {err.strerror or err}") from None
-    except InputError as err:
-        _fail(err)
-        return
+        result.save(out)
     m = result.metrics
     typer.echo(f"{result.status.value}: {result.message}")
     typer.echo(f"rms error x {m['x_rms']:.4g} m, y {m['y_rms']:.4g} m, z {m['z_rms']:.4g} m, "
@@ -67,14 +73,8 @@ def plot(run_dir: Path = typer.Argument(..., help="A directory written by `fxtqu
     """Draw the standard figures (3D, errors, tracking, motor forces) of one run; never re-simulates."""
     from .reporting import plot_run
 
-    try:
+    with _bad_input("plot"):
         written = plot_run(run_dir, out)
-    except OSError as err:
-        _fail(InputError(f"plot: {err.strerror or err}: {str(err.filename or run_dir)[:80]}"))
-        return
-    except InputError as err:
-        _fail(err)
-        return
     where = next(iter(written.values())).parent
     typer.echo(f"{len(written)} figures (PNG and SVG) written to {where}: {', '.join(written)}")
 
@@ -88,14 +88,8 @@ def compare(run_dirs: list[Path] = typer.Argument(..., help="Two or more directo
     from .reporting import compare_runs
     from .reporting.workflows import rich_table
 
-    try:
+    with _bad_input("compare"):
         cmp = compare_runs(run_dirs, out)
-    except OSError as err:
-        _fail(InputError(f"compare: {err.strerror or err}: {str(err.filename or out)[:80]}"))
-        return
-    except InputError as err:
-        _fail(err)
-        return
     Console().print(rich_table(cmp.headers, cmp.rows))
     typer.echo(f"written to {out}: {cmp.markdown.name}, " + ", ".join(f"{s}.png/.svg" for s in cmp.figures))
 
@@ -121,11 +115,8 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", "-o", hel
     from .experiments.progress import RichProgress, SilentProgress
     from .experiments.reproduce import reproduce as run_reproduce
 
-    try:
+    with _bad_input("--out"):
         check_out_dir(out)
-    except InputError as err:
-        _fail(err)
-        return
     progress = SilentProgress() if quiet else RichProgress()
     with progress:
         md = run_reproduce(out, progress=progress, figures=not no_figures)
