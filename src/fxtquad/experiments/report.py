@@ -85,7 +85,7 @@ def fig13_md(f13) -> str:
 def table3_md(t3) -> str:
     """Table 3: per-step compute times beside the paper's."""
     rows = [[r["controller"], _f(r["compiled_us"], "{:.3g}"), _f(r["python_us"], "{:.3g}"),
-             _f(r["compiled_us"] / 1e3 and 1e3 * t3["paper"]["with_integral_ms"] / r["compiled_us"], "{:.0f}")]
+             _f(1e3 * t3["paper"]["with_integral_ms"] / r["compiled_us"], "{:.0f}")]
             for r in t3["rows"]]
     head = _table(["controller", "compiled [us]", "pure Python [us]", "paper's 28.69 us / ours"], rows)
     return (head + f"\n\nCall overhead of the harness (a kernel that does nothing): {t3['call_overhead_us']:.3g} us. "

@@ -197,9 +197,12 @@ class Scenario(BaseModel):
         return ref.load_waypoints(path)
 
     def resolved(self) -> "Scenario":
-        """A copy with every initial entry explicit, so the run repeats exactly."""
-        r = self.build_reference()
+        """A copy with every initial entry explicit, so the run repeats exactly (self if it already is)."""
         init = self.initial
+        waypoint_relative = isinstance(self.reference, WaypointsSpec) and not Path(self.reference.file).is_absolute()
+        if init.position is not None and init.attitude is not None and not waypoint_relative:
+            return self
+        r = self.build_reference()
         pos = init.position if init.position is not None else [float(v) for v in r.initial_position()]
         att = init.attitude if init.attitude is not None else [0.0, 0.0, r.initial_yaw()]
         data = self.model_dump()

@@ -38,8 +38,7 @@ STATUS_COMPLETED = 0
 STATUS_DIVERGED = 1
 STATUS_CONTROL_NON_FINITE = 2
 
-#: bounds vector layout: |position| m, |velocity| m/s, |angle| rad, |rate| rad/s, |controller state|
-N_BOUNDS = 5
+# bounds vector layout: |position| m, |velocity| m/s, |angle| rad, |rate| rad/s, |controller state|
 
 _vec = types.float64[::1]
 _mat = types.float64[:, ::1]
