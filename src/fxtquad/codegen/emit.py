@@ -46,12 +46,15 @@ class InitRecipe:
     """How ``initial_state`` is computed in C from calls of the step function.
 
     ``passes`` calls of ``step(0, x0, xc, r0, ...)`` starting from ``xc = 0``; after
-    each, ``xc[i] = aux[j]`` for every ``(i, j)`` in ``from_aux`` and
-    ``xc[i] += gain * dxc[i]`` for ``i`` in ``relax`` (a fixed-point pass).
+    each, ``xc[i] = aux[j]`` for every ``(i, j)`` in ``from_aux``, ``xc[i] = x0[j]`` for
+    every ``(i, j)`` in ``from_state``, ``xc[i] = u[j]`` for every ``(i, j)`` in ``from_u``
+    and ``xc[i] += gain * dxc[i]`` for ``i`` in ``relax`` (a fixed-point pass).
     """
 
     passes: int = 0
     from_aux: tuple = ()
+    from_state: tuple = ()
+    from_u: tuple = ()
     relax: tuple = ()
     gain: float = 0.0
 
@@ -65,12 +68,20 @@ def init_recipe(ctrl: Controller) -> InitRecipe:
         A controller class whose ``initial_state`` the exporter does not know.
     """
     from ..control.fxt import FxtIBS
+    from ..control.fxt_do import FxtIBSDo, FxtIBSSatDo, _DoMixin
     from ..control.fxt_sat import FxtIBSSat
+    from ..control.observer import RATE_INDEX, S
     from ..control.paper import N_CH, PaperLaw
     from ..control.smc import SMC
 
     if type(ctrl).initial_state is Controller.initial_state:
         return InitRecipe()
+    if isinstance(ctrl, (FxtIBSDo, FxtIBSSatDo)) and type(ctrl).initial_state is _DoMixin.initial_state:
+        o = 6 if ctrl.gains.integral else 0
+        xo = o + 4
+        return InitRecipe(passes=2, from_aux=((o, 0), (o + 2, 1)),
+                          from_state=tuple((xo + S.what + i, j) for i, j in enumerate(RATE_INDEX)),
+                          from_u=tuple((xo + S.ubar + j, j) for j in range(4)))
     if isinstance(ctrl, (FxtIBS, FxtIBSSat)) and type(ctrl).initial_state is FxtIBS.initial_state:
         o = 6 if ctrl.gains.integral else 0
         return InitRecipe(passes=1, from_aux=((o, 0), (o + 2, 1)))
@@ -323,6 +334,8 @@ void {name}_update({name}_state *s, {R} t, const {R} x[12], const {R} r[18], {R}
             init_body += [f"for (k = 0; k < {recipe.passes}; ++k) {{",
                           f"    {name}_step(FQ_LIT(0.0), x0, xc0, r0, u, dxc, aux);"]
             init_body += [f"    xc0[{i}] = aux[{j}];" for i, j in recipe.from_aux]
+            init_body += [f"    xc0[{i}] = x0[{j}];" for i, j in recipe.from_state]
+            init_body += [f"    xc0[{i}] = u[{j}];" for i, j in recipe.from_u]
             if recipe.relax:
                 init_body += [f"    for (i = {recipe.relax[0]}; i < {recipe.relax[-1] + 1}; ++i) {{",
                               f"        xc0[i] = xc0[i] + ({real_literal(recipe.gain)} * dxc[i]);", "    }"]

@@ -5,7 +5,9 @@ from __future__ import annotations
 from ..errors import InputError
 from .base import Controller, KernelController, PythonController
 from .fxt import FxtBS, FxtGains, FxtIBS
+from .fxt_do import FxtDoGains, FxtIBSDo, FxtIBSSatDo, FxtSatDoGains
 from .fxt_sat import FxtBSSat, FxtIBSSat, FxtSatGains
+from .observer import ObserverGains
 from .paper import PaperGains, PaperIntended, PaperLiteral
 from .pid import PID, PIDGains
 from .se3 import SE3, SE3Gains
@@ -17,6 +19,8 @@ REGISTRY: dict[str, type] = {
     "fxt-bs": FxtBS,
     "fxt-ibs-sat": FxtIBSSat,
     "fxt-bs-sat": FxtBSSat,
+    "fxt-ibs-do": FxtIBSDo,
+    "fxt-ibs-sat-do": FxtIBSSatDo,
     "paper-literal": PaperLiteral,
     "paper-intended": PaperIntended,
     "smc": SMC,
@@ -53,5 +57,5 @@ def make_controller(name: str, gains=None) -> Controller:
 
 
 __all__ = ["Controller", "KernelController", "PythonController", "PID", "PIDGains", "REGISTRY",
-           "SE3", "SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains", "FxtIBS", "FxtBSSat", "FxtIBSSat", "FxtSatGains", "PaperGains", "PaperIntended", "PaperLiteral",
+           "SE3", "SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains", "FxtIBS", "FxtBSSat", "FxtIBSSat", "FxtSatGains", "FxtDoGains", "FxtIBSDo", "FxtIBSSatDo", "FxtSatDoGains", "ObserverGains", "PaperGains", "PaperIntended", "PaperLiteral",
            "controller_names", "make_controller"]

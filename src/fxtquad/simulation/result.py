@@ -13,6 +13,7 @@ import numpy as np
 from ..jsonsafe import json_safe
 from ..plant.quadrotor import PHI, PSI, STATE_COLUMNS, THETA, X, Y, Z
 from ..plant.registry import DEFAULT_PLANT
+from ..control.observer import DHAT_NAMES  # a disturbance observer's estimates, logged as signals
 
 
 class Status(str, Enum):
@@ -117,6 +118,13 @@ class SimulationResult:
     plant_state_names: tuple = field(default=())
     plant_columns: tuple = field(default=())
 
+    def __post_init__(self):
+        # a disturbance observer's estimates are declared controller state: logged like any
+        # other signal, next to the true fd_*/td_* (the frozen dataclass keeps its dict object)
+        for name in DHAT_NAMES:
+            if name in self.controller_state_names and name not in self.signals:
+                self.signals[name] = self.controller_states[:, self.controller_state_names.index(name)]
+
     # -- convenient views ----------------------------------------------------
     @property
     def position(self) -> np.ndarray:
@@ -154,6 +162,14 @@ class SimulationResult:
         return self._signals(("td_x", "td_y", "td_z"), lambda: np.zeros((len(self.t), 3)))
 
     @property
+    def disturbance_estimate(self) -> np.ndarray | None:
+        """(N, 6) a disturbance observer's estimates ``dhat_x, dhat_y, dhat_z`` [N] (world frame,
+        compare with ``external_force``) and ``dhat_phi, dhat_theta, dhat_psi`` [N m]; None without one."""
+        if not all(n in self.signals for n in DHAT_NAMES):
+            return None
+        return np.column_stack([self.signals[n] for n in DHAT_NAMES])
+
+    @property
     def measured_states(self) -> np.ndarray:
         """(N, 12) the eq. 7 state the controller saw (the true state without sensors)."""
         from ..plant.quadrotor import STATE_NAMES
@@ -170,8 +186,11 @@ class SimulationResult:
     @property
     def columns(self) -> list:
         """Time-series columns of this run: :data:`TIMESERIES_COLUMNS`, then the plant's own
-        (``qw, qx, qy, qz, p, q, r`` for the rigid body), as ``(name, source, index)``."""
-        return TIMESERIES_COLUMNS + [(name, "plant_states", idx) for name, idx in self.plant_columns]
+        (``qw, qx, qy, qz, p, q, r`` for the rigid body), then a disturbance observer's
+        ``dhat_*`` [N, N m], as ``(name, source, index)``."""
+        cols = TIMESERIES_COLUMNS + [(name, "plant_states", idx) for name, idx in self.plant_columns]
+        return cols + [(name, "controller_states", self.controller_state_names.index(name)) for name in DHAT_NAMES
+                       if name in self.controller_state_names]
 
     def column(self, name: str) -> np.ndarray:
         """One time-series column by name (see :attr:`columns`)."""
