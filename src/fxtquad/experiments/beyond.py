@@ -14,7 +14,12 @@ condition             what changes
                       2 mrad / 0.01 rad/s noise
 ``model-error``       the controller's model: mass +20 %, inertia -20 %
 ``force-step``        a 0.3 N force along x from t = 5 s (11 % of the weight)
+``wind-limited``      the ``wind`` condition on preset ``paper-limited`` (issue 13: where a
+                      disturbance observer has to work inside the motors' limits)
 ====================  ====================================================================
+
+The disturbance-observer laws (:data:`DO_CONTROLLERS`) fly every condition beside the
+Table 2 controllers; :mod:`.observer` reads their estimates and the issue-13 wind target.
 
 Random conditions fly :data:`SEEDS` seeds; the table gives the median over seeds and
 the failures as a count. Defaults of every block are the blocks' own.
@@ -49,6 +54,10 @@ CONDITIONS = {
     "force-step": ("a 0.3 N step force along x at t = 5 s",
                    {"disturbance": {"force": {"kind": "step", "start": 5.0, "value": [0.3, 0.0, 0.0]}}}, False),
 }
+#: The laws with a disturbance observer (issue 13), flown in every condition.
+DO_CONTROLLERS = ("fxt-ibs-do", "fxt-ibs-sat-do")
+CONDITIONS["wind-limited"] = ("paper-limited + 3 m/s mean wind + moderate Dryden turbulence, with drag",
+                              {"vehicle": {"preset": "paper-limited"}, **CONDITIONS["wind"][1]}, True)
 #: Metrics kept per flight.
 KEYS = ("position_rms", "position_rms_after", "x_rms", "x_rms_after", "max_tilt", "saturation_share",
         "recovery_time", "control_effort", "failed", "max_position_error")
@@ -147,7 +156,8 @@ def summarize_beyond(res: dict, table2: dict) -> str:
         if dead:
             txt += f"; failed: {', '.join(dead)}"
         order = [r["controller"] for r in alive]
-        same = [c for c in rank_ideal if c in order] == order
+        in_t2 = [c for c in order if c in ideal]  # the ranking of Table 2's controllers (not the -do laws)
+        same = [c for c in rank_ideal if c in in_t2] == in_t2
         txt += "; ranking " + ("as in Table 2" if same else "changes: " + ", ".join(order)) + "."
         out.append(txt)
     return " ".join(out)

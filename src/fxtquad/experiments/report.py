@@ -167,6 +167,10 @@ def write_markdown(path: Path, res: dict, figures: dict | None = None) -> Path:
         bp = res["beyond_the_paper"]
         parts += ["## Beyond the paper: realistic motors, wind, sensors, model error, disturbance",
                   bp.get("summary", ""), beyond_md(bp, _table)]
+        if "observer" in bp:
+            from .observer import observer_md
+
+            parts.append(observer_md(bp["observer"], _table))
     from .rigid_body import RESULTS_KEY, TITLE, rigid_body_md  # beyond the paper: the rigid-body plant
     if RESULTS_KEY in res:
         parts += [f"## {TITLE}", rigid_body_md(res[RESULTS_KEY])]

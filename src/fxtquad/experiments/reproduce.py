@@ -38,7 +38,7 @@ from ..metrics import settling_time, tracking_errors
 from ..scenario import load_scenario
 from ..simulation import simulate
 from . import paper_values as paper
-from .beyond import run_beyond, summarize_beyond
+from .beyond import DO_CONTROLLERS, run_beyond, summarize_beyond
 from .progress import SilentProgress
 from .timing import call_overhead, time_controller
 
@@ -344,8 +344,11 @@ def run_all(progress=None) -> Reproduction:
     table3 = run_table3(spiral_runs, progress)
     fixed = run_fixed_time(progress)
     sens = run_paper_sensitivity(progress)
-    beyond, condition_runs = run_beyond(available(CONTROLLERS), progress)
+    beyond, condition_runs = run_beyond(available(CONTROLLERS) + available(DO_CONTROLLERS), progress)
     beyond["summary"] = summarize_beyond(beyond, table2)
+    from .observer import observer_results  # issue 13: the disturbance observer's estimates and wind target
+
+    beyond["observer"] = observer_results(beyond, condition_runs)
     res = {"fxtquad_version": __version__, "generated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
            "controllers": [r["controller"] for r in table2["rows"]], "table2": table2, "fig13": fig13,
            "table3": table3, "fixed_time": fixed, "paper_sensitivity": sens, "beyond_the_paper": beyond,

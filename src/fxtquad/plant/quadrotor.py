@@ -152,6 +152,38 @@ def quadrotor_rhs(t, x, u, p, dx):
         dx[DPSI] += u[U_TORQUE + 2] / jz
 
 
+def drag_force(states: np.ndarray, wind: np.ndarray, drag) -> np.ndarray:
+    """The quadratic drag of :func:`quadrotor_rhs` in the world frame [N], vectorised over rows.
+
+    Parameters
+    ----------
+    states : (N, 12) ndarray
+        Eq. 7 states (attitude [rad], velocity [m/s]).
+    wind : (N, 3) ndarray
+        Wind velocity at the vehicle, world frame [m/s].
+    drag : (3,) array_like
+        Body-axis coefficients [N/(m/s)^2].
+
+    Returns
+    -------
+    (N, 3) ndarray
+        ``R (-c |v_b| v_b)`` with ``v_b = R' (v - wind)``, R the ZYX attitude: the force the
+        plant adds when its environment is on (what a disturbance observer should see as
+        "truth" under wind, with the external force ``fd_*``).
+    """
+    x = np.atleast_2d(np.asarray(states, dtype=float))
+    phi, th, psi = x[:, PHI], x[:, THETA], x[:, PSI]
+    cphi, sphi, cth, sth, cpsi, spsi = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi), np.sin(psi)
+    r = np.empty((len(x), 3, 3))
+    r[:, 0, 0], r[:, 1, 0], r[:, 2, 0] = cpsi * cth, spsi * cth, -sth
+    r[:, 0, 1], r[:, 1, 1], r[:, 2, 1] = cpsi * sth * sphi - spsi * cphi, spsi * sth * sphi + cpsi * cphi, cth * sphi
+    r[:, 0, 2], r[:, 1, 2], r[:, 2, 2] = cpsi * sth * cphi + spsi * sphi, spsi * sth * cphi - cpsi * sphi, cth * cphi
+    v = x[:, [DX, DY, DZ]] - np.atleast_2d(wind)
+    vb = np.einsum("nji,nj->ni", r, v)
+    fb = -np.asarray(drag, dtype=float) * np.linalg.norm(vb, axis=1, keepdims=True) * vb
+    return np.einsum("nij,nj->ni", r, fb)
+
+
 @jit_output
 def eq6_output(x, p, y):
     """The eq. 6 plant's state is the eq. 7 state: ``y = x``."""

@@ -478,6 +478,37 @@ def fig_condition(runs, title: str) -> Figure:
     return fig
 
 
+def fig_estimate_vs_truth(run, title: str, t_window: float = 20.0) -> Figure:
+    """A disturbance observer's force estimate against the force the plant applied.
+
+    Truth is the plant's drag model on the logged state and wind
+    (:func:`fxtquad.plant.quadrotor.drag_force`) plus the external force ``fd_*``.
+
+    Returns
+    -------
+    Figure
+        Three axes (x, y, z [N]) over the first ``t_window`` seconds: truth and ``dhat_*``.
+    """
+    from ..plant.quadrotor import drag_force
+
+    drag = run.scenario.aero.drag if run.scenario.aero.active else (0.0, 0.0, 0.0)
+    truth = drag_force(run.states, run.wind, drag) + run.external_force
+    est = run.disturbance_estimate
+    t = run.column("t")
+    w = t <= t_window
+    with _style():
+        fig = _new_figure(10.0, 7.0)
+        axes = [fig.add_subplot(3, 1, i + 1) for i in range(3)]
+        for i, (ax, name) in enumerate(zip(axes, ("x", "y", "z"))):
+            _plot_series(ax, t[w], truth[w, i], color="0.2", linewidth=1.4, label="applied (drag + external)")
+            _plot_series(ax, t[w], est[w, i], color="tab:red", linewidth=0.9, label=f"estimate dhat_{name}")
+            ax.set_ylabel(f"F_{name} [N]")
+        axes[0].set_title(title)
+        axes[0].legend(loc="upper right", fontsize=8)
+        axes[-1].set_xlabel("time [s]")
+    return fig
+
+
 def fig_paths_3d(runs, max_points: int = MAX_3D_POINTS) -> Figure:
     """Several flown paths in one 3D axes, with the first run's reference.
 

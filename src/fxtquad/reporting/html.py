@@ -165,7 +165,7 @@ def write_figures(out_dir, results: dict, spiral_runs, step_runs, condition_runs
         Stem -> PNG path, in drawing order: per controller ``spiral_3d_<c>``,
         ``spiral_errors_<c>``, ``spiral_tracking_<c>``, ``motor_forces_<c>``; then
         ``errors_all``, ``step_x_integral``, ``fixed_time_settling``, ``compute_time``,
-        ``beyond_<condition>`` (each only when its data is there).
+        ``beyond_<condition>``, ``beyond_observer_wind`` (each only when its data is there).
     """
     fig_dir = Path(out_dir) / "figures"
     out: dict[str, Path] = {}
@@ -192,6 +192,10 @@ def write_figures(out_dir, results: dict, spiral_runs, step_runs, condition_runs
     for cname, runs in (condition_runs or {}).items():
         title = f"Spiral, {cname}: " + (conds.get(cname) or {}).get("title", cname)
         out[f"beyond_{slug(cname)}"] = F.save(F.fig_condition(runs, title), fig_dir, f"beyond_{slug(cname)}")
+    for run in (condition_runs or {}).get(OBSERVER_FIGURE[0], []):  # issue 13: estimate vs truth under wind
+        if run.controller == OBSERVER_FIGURE[1] and getattr(run, "disturbance_estimate", None) is not None:
+            title = f"{run.controller} on {OBSERVER_FIGURE[0]}: force estimate vs applied force (seed 0)"
+            out["beyond_observer_wind"] = F.save(F.fig_estimate_vs_truth(run, title), fig_dir, "beyond_observer_wind")
     return out
 
 
@@ -202,7 +206,12 @@ _CAPTIONS = {
                         "(cf. paper Figs. 6, 9, 12)",
     "motor_forces_": "Motor forces F1..F4 [N] with the feasible band [0, limit] shaded: {c}",
 }
+#: (condition, controller) of the estimate-vs-truth figure.
+OBSERVER_FIGURE = ("wind-limited", "fxt-ibs-sat-do")
 _FIXED_CAPTIONS = {
+    "beyond_observer_wind": "Disturbance observer under 3 m/s mean wind + moderate Dryden turbulence on "
+                            "paper-limited: force estimate dhat_x, dhat_y, dhat_z against the force the plant "
+                            "applied (drag + external) [N]",
     "errors_all": "All controllers' errors overlaid: position-error norm (log) and per axis",
     "step_x_integral": "The 1 m step in x, with and without the integral term (cf. paper Fig. 13)",
     "fixed_time_settling": "Settling time vs initial error, with each controller's fixed-time bound T_max",
@@ -442,6 +451,17 @@ def _section_beyond(bp: dict) -> str:
         parts.append(f"<h3>{_esc(condition_heading(cname, cond))}</h3>" + _table(TABLE_HEADER, rows))
     parts.append(f'<p class="note">Survived: completed every seed with the position error never above '
                  f"{FAIL_DISTANCE:g} m. Statistics of failed flights are not shown.</p>")
+    wt = (bp.get("observer") or {}).get("wind_target") or {}
+    if wt.get("met") is not None:  # issue 13: the disturbance observer's wind target
+        verdict = "met" if wt["met"] else f"not met ({wt['why_not']})"
+        parts.append(f"<h3>With a disturbance observer</h3><p>Wind target on {_esc(wt['condition'])}: "
+                     f"{_esc(wt['do'])} {fmt(wt['rms_do'], 4)} m against {_esc(wt['base'])} "
+                     f"{fmt(wt['rms_base'], 4)} m (ratio {wt['ratio']:.2f}, required {wt['required_ratio']:g}); "
+                     f"best other controller {fmt(wt['best_other_rms'], 4)} m: <b>{_esc(verdict)}</b>.</p>")
+        rows = [[p["condition"], p["do"], fmt(p["rms_do"], 4), p["base"], fmt(p["rms_base"], 4), fmt(p["ratio"], 3)]
+                for p in bp["observer"].get("pairs", [])]
+        parts.append(_table(["condition", "with observer", "RMS after [m]", "base law", "RMS after [m]",
+                             "base / with"], rows))
     return "".join(parts)
 
 
