@@ -274,3 +274,35 @@ def test_dhat_columns_are_written_and_a_do_law_rejects_a_wrong_mass(tmp_path):
     head = (tmp_path / "run" / "timeseries.csv").read_text().splitlines()[0].split(",")
     for n in ("dhat_x", "dhat_y", "dhat_z", "dhat_phi", "dhat_theta", "dhat_psi", "fd_x", "td_x"):
         assert n in head
+
+
+def test_drag_force_is_the_plants_drag():
+    """drag_force (the truth of the estimate-vs-truth figure) against the plant kernel itself."""
+    from fxtquad.plant.quadrotor import DX, DY, DZ, drag_force, plant_params, quadrotor_rhs
+
+    rng = np.random.default_rng(3)
+    c = (0.01, 0.02, 0.03)
+    for _ in range(20):
+        x = rng.normal(size=12)
+        u = np.zeros(13)
+        u[0] = 2.0
+        u[4:7] = rng.normal(size=3) * 3
+        on, off = np.zeros(12), np.zeros(12)
+        quadrotor_rhs.py_func(0.0, x, u, plant_params(PAPER, c, True), on)
+        quadrotor_rhs.py_func(0.0, x, u, plant_params(PAPER), off)
+        np.testing.assert_allclose(drag_force(x[None], u[None, 4:7], c)[0], (on - off)[[DX, DY, DZ]] * PAPER.m,
+                                   rtol=1e-12, atol=1e-15)
+
+
+def test_wind_target_verdict_logic():
+    from fxtquad.experiments.observer import wind_target
+
+    def row(c, v, fail=0):
+        return {"condition": "wind-limited", "controller": c, "failures": fail, "median": {"position_rms_after": v}}
+
+    met = wind_target({"rows": [row("fxt-ibs-sat-do", 1.0), row("fxt-ibs-sat", 2.5), row("pid", math.nan)]})
+    assert met["met"] and met["ratio"] == 2.5 and met["beats_every_other"]
+    low = wind_target({"rows": [row("fxt-ibs-sat-do", 1.0), row("fxt-ibs-sat", 1.5), row("pid", 3.0)]})
+    assert not low["met"] and "1.50 < 2" in low["why_not"]
+    beaten = wind_target({"rows": [row("fxt-ibs-sat-do", 1.0), row("fxt-ibs-sat", 3.0), row("se3", 0.5)]})
+    assert not beaten["met"] and not beaten["beats_every_other"]

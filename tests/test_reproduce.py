@@ -96,7 +96,7 @@ def test_ideal_table2_is_bit_identical_to_the_reference(reproduced):
 def test_beyond_the_paper_flies_every_condition(reproduced):
     out, res = reproduced
     bp = res["beyond_the_paper"]
-    assert set(bp["conditions"]) == {"motors", "wind", "sensors", "model-error", "force-step"}
+    assert set(bp["conditions"]) == {"motors", "wind", "sensors", "model-error", "force-step", "wind-limited"}
     pairs = {(r["condition"], r["controller"]) for r in bp["rows"]}
     assert pairs == {(c, n) for c in bp["conditions"] for n in res["controllers"]}
     for r in bp["rows"]:
@@ -105,6 +105,21 @@ def test_beyond_the_paper_flies_every_condition(reproduced):
     assert "fxt-ibs" in surv["sensors"] and "paper-literal" not in surv["wind"]
     md = (out / "report.md").read_text()
     assert "## Beyond the paper" in md and "### wind" in md and bp["summary"] in md
+
+
+def test_beyond_the_paper_measures_the_observer_and_its_wind_target(reproduced):
+    """Issue 13: the -do laws fly every condition; the wind target is measured and stated."""
+    out, res = reproduced
+    ob = res["beyond_the_paper"]["observer"]
+    wt = ob["wind_target"]
+    assert wt["condition"] == "wind-limited" and isinstance(wt["met"], bool)
+    assert wt["ratio"] == pytest.approx(wt["rms_base"] / wt["rms_do"])
+    assert {(p["condition"], p["do"]) for p in ob["pairs"]} == {
+        (c, d) for c in res["beyond_the_paper"]["conditions"] for d in ("fxt-ibs-do", "fxt-ibs-sat-do")}
+    est = ob["estimates"]["wind/fxt-ibs-do"]
+    assert all(e < 0.2 * t for e, t in zip(est["error_rms"], est["truth_rms"]))  # the estimate follows the wind
+    md = (out / "report.md").read_text()
+    assert "### With a disturbance observer (issue 13)" in md and ("**met**" in md or "**not met**" in md)
 
 
 def test_rigid_body_section_flies_every_experiment_beside_eq6(reproduced):

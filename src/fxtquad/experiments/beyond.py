@@ -18,8 +18,8 @@ condition             what changes
                       disturbance observer has to work inside the motors' limits)
 ====================  ====================================================================
 
-The disturbance-observer laws (:data:`DO_CONTROLLERS`) fly every condition beside the
-Table 2 controllers; :mod:`.observer` reads their estimates and the issue-13 wind target.
+The disturbance-observer laws (``fxt-ibs-do``, ``fxt-ibs-sat-do``) fly every condition with
+the other controllers; :mod:`.observer` reads their estimates and the issue-13 wind target.
 
 Random conditions fly :data:`SEEDS` seeds; the table gives the median over seeds and
 the failures as a count. Defaults of every block are the blocks' own.
@@ -54,8 +54,6 @@ CONDITIONS = {
     "force-step": ("a 0.3 N step force along x at t = 5 s",
                    {"disturbance": {"force": {"kind": "step", "start": 5.0, "value": [0.3, 0.0, 0.0]}}}, False),
 }
-#: The laws with a disturbance observer (issue 13), flown in every condition.
-DO_CONTROLLERS = ("fxt-ibs-do", "fxt-ibs-sat-do")
 CONDITIONS["wind-limited"] = ("paper-limited + 3 m/s mean wind + moderate Dryden turbulence, with drag",
                               {"vehicle": {"preset": "paper-limited"}, **CONDITIONS["wind"][1]}, True)
 #: Metrics kept per flight.

@@ -38,12 +38,13 @@ from ..metrics import settling_time, tracking_errors
 from ..scenario import load_scenario
 from ..simulation import simulate
 from . import paper_values as paper
-from .beyond import DO_CONTROLLERS, run_beyond, summarize_beyond
+from .beyond import run_beyond, summarize_beyond
 from .progress import SilentProgress
 from .timing import call_overhead, time_controller
 
 #: Controllers of Table 2, in report order (those registered).
-CONTROLLERS = ("fxt-ibs", "fxt-bs", "fxt-ibs-sat", "fxt-bs-sat", "paper-literal", "paper-intended", "smc", "se3", "pid")
+CONTROLLERS = ("fxt-ibs", "fxt-bs", "fxt-ibs-sat", "fxt-bs-sat", "fxt-ibs-do", "fxt-ibs-sat-do", "paper-literal",
+               "paper-intended", "smc", "se3", "pid")
 FIXED_TIME_CONTROLLERS = ("fxt-ibs", "fxt-bs", "smc", "se3", "pid")
 FIXED_TIME_E0 = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
 DIRECTIONS = {
@@ -344,7 +345,7 @@ def run_all(progress=None) -> Reproduction:
     table3 = run_table3(spiral_runs, progress)
     fixed = run_fixed_time(progress)
     sens = run_paper_sensitivity(progress)
-    beyond, condition_runs = run_beyond(available(CONTROLLERS) + available(DO_CONTROLLERS), progress)
+    beyond, condition_runs = run_beyond(available(CONTROLLERS), progress)
     beyond["summary"] = summarize_beyond(beyond, table2)
     from .observer import observer_results  # issue 13: the disturbance observer's estimates and wind target
 
