@@ -302,9 +302,6 @@ class FxtIBSDo(_DoMixin, FxtIBS):
     def __init__(self, gains: FxtDoGains | None = None):
         self._setup(gains)
 
-    initial_state = _DoMixin.initial_state
-    params = _DoMixin.params
-
 
 class FxtIBSSatDo(_DoMixin, FxtIBSSat):
     """``fxt-ibs-sat-do``: :class:`~fxtquad.control.fxt_sat.FxtIBSSat` with the disturbance observer.
@@ -322,6 +319,3 @@ class FxtIBSSatDo(_DoMixin, FxtIBSSat):
 
     def __init__(self, gains: FxtSatDoGains | None = None):
         self._setup(gains)
-
-    initial_state = _DoMixin.initial_state
-    params = _DoMixin.params
