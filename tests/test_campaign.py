@@ -498,7 +498,7 @@ def test_documented_example_and_shipped_campaign_parse():
     assert camp.size == 3 * 6 * 100 and camp.sample(0).scenario.scenario.duration == 20.0
     rob = load_campaign("robustness")
     assert list(rob.controllers) == list(REGISTRY)  # every controller
-    assert rob.n_points == 12 and rob.samples == 100 and rob.size == 9 * 12 * 100
+    assert rob.n_points == 12 and rob.samples == 100 and rob.size == len(REGISTRY) * 12 * 100
     assert {p: [lab for lab, _ in v] for p, v in rob.axes} == {
         "wind.intensity": ["light", "moderate", "severe"], "vehicle.preset": ["ideal", "paper-limited"],
         "sensors": ["off", "on"]}

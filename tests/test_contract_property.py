@@ -35,7 +35,7 @@ from fxtquad.scenario.config import Scenario
 runner = CliRunner()
 SCHEMA = Scenario.model_json_schema()
 DEFS = SCHEMA.get("$defs", {})
-STATUSES = ("completed", "diverged", "control-non-finite")
+STATUSES = ("completed", "diverged", "control-non-finite", "output-non-finite")
 WAYPOINTS = "t,x,y,z,yaw\n0,0,0,0,0\n0.05,0.1,0,0,0\n0.2,0.1,0.1,0,0.1\n"
 
 # the run length: short flights, mostly whole numbers of steps (the rest must be refused)

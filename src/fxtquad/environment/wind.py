@@ -79,7 +79,7 @@ class Wind(BaseModel):
     altitude : float
         Height above ground [m] that sets the scale lengths (10 ft to 1000 ft).
     airspeed : float or None
-        Speed that carries the frozen field past the vehicle [m/s]; default
+        Speed that carries the frozen field past the vehicle [m/s], 1e-3 to 1e3; default
         ``max(|mean|, AIRSPEED_FLOOR)``.
     gusts : list of Gust
     """
@@ -89,7 +89,7 @@ class Wind(BaseModel):
     turbulence: Literal["none", "dryden", "von-karman"] = "none"
     intensity: Union[Literal["light", "moderate", "severe"], Annotated[float, Field(ge=0, le=100.0, allow_inf_nan=False)]] = "moderate"
     altitude: float = Field(10.0, gt=0, lt=tb.H_MAX, allow_inf_nan=False)
-    airspeed: float | None = Field(None, gt=0, le=1e3, allow_inf_nan=False)
+    airspeed: float | None = Field(None, ge=1e-3, le=1e3, allow_inf_nan=False)  # below 1 mm/s L/V overflows
     gusts: list[Gust] = Field(default_factory=list, max_length=MAX_GUSTS)
 
     @field_validator("intensity", mode="before")

@@ -324,6 +324,8 @@ class Scenario(BaseModel):
         if rate is None:
             return 1
         n = 1.0 / (rate * self.scenario.dt)
+        if not n <= 1e15:  # also inf: rate * dt underflows (round() of it cannot be an int)
+            raise ValueError(f"controller.rate: {rate} Hz is too low (one update every {n:g} steps of dt)")
         if n < 1.0 - 1e-9:
             raise ValueError(f"controller.rate: {rate} Hz is above the simulation rate 1/dt "
                              f"({1.0 / self.scenario.dt:g} Hz)")
