@@ -146,16 +146,22 @@ def test_numbering_and_draws(small):
 
 # --- the store ---------------------------------------------------------------------------
 def test_store_rows_are_simulate_bit_for_bit(small, local_store):
+    # bit for bit simulate() with online metrics (what replay flies), and the default
+    # metrics from the time series to 1e-12 relative (the batch engine's contract)
     rows = {r["sample"]: r for r in rows_without_wall_time(local_store)}
     assert sorted(rows) == list(range(small.size))
     for k in (0, 7, 13, 23):
         s = small.sample(k)
-        ref = simulate(s.scenario, s.controller)
+        ref = simulate(s.scenario, s.controller, online_metrics=True)
+        series = simulate(s.scenario, s.controller).metrics
         r = rows[k]
         assert r["status"] == ref.status.value and r["seed"] == s.seed and r["controller"] == s.controller
+        assert r["message"] == ref.message
         assert json.loads(r["params"]) == s.params and json.loads(r["grid"]) == s.grid
         for m in metric_names():
             assert same_value(r[m], ref.metrics[m]), (k, m)
+            a, b = float(r[m]), float(series[m])
+            assert same_value(a, b) or abs(a - b) <= 1e-12 * abs(b), (k, m, a, b)
     # the limited motors make a difference the store can see
     assert any(r["saturation_share"] > 0 for r in rows.values())
 

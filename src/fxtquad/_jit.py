@@ -17,11 +17,12 @@ Two details matter for speed and for a correct cache:
 """
 
 import hashlib
+import warnings
 from pathlib import Path
 
 from numba import njit, types
 from numba.core.caching import FunctionCache
-from numba.core.errors import NumbaError
+from numba.core.errors import NumbaError, NumbaExperimentalFeatureWarning
 
 #: Compilation options for every kernel: cached on disk; IEEE division semantics
 #: (x/0 gives inf or nan, which the engine turns into a status, instead of raising).
@@ -55,7 +56,9 @@ def compile_cached(fn, sig, **options):
         disp._cache = _PackageCache(disp.py_func)
     except Exception:  # pragma: no cover - numba internals moved: plain numba caching
         pass
-    disp.compile(sig)
+    with warnings.catch_warnings():  # first-class function arguments (the engine's blocks) are "experimental"
+        warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+        disp.compile(sig)
     disp.disable_compile()
     return disp
 

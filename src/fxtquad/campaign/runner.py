@@ -34,27 +34,35 @@ DASK_TIMEOUT = "10s"
 LOCAL_CHUNK = 20
 
 
-def fly_sample(camp: Campaign, k: int, campaign_hash: str | None = None) -> dict:
-    """Fly flight K of a campaign; its store row (a dict of every column)."""
-    from ..simulation import simulate
-
-    t0 = time.perf_counter()
-    s = camp.sample(k)
-    res = simulate(s.scenario, s.controller)
+def _row(camp: Campaign, s, res, campaign_hash: str) -> dict:
     m = res.metrics
-    row = {"sample": k, "campaign_hash": campaign_hash or camp.hash, "controller": s.controller, "point": s.point,
+    row = {"sample": s.index, "campaign_hash": campaign_hash, "controller": s.controller, "point": s.point,
            "grid": json.dumps(s.grid), "params": json.dumps(s.params), "seed": s.seed, "status": res.status.value,
            "message": res.message}
     row.update({name: m[name] for name in metric_names()})
     row["version"] = __version__
-    row["wall_time"] = time.perf_counter() - t0
+    row["wall_time"] = res.wall_time
     return row
 
 
 def fly_chunk(camp: Campaign, ks, campaign_hash: str | None = None) -> list[dict]:
-    """Fly the flights ``ks``; their store rows."""
+    """Fly the flights ``ks`` in one batch (:func:`fxtquad.simulation.batch.fly_batch`); their store rows."""
+    from ..simulation.batch import fly_batch
+
     h = campaign_hash or camp.hash
-    return [fly_sample(camp, int(k), h) for k in ks]
+    t0 = time.perf_counter()
+    samples = [camp.sample(int(k)) for k in ks]
+    draw = (time.perf_counter() - t0) / max(1, len(samples))
+    results = fly_batch([(s.scenario, s.controller) for s in samples])
+    rows = [_row(camp, s, r, h) for s, r in zip(samples, results)]
+    for row in rows:
+        row["wall_time"] += draw
+    return rows
+
+
+def fly_sample(camp: Campaign, k: int, campaign_hash: str | None = None) -> dict:
+    """Fly flight K of a campaign alone; its store row (a dict of every column)."""
+    return fly_chunk(camp, [k], campaign_hash)[0]
 
 
 def _quiet_worker():  # Ctrl-C is the parent's to handle: it finishes the chunks in flight
@@ -186,7 +194,7 @@ def replay(out_dir, k: int, run_dir=None, *, force: bool = False,
     finally:
         st.close()
     s = camp.sample(k)
-    res = simulate(s.scenario, s.controller)
+    res = simulate(s.scenario, s.controller, online_metrics=True)  # the store's metrics, bit for bit
     stored = found[0] if found else None
     differ = []
     if stored is not None:

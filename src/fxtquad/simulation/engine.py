@@ -37,11 +37,20 @@ from numba import types
 
 from .._jit import (ACTUATOR_FN, CONTROLLER_FN, DISCRETE_FN, OPTIONS, OUTPUT_FN, PLANT_FN, PROJECT_FN,
                     REFERENCE_FN, compile_cached)
+from ..metrics.online import accumulate
 
 STATUS_COMPLETED = 0
 STATUS_DIVERGED = 1
 STATUS_CONTROL_NON_FINITE = 2
 STATUS_OUTPUT_NON_FINITE = 3
+
+#: Bits of the loop's ``mode``: write the selected rows into the log arrays, and/or fold
+#: them into the online metrics (:mod:`fxtquad.metrics.online`).
+MODE_LOG = 1
+MODE_METRICS = 2
+#: With :data:`MODE_LOG`: write only t, y and u of every selected row, into row 0, so that it
+#: ends holding the last one (what a status message quotes) and the arrays need a single row.
+MODE_LAST = 4
 
 #: Entries of the ``flags`` vector.
 F_OUTPUT, F_ENV, F_SENSOR, F_CTRL_EVERY, F_PROJECT = range(5)
@@ -58,7 +67,7 @@ _LOOP_SIG = types.Tuple((types.int64, types.int64, types.int64, types.float64, t
     PLANT_FN, OUTPUT_FN, PROJECT_FN, ACTUATOR_FN, DISCRETE_FN, DISCRETE_FN, CONTROLLER_FN, REFERENCE_FN,
     _vec, _vec, _vec, _vec, _vec, _vec,
     _vec, _vec, _vec, _vec, _vec, _vec, _ivec, types.float64, types.int64, types.int64,
-    _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat)
+    _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, types.int64, _vec, _vec, _vec)
 
 #: Largest continuous state (plant + actuator) the loop accepts.
 MAX_STATE_SIZE = 1024
@@ -72,8 +81,14 @@ _ORDER = np.arange(MAX_STATE_SIZE, dtype=np.int64)
 def _loop(plant, output, project, actuator, environment, sensor, ctrl, ref,
           pp, pa, pe, ps, pc, pr,
           x0, xa0, xc0, se0, ss0, bounds, flags, dt, n_steps, log_every,
-          T, X, R, U, XC, A, S, XP):
+          T, X, R, U, XC, A, S, XP, mode, mp, ev, acc):
     """Fly the steps, logging into the given arrays (rows of ``n_steps // log_every + 2``).
+
+    The rows are step 0, every ``log_every``-th step, the last step and the failing
+    one. ``mode`` (:data:`MODE_LOG`, :data:`MODE_METRICS`) says whether they are written
+    into the arrays (which otherwise may have no rows, but give the column counts) and/or
+    folded into the metric accumulator ``acc`` with the metric parameters ``mp`` and event
+    times ``ev`` (:func:`fxtquad.metrics.online.accumulate`).
 
     ``bounds`` holds one bound per plant state, then per actuator state, then the
     controller-state bound. ``X`` logs the eq. 7 state y (the plant output), ``XP``
@@ -91,6 +106,9 @@ def _loop(plant, output, project, actuator, environment, sensor, ctrl, ref,
     n_aux = A.shape[1]
     n_sig = S.shape[1]
     n_xp = XP.shape[1]
+    log_rows = (mode & MODE_LOG) != 0
+    last_only = (mode & MODE_LAST) != 0
+    fold = (mode & MODE_METRICS) != 0
     if nx + na > MAX_STATE_SIZE:
         raise ValueError("continuous state larger than engine.MAX_STATE_SIZE")
     has_output = flags[F_OUTPUT] != 0
@@ -178,29 +196,38 @@ def _loop(plant, output, project, actuator, environment, sensor, ctrl, ref,
         if k == next_log or k == n_steps or not finite_u or status != 0:
             if k == next_log:
                 next_log += log_every
-            T[row, 0] = t
-            for i in range(Y_SIZE):
-                X[row, i] = y[i]
-            for i in range(n_xp):
-                XP[row, i] = x[i]
-            for i in range(ref_size):
-                R[row, i] = r[i]
-            for i in range(CMD_SIZE):
-                U[row, i] = u[i]
-            for i in range(n_aux):
-                A[row, i] = aux[i]
-            for i in range(nc):
-                XC[row, i] = xc[i]
-            for i in range(n_asig):
-                S[row, i] = sig[i]
-            j = n_asig
-            if has_env:
-                for i in range(ENV_SIZE):
-                    S[row, j + i] = env[i]
-                j += ENV_SIZE
-            if has_sensor:
+            if log_rows and last_only:  # what a status message quotes
+                T[0, 0] = t
                 for i in range(Y_SIZE):
-                    S[row, j + i] = ym[i]
+                    X[0, i] = y[i]
+                for i in range(CMD_SIZE):
+                    U[0, i] = u[i]
+            elif log_rows:
+                T[row, 0] = t
+                for i in range(Y_SIZE):
+                    X[row, i] = y[i]
+                for i in range(n_xp):
+                    XP[row, i] = x[i]
+                for i in range(ref_size):
+                    R[row, i] = r[i]
+                for i in range(CMD_SIZE):
+                    U[row, i] = u[i]
+                for i in range(n_aux):
+                    A[row, i] = aux[i]
+                for i in range(nc):
+                    XC[row, i] = xc[i]
+                for i in range(n_asig):
+                    S[row, i] = sig[i]
+                j = n_asig
+                if has_env:
+                    for i in range(ENV_SIZE):
+                        S[row, j + i] = env[i]
+                    j += ENV_SIZE
+                if has_sensor:
+                    for i in range(Y_SIZE):
+                        S[row, j + i] = ym[i]
+            if fold:
+                accumulate(t, y, r, u, aux, sig, mp, ev, acc)
             row += 1
         if status != 0:
             break
@@ -290,6 +317,9 @@ class LoopOutput(NamedTuple):
     XP: np.ndarray  # the plant state, (rows, nx); (rows, 0) when it is the eq. 7 state
 
 
+_NONE = np.zeros(0)
+
+
 def allocate_log(n_steps: int, log_every: int, widths):
     """Log arrays of the given column counts, ``n_steps // log_every + 2`` rows each, from one buffer.
 
@@ -305,11 +335,13 @@ def allocate_log(n_steps: int, log_every: int, widths):
     return out
 
 
-def run(flight, n_steps: int, log_every: int, compiled: bool = True) -> LoopOutput:
+def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=None) -> LoopOutput:
     """Allocate the log and fly a wired :class:`~.flight.Flight`.
 
     ``compiled=False`` runs the very same loop body uncompiled, with every block's
     Python twin (``kernel.py_func``) or plain Python callables of the same signatures.
+    ``metrics = (mp, ev, acc)`` also folds the logged rows into the online metric
+    accumulator ``acc`` (:mod:`fxtquad.metrics.online`), in place.
     """
     f = flight
     n_xp = 0 if f.plant.state_is_output else f.x0.shape[0]
@@ -320,6 +352,7 @@ def run(flight, n_steps: int, log_every: int, compiled: bool = True) -> LoopOutp
     status, k, fail_index, fail_value, rows = loop(
         *kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
         f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.bounds,
-        f.flags, f.dt, n_steps, log_every, *logs)
+        f.flags, f.dt, n_steps, log_every, *logs, *((MODE_LOG, _NONE, _NONE, _NONE) if metrics is None
+                                                     else (MODE_LOG | MODE_METRICS, *metrics)))
     t, x, r, u, xc, a, s, xp = (arr[:rows] for arr in logs)
     return LoopOutput(int(status), int(k), int(fail_index), float(fail_value), t[:, 0], x, r, u, xc, a, s, xp)

@@ -26,8 +26,28 @@ def resolve_controller(controller, gains=None) -> Controller:
     return make_controller(str(controller), gains or None)
 
 
+def prepare(scenario, controller=None, model=None, python: bool | None = None):
+    """What :func:`simulate` flies: ``(scenario, controller, flight, python)``, resolved and wired.
+
+    Arguments and errors as :func:`simulate`'s; ``python`` in the result says whether the
+    flight takes the uncompiled path.
+    """
+    from ..plant.vehicle import Vehicle
+
+    sc = load_scenario(scenario).resolved()
+    if controller is None:
+        controller = sc.controller.name or DEFAULT_CONTROLLER
+    # the scenario's gains belong to the controller it names (or to any, if it names none)
+    own = not isinstance(controller, Controller) and sc.controller.name in (None, str(controller))
+    ctrl = resolve_controller(controller, sc.controller.gains if own else None)
+    if model is not None and not isinstance(model, Vehicle):
+        raise InputError(f"model: expected a fxtquad.plant.Vehicle, got {type(model).__name__}")
+    use_python = python if python is not None else not ctrl.compiled
+    return sc, ctrl, wire(sc, ctrl, model, python=use_python), use_python
+
+
 def simulate(scenario: str | Scenario, controller: str | Controller | None = None, *,
-             model=None, python: bool | None = None) -> SimulationResult:
+             model=None, python: bool | None = None, online_metrics: bool = False) -> SimulationResult:
     """Fly one scenario with one controller.
 
     Parameters
@@ -44,6 +64,10 @@ def simulate(scenario: str | Scenario, controller: str | Controller | None = Non
         applied to the plant's vehicle (the plant's own when ``[model]`` is absent).
     python : bool, optional
         Force the pure-Python engine path (default: compiled when the controller is).
+    online_metrics : bool
+        Compute the result's ``metrics`` online, in the loop, as campaigns do
+        (:mod:`fxtquad.metrics.online`: equal to the default ones to 1e-12 relative, and
+        bit for bit what a campaign stores for this flight) instead of from the time series.
 
     Returns
     -------
@@ -57,34 +81,39 @@ def simulate(scenario: str | Scenario, controller: str | Controller | None = Non
     InputError
         Unknown scenario or controller, bad gains, or an invalid scenario.
     """
-    from ..plant.vehicle import Vehicle
+    sc, ctrl, flight, use_python = prepare(scenario, controller, model, python)
+    online = None
+    if online_metrics:
+        from ..metrics import disturbance_events
+        from ..metrics.online import metric_params, new_accumulator
 
-    sc = load_scenario(scenario).resolved()
-    if controller is None:
-        controller = sc.controller.name or DEFAULT_CONTROLLER
-    # the scenario's gains belong to the controller it names (or to any, if it names none)
-    own = not isinstance(controller, Controller) and sc.controller.name in (None, str(controller))
-    ctrl = resolve_controller(controller, sc.controller.gains if own else None)
-    if model is not None and not isinstance(model, Vehicle):
-        raise InputError(f"model: expected a fxtquad.plant.Vehicle, got {type(model).__name__}")
-    use_python = python if python is not None else not ctrl.compiled
-    flight = wire(sc, ctrl, model, python=use_python)
-    out = engine.run(flight, sc.n_steps, sc.output.log_every, compiled=not use_python)
-    status, message, fail_time = _describe(out, flight)
+        online = (*metric_params(flight.vehicle, flight.actuator.signals, disturbance_events(sc)),
+                  new_accumulator(1)[0])
+    out = engine.run(flight, sc.n_steps, sc.output.log_every, compiled=not use_python, metrics=online)
+    status, message, fail_time = describe(out, flight)
     names = flight.signal_names
     f1 = names.index("f1")  # every actuator logs the actual forces f1..f4
     forces = out.S[:, f1:f1 + 4]
     signals = {n: out.S[:, i] for i, n in enumerate(names) if not f1 <= i < f1 + 4}
-    return SimulationResult(
+    res = SimulationResult(
         t=out.T, states=out.X, references=out.R, inputs=out.U, motor_forces=forces,
         desired_attitude=out.A[:, :2], controller_states=out.XC, status=status, message=message, dt=flight.dt,
         controller=ctrl.name, scenario=sc.with_controller(ctrl), vehicle=flight.vehicle,
         controller_state_names=tuple(ctrl.state_names), fail_time=fail_time, signals=signals,
         plant=sc.plant.model, plant_states=out.XP if not flight.plant.state_is_output else out.X,
         plant_state_names=tuple(flight.plant.state_names), plant_columns=tuple(flight.plant.columns))
+    if online is not None:
+        from ..metrics.online import finish, needs_exact
+
+        mp, _, acc = online
+        if not needs_exact(acc):  # else the metrics come from the series, as the batch path does
+            res.__dict__["metrics"] = finish(acc, status == Status.COMPLETED, mp)  # fills the cached property
+    return res
 
 
-def _describe(out, flight):
+def describe(out, flight):
+    """``(Status, message, fail_time)`` of a finished loop (``out`` as :func:`engine.run` returns;
+    only its status, steps, fail index and value and its last logged ``U`` and ``X`` rows are read)."""
     k, dt = out.steps, flight.dt
     if out.status == engine.STATUS_COMPLETED:
         return Status.COMPLETED, f"completed {k} steps ({k * dt:.6g} s)", None
