@@ -10,12 +10,14 @@ Two cases, both the paper's spiral with ``fxt-ibs`` at dt = 1 ms (issue 9's targ
 * ``real``: the same with a 10 ms motor lag (on the paper's vehicle), 3 m/s wind with moderate
   Dryden turbulence and the windy-spiral's sensor (target >= 5 M drone-steps/s).
 
-For each: (a) ``run_campaign`` end to end (flights in worker processes, metrics in the
-workers, rows committed to SQLite), with every step logged (``log_every = 1``, metrics equal
-to the default ``simulate()``) and with ``log_every = 10``; (b) the compiled loop alone
-(``engine.run`` with one logged row per flight: no logging, no metrics) on one core, the
-ceiling of the current one-flight-per-call engine. Medians of ``--repeat`` runs; drone-steps
-are the steps actually flown (a diverged flight stops early; the table says how many completed);
+For each: (a) ``run_campaign`` end to end (chunks of flights in worker processes, each chunk
+one call of the batch engine with metrics online, rows committed to SQLite), with metrics
+over every step (``log_every = 1``, what ``simulate()`` reports) and over every 10th;
+(b) the batch engine alone (``fly_batch``, set-up included) in this process, on one core;
+(c) the compiled loop alone (``engine.run``, no logging, no metrics) on one core. Then, for
+the ideal case, what one step costs block by block (ns per call, compiled, median): the
+reference, one plant right-hand side (RK4 calls it 4 times), the controller and the online
+metrics of one row. Medians of ``--repeat`` runs; drone-steps are the steps actually flown;
 the ratio is to the issue's target.
 """
 
@@ -68,6 +70,23 @@ def bench_campaign(case, flights, duration, log_every, workers, repeat):
     return t, steps / t, completed
 
 
+def bench_batch(case, flights, duration, repeat):
+    from fxtquad.campaign import campaign_from_data
+    from fxtquad.simulation.batch import fly_batch
+
+    camp = campaign_from_data(campaign_data(case, flights, duration, 1))
+    jobs = [(camp.sample(k).scenario, "fxt-ibs") for k in range(flights)]
+    fly_batch(jobs[:1])
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = fly_batch(jobs)
+        times.append(time.perf_counter() - t0)
+    steps = sum(r.steps for r in res)
+    t = statistics.median(times)
+    return t, steps / t, sum(r.status.value == "completed" for r in res)
+
+
 def bench_loop(case, duration, repeat):
     from fxtquad.campaign import campaign_from_data
     from fxtquad.control import make_controller
@@ -89,6 +108,80 @@ def bench_loop(case, duration, repeat):
     return t, out.steps / t, int(out.status == engine.STATUS_COMPLETED)
 
 
+def breakdown(n=100_000, repeat=5):
+    """ns per call of each block of the ideal fxt-ibs spiral step, compiled."""
+    import numba
+    import numpy as np
+
+    from fxtquad.control import make_controller
+    from fxtquad.metrics.online import accumulate, metric_params, new_accumulator
+    from fxtquad.scenario.config import load_scenario
+    from fxtquad.simulation import simulate
+    from fxtquad.simulation.flight import wire
+
+    sc = load_scenario("spiral").resolved()
+    f = wire(sc, make_controller("fxt-ibs"))
+    plant, _, _, _, _, _, ctrl, ref = f.kernels()
+    res = simulate(sc, "fxt-ibs")
+    T, Y, R, U = (np.ascontiguousarray(a) for a in (res.t, res.states, res.references, res.inputs))
+    AUX, F, XC = (np.ascontiguousarray(a) for a in (res.desired_attitude, res.motor_forces, res.controller_states))
+    m = min(n, len(T))
+
+    @numba.njit
+    def b_ref(ref, pr, T, m):
+        r = np.zeros(18)
+        s = 0.0
+        for k in range(m):
+            ref(T[k], pr, r)
+            s += r[0]
+        return s
+
+    @numba.njit
+    def b_plant(plant, pp, Y, U, m):
+        uin = np.zeros(13)
+        dx = np.zeros(12)
+        s = 0.0
+        for k in range(m):
+            for i in range(4):
+                uin[i] = U[k, i]
+            plant(0.0, Y[k], uin, pp, dx)
+            s += dx[5]
+        return s
+
+    @numba.njit
+    def b_ctrl(ctrl, pc, T, Y, XC, R, m):
+        u = np.zeros(4)
+        dxc = np.zeros(XC.shape[1])
+        aux = np.zeros(2)
+        s = 0.0
+        for k in range(m):
+            ctrl(T[k], Y[k], XC[k], R[k], pc, u, dxc, aux)
+            s += u[0]
+        return s
+
+    @numba.njit
+    def b_acc(T, Y, R, U, AUX, F, mp, ev, acc, m):
+        for k in range(m):
+            accumulate(T[k], Y[k], R[k], U[k], AUX[k], F[k], mp, ev, acc)
+        return acc[0]
+
+    mp, ev = metric_params(f.vehicle, f.actuator.signals, [])
+    calls = {"reference": lambda: b_ref(ref, f.reference.params, T, m),
+             "plant right-hand side (x4 per step)": lambda: b_plant(plant, f.plant.params, Y, U, m),
+             "controller fxt-ibs": lambda: b_ctrl(ctrl, f.controller_params, T, Y, XC, R, m),
+             "online metrics, one row": lambda: b_acc(T, Y, R, U, AUX, F, mp, ev, new_accumulator(1)[0], m)}
+    out = {}
+    for name, call in calls.items():
+        call()
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            call()
+            times.append(time.perf_counter() - t0)
+        out[name] = statistics.median(times) / m * 1e9
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--flights", type=int, default=100)
@@ -103,9 +196,16 @@ def main(argv=None):
             t, rate, ok = bench_campaign(case, args.flights, args.duration, log_every, args.workers, args.repeat)
             print(f"{case:6} {'campaign, log_every=' + str(log_every):34} {t:9.2f} {ok:9d} {rate:14.4g} "
                   f"{rate / TARGETS[case]:8.3f}")
+        nb = min(args.flights, 20)
+        t, rate, ok = bench_batch(case, nb, args.duration, args.repeat)
+        print(f"{case:6} {f'batch engine alone, {nb} flights, 1 core':34} {t:9.3f} {ok:9d} {rate:14.4g} "
+              f"{rate / TARGETS[case]:8.3f}")
         t, rate, ok = bench_loop(case, args.duration, args.repeat)
         print(f"{case:6} {'compiled loop alone, 1 core':34} {t:9.3f} {ok:9d} {rate:14.4g} "
               f"{rate / TARGETS[case]:8.3f}")
+    print("\none ideal fxt-ibs step, block by block (ns per call, compiled, median):")
+    for name, ns in breakdown().items():
+        print(f"  {name:40} {ns:7.1f}")
 
 
 if __name__ == "__main__":
