@@ -52,6 +52,8 @@ def _cases():
         (_scenario("spiral", scenario={"duration": 12.0}, output={"log_every": 7}), "fxt-ibs"),
         (_scenario("spiral", scenario={"duration": 12.0}, controller={"rate": 250.0}), "pid"),
         (_scenario("spiral", scenario={"duration": 12.0}, plant={"model": "rigid-body"}), "se3"),
+        (step, "fxt-ibs-do"),  # the disturbance-observer laws (issue 13): 22 more controller states
+        (_scenario("spiral", scenario={"duration": 15.0}, vehicle={"preset": "paper-limited"}), "fxt-ibs-sat-do"),
     ]
 
 
