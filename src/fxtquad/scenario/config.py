@@ -323,7 +323,8 @@ class Scenario(BaseModel):
         rate = self.controller.rate
         if rate is None:
             return 1
-        n = 1.0 / (rate * self.scenario.dt)
+        period = rate * self.scenario.dt
+        n = 1.0 / period if period > 0.0 else math.inf
         if not n <= 1e15:  # also inf: rate * dt underflows (round() of it cannot be an int)
             raise ValueError(f"controller.rate: {rate} Hz is too low (one update every {n:g} steps of dt)")
         if n < 1.0 - 1e-9:
