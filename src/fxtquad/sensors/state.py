@@ -69,7 +69,10 @@ class Sensors(BaseModel):
         """
         every = 1
         if self.rate is not None:
-            n = 1.0 / (self.rate * dt)
+            period = self.rate * dt
+            n = 1.0 / period if period > 0.0 else float("inf")
+            if not n <= 1e15:  # inf too: round() of it cannot be an int
+                raise ValueError(f"rate: {self.rate} Hz is too low (one sample every {n:g} steps of dt)")
             if n < 1.0 - 1e-9:
                 raise ValueError(f"rate: {self.rate} Hz is above the simulation rate 1/dt ({1.0 / dt:g} Hz)")
             if abs(n - round(n)) > 1e-6:
