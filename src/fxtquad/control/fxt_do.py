@@ -138,8 +138,10 @@ def fxt_do_kernel(t, x, xc, r, g, u, dxc, aux):
     mass = g[M.m]
     im = g[PO + OD.inv_m]
     dxc[ow], dxc[od], dxc[oc] = eso_channel(x[DX] - xc[ow], mx, xc[od], xc[oc], mass, im, g, obp)
-    dxc[ow + 1], dxc[od + 1], dxc[oc + 1] = eso_channel(x[DY] - xc[ow + 1], my, xc[od + 1], xc[oc + 1], mass, im, g, obp)
-    dxc[ow + 2], dxc[od + 2], dxc[oc + 2] = eso_channel(x[DZ] - xc[ow + 2], mz, xc[od + 2], xc[oc + 2], mass, im, g, obp)
+    dxc[ow + 1], dxc[od + 1], dxc[oc + 1] = eso_channel(x[DY] - xc[ow + 1], my, xc[od + 1], xc[oc + 1], mass, im,
+                                                     g, obp)
+    dxc[ow + 2], dxc[od + 2], dxc[oc + 2] = eso_channel(x[DZ] - xc[ow + 2], mz, xc[od + 2], xc[oc + 2], mass, im,
+                                                     g, obp)
     dxc[ow + 3], dxc[od + 3], dxc[oc + 3] = eso_channel(x[DPHI] - xc[ow + 3], mphi, xc[od + 3], xc[oc + 3], jx,
                                                      g[PO + OD.inv_jx], g, oba)
     dxc[ow + 4], dxc[od + 4], dxc[oc + 4] = eso_channel(x[DTHETA] - xc[ow + 4], mth, xc[od + 4], xc[oc + 4], jy,
@@ -235,8 +237,10 @@ def fxt_sat_do_kernel(t, x, xc, r, g, u, dxc, aux):
     mass = g[M.m]
     im = g[PO_SAT + OD.inv_m]
     dxc[ow], dxc[od], dxc[oc] = eso_channel(x[DX] - xc[ow], mx, xc[od], xc[oc], mass, im, g, obp)
-    dxc[ow + 1], dxc[od + 1], dxc[oc + 1] = eso_channel(x[DY] - xc[ow + 1], my, xc[od + 1], xc[oc + 1], mass, im, g, obp)
-    dxc[ow + 2], dxc[od + 2], dxc[oc + 2] = eso_channel(x[DZ] - xc[ow + 2], mz, xc[od + 2], xc[oc + 2], mass, im, g, obp)
+    dxc[ow + 1], dxc[od + 1], dxc[oc + 1] = eso_channel(x[DY] - xc[ow + 1], my, xc[od + 1], xc[oc + 1], mass, im,
+                                                     g, obp)
+    dxc[ow + 2], dxc[od + 2], dxc[oc + 2] = eso_channel(x[DZ] - xc[ow + 2], mz, xc[od + 2], xc[oc + 2], mass, im,
+                                                     g, obp)
     dxc[ow + 3], dxc[od + 3], dxc[oc + 3] = eso_channel(x[DPHI] - xc[ow + 3], mphi, xc[od + 3], xc[oc + 3], jx,
                                                      g[PO_SAT + OD.inv_jx], g, oba)
     dxc[ow + 4], dxc[od + 4], dxc[oc + 4] = eso_channel(x[DTHETA] - xc[ow + 4], mth, xc[od + 4], xc[oc + 4], jy,
