@@ -162,3 +162,15 @@ def test_the_tilt_skip_bound_is_a_lower_bound(a, b):
     assert (1.0 - 0.5 * a * a) * (1.0 - 0.5 * b * b) - _COS_MARGIN <= c
     assert _cos_min(math.inf, a, b) == c
     assert _cos_min(c, a, b) == c
+
+
+def test_batches_larger_than_the_slice_keep_order_and_numbers(monkeypatch):
+    import fxtquad.simulation.batch as batch
+
+    jobs = [(_scenario("hover", scenario={"duration": 0.5}), c) for c in ("pid", "se3", "smc", "fxt-ibs", "pid")]
+    whole = fly_batch(jobs)
+    monkeypatch.setattr(batch, "MAX_BATCH", 2)
+    sliced = fly_batch(jobs)
+    for a, b in zip(whole, sliced):
+        assert a.status == b.status and all(_bits(a.metrics[k], b.metrics[k]) for k in a.metrics)
+    assert [r.metrics["u1_rms"] for r in sliced] == [r.metrics["u1_rms"] for r in whole]

@@ -70,6 +70,10 @@ def _batch(plant, output, project, actuator, environment, sensor, ctrl, ref,
 
 run_batch = compile_cached(_batch, _BATCH_SIG, **OPTIONS)
 
+#: Most flights prepared and stacked at once (one compiled call or fewer): bounds the memory
+#: of a batch, since a 100-s flight with Dryden wind and sensors carries ~6 MB of pre-drawn noise.
+MAX_BATCH = 32
+
 
 @dataclass(frozen=True)
 class BatchResult:
@@ -135,6 +139,14 @@ def fly_batch(jobs) -> list[BatchResult]:
     InputError
         A job that ``simulate()`` would refuse.
     """
+    jobs = list(jobs)
+    out: list = []
+    for start in range(0, len(jobs), MAX_BATCH):  # prepared flights live one slice at a time
+        out += _fly_slice(jobs[start:start + MAX_BATCH])
+    return out
+
+
+def _fly_slice(jobs) -> list[BatchResult]:
     from .simulate import prepare
 
     prepared, groups = [], {}
