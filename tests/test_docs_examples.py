@@ -43,3 +43,16 @@ def test_documented_default_gains_match_the_gains_classes():
                 assert float(text) == float(f"{val:.6g}"), (m.group(1), key)
             checked += 1
     assert checked > 50
+
+
+def test_batch_example_in_campaigns_md_runs_and_matches_simulate(capsys):
+    src = (DOCS / "campaigns.md").read_text()
+    code = re.search(r"### From Python.*?```python\n(.*?)```", src, re.S).group(1)
+    code = code.replace('"duration": 20.0', '"duration": 12.0')  # 2 s after the transient window
+    ns: dict = {}
+    exec(compile(code, "campaigns.md", "exec"), ns)
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 8 and all(line.split()[2] == "completed" for line in lines)
+    sc, law = ns["jobs"][5]
+    assert lines[5].split()[-1] != "nan"
+    assert lines[5].split()[-1] == str(round(fxtquad.simulate(sc, law, online_metrics=True).metrics["position_rms_after"], 4))
