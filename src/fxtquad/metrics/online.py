@@ -24,7 +24,9 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._jit import jit_helper
+from numba import types
+
+from .._jit import OPTIONS, compile_cached, f8, jit_helper, vec
 from ..plant.quadrotor import PHI, PSI, THETA, X, Y, Z
 from .core import AXES, FAIL_DISTANCE, RECOVERY_TOL, SETTLING_TOL, TRANSIENT, _SAFE
 
@@ -166,7 +168,6 @@ def _close_window(acc):
             acc[A.worst] = rec
 
 
-@jit_helper
 def accumulate(t, y, r, u, aux, sig, mp, ev, acc):
     """Fold one logged row into ``acc`` (see :func:`finish` for what it becomes).
 
@@ -294,6 +295,12 @@ def accumulate(t, y, r, u, aux, sig, mp, ev, acc):
     acc[A.t_last] = t
     if exact:
         acc[A.exact] = 1.0
+
+
+# compiled as its own function, not inlined into the loop: inlined, it costs the loop ~30 ns more
+# per row (register pressure in the loop body; measured with benchmarks/bench_campaign.py)
+accumulate = compile_cached(accumulate, types.void(f8, vec, vec, vec, vec, vec, vec, vec, vec), _nrt=False,
+                            **OPTIONS)
 
 
 def needs_exact(acc: np.ndarray) -> bool:
