@@ -169,7 +169,7 @@ def breakdown(n=100_000, repeat=5):
     calls = {"reference": lambda: b_ref(ref, f.reference.params, T, m),
              "plant right-hand side (x4 per step)": lambda: b_plant(plant, f.plant.params, Y, U, m),
              "controller fxt-ibs": lambda: b_ctrl(ctrl, f.controller_params, T, Y, XC, R, m),
-             "online metrics, one row": lambda: b_acc(T, Y, R, U, AUX, F, mp, ev, new_accumulator(1)[0], m)}
+             "online metrics, one row (one call)": lambda: b_acc(T, Y, R, U, AUX, F, mp, ev, new_accumulator(1)[0], m)}
     out = {}
     for name, call in calls.items():
         call()
@@ -200,9 +200,11 @@ def main(argv=None):
         t, rate, ok = bench_batch(case, nb, args.duration, args.repeat)
         print(f"{case:6} {f'batch engine alone, {nb} flights, 1 core':34} {t:9.3f} {ok:9d} {rate:14.4g} "
               f"{rate / TARGETS[case]:8.3f}")
-        t, rate, ok = bench_loop(case, args.duration, args.repeat)
-        print(f"{case:6} {'compiled loop alone, 1 core':34} {t:9.3f} {ok:9d} {rate:14.4g} "
-              f"{rate / TARGETS[case]:8.3f}")
+        t, loop_rate, ok = bench_loop(case, args.duration, args.repeat)
+        print(f"{case:6} {'compiled loop alone, 1 core':34} {t:9.3f} {ok:9d} {loop_rate:14.4g} "
+              f"{loop_rate / TARGETS[case]:8.3f}")
+        print(f"{case:6} per step, 1 core: batch engine {1e9 / rate:.0f} ns, bare loop {1e9 / loop_rate:.0f} ns "
+              f"(online metrics and per-flight set-up: {1e9 / rate - 1e9 / loop_rate:.0f} ns)")
     print("\none ideal fxt-ibs step, block by block (ns per call, compiled, median):")
     for name, ns in breakdown().items():
         print(f"  {name:40} {ns:7.1f}")
