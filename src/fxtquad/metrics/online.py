@@ -7,9 +7,9 @@ accumulator (:func:`accumulate`, called at exactly the rows ``log_every`` select
 last row and the failing row included), and :func:`finish` turns it into the same
 dict :func:`~.core.compute_metrics` returns for the logged result.
 
-The two agree to float64 rounding, not bit for bit: sums are compensated (Neumaier)
-where numpy sums pairwise, and numpy's vectorised ``cos`` may differ from libm's by an
-ulp. tests/test_batch.py holds them to 1e-12 relative on completed, diverged,
+The two agree to float64 rounding, not bit for bit: sums are compensated (Knuth's TwoSum)
+where numpy sums pairwise, and where numpy's ``cos`` is a vectorised one it may differ
+from libm's by an ulp (on the machines tested here it is libm's). tests/test_batch.py holds them to 1e-12 relative on completed, diverged,
 disturbed and motor-limited flights. Where :func:`~.core.compute_metrics` rescales to
 avoid overflow (magnitudes beyond 1e140 or below 1e-140) or sees a non-finite value,
 the accumulator raises its ``exact`` flag instead of imitating it, and the caller

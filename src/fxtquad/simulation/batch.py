@@ -9,7 +9,8 @@ campaign: the same controller and grid point) are stacked into one call of the c
 metrics mode (:data:`~.engine.MODE_METRICS`): the very same step arithmetic, so every
 state is bit for bit the state ``simulate()`` reaches, and the metrics agree with
 ``compute_metrics`` to 1e-12 relative (:mod:`fxtquad.metrics.online` says why not to the
-bit). A flight the accumulator cannot represent exactly (a value beyond the range where
+bit) and bit for bit with ``simulate(..., online_metrics=True)``. At most
+:data:`MAX_BATCH` flights are prepared and stacked at once. A flight the accumulator cannot represent exactly (a value beyond the range where
 ``compute_metrics`` rescales, or non-finite) and a controller that is not compiled are
 flown by ``simulate()`` instead, so the answer never depends on which path took it.
 """
