@@ -114,12 +114,16 @@ class _Out(NamedTuple):  # what describe() reads of a loop's outcome
     X: np.ndarray
 
 
+def _arrays(f):
+    """A flight's per-flight arrays, in the order :func:`_batch` takes them stacked."""
+    return (f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
+            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.bounds)
+
+
 def _key(flight, n_steps, log_every):
     """Flights that may share one compiled call: same kernels, same array shapes, same clock."""
     f = flight
-    arrays = (f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
-              f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.bounds)
-    return (tuple(id(k) for k in f.kernels()), tuple(a.shape for a in arrays), tuple(f.flags), f.dt, n_steps,
+    return (tuple(id(k) for k in f.kernels()), tuple(a.shape for a in _arrays(f)), tuple(f.flags), f.dt, n_steps,
             log_every, f.aux_size, f.ref_size, len(f.signal_names), f.plant.state_is_output)
 
 
@@ -198,11 +202,7 @@ def _fly_group(members) -> list[BatchResult]:
     n_xp = 0 if f0.plant.state_is_output else f0.x0.shape[0]
     widths = (1, Y_SIZE, f0.ref_size, CMD_SIZE, f0.xc0.shape[0], f0.aux_size, len(f0.signal_names), n_xp)
     logs = [np.zeros((1, w)) for w in widths]
-    pick = (lambda f: f.plant.params, lambda f: f.actuator.params, lambda f: f.environment.params,
-            lambda f: f.sensor.params, lambda f: f.controller_params, lambda f: f.reference.params,
-            lambda f: f.x0, lambda f: f.actuator.state, lambda f: f.xc0, lambda f: f.environment.state,
-            lambda f: f.sensor.state, lambda f: f.bounds)
-    stacked = [_stack([p(f) for f in flights]) for p in pick]
+    stacked = [_stack(column) for column in zip(*(_arrays(f) for f in flights))]
     t0 = time.perf_counter()
     run_batch(*f0.kernels(), *stacked, f0.flags, f0.dt, n_steps, log_every, *logs, MP, EV, ACC, OUT)
     share = (time.perf_counter() - t0) / len(members)

@@ -48,8 +48,8 @@ STATUS_OUTPUT_NON_FINITE = 3
 #: them into the online metrics (:mod:`fxtquad.metrics.online`).
 MODE_LOG = 1
 MODE_METRICS = 2
-#: With :data:`MODE_LOG`: write only t, y and u of every selected row, into row 0, so that it
-#: ends holding the last one (what a status message quotes) and the arrays need a single row.
+#: With :data:`MODE_LOG`: write every selected row into row 0, so that it ends holding the
+#: last one (what a status message quotes) and the arrays need a single row.
 MODE_LAST = 4
 
 #: Entries of the ``flags`` vector.
@@ -196,36 +196,31 @@ def _loop(plant, output, project, actuator, environment, sensor, ctrl, ref,
         if k == next_log or k == n_steps or not finite_u or status != 0:
             if k == next_log:
                 next_log += log_every
-            if log_rows and last_only:  # what a status message quotes
-                T[0, 0] = t
+            if log_rows:
+                lr = 0 if last_only else row  # last_only: row 0 ends holding the last row
+                T[lr, 0] = t
                 for i in range(Y_SIZE):
-                    X[0, i] = y[i]
-                for i in range(CMD_SIZE):
-                    U[0, i] = u[i]
-            elif log_rows:
-                T[row, 0] = t
-                for i in range(Y_SIZE):
-                    X[row, i] = y[i]
+                    X[lr, i] = y[i]
                 for i in range(n_xp):
-                    XP[row, i] = x[i]
+                    XP[lr, i] = x[i]
                 for i in range(ref_size):
-                    R[row, i] = r[i]
+                    R[lr, i] = r[i]
                 for i in range(CMD_SIZE):
-                    U[row, i] = u[i]
+                    U[lr, i] = u[i]
                 for i in range(n_aux):
-                    A[row, i] = aux[i]
+                    A[lr, i] = aux[i]
                 for i in range(nc):
-                    XC[row, i] = xc[i]
+                    XC[lr, i] = xc[i]
                 for i in range(n_asig):
-                    S[row, i] = sig[i]
+                    S[lr, i] = sig[i]
                 j = n_asig
                 if has_env:
                     for i in range(ENV_SIZE):
-                        S[row, j + i] = env[i]
+                        S[lr, j + i] = env[i]
                     j += ENV_SIZE
                 if has_sensor:
                     for i in range(Y_SIZE):
-                        S[row, j + i] = ym[i]
+                        S[lr, j + i] = ym[i]
             if fold:
                 accumulate(t, y, r, u, aux, sig, mp, ev, acc)
             row += 1
