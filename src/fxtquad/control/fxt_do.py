@@ -12,9 +12,12 @@ Controller state: the base law's (6 integrals, 4 command-filter states), then th
 observer's 22 (:data:`fxtquad.control.observer.STATE_NAMES`); ``dhat_*`` are among them and
 are logged with every run (``SimulationResult.signals``, ``timeseries.csv``).
 
-The kernels repeat their base kernels' lines rather than changing them: the base laws'
-compiled numerics (Table 2, pinned bit for bit) are left exactly as they are. The lines
-that differ are marked ``# do:``.
+The kernels repeat their base kernels' lines (and the observer update appears in both)
+rather than sharing them through a helper: the C export (:mod:`fxtquad.codegen.translate`)
+translates helpers that take scalars and the parameter vector only, and the shared part
+reads ``x``, ``xc`` and writes ``u``, ``dxc``, ``aux``; the base kernels, whose numerics Table 2
+pins bit for bit, stay untouched. The lines that differ are marked ``# do:``. Sharing them
+needs array arguments in the translator's subset first.
 """
 
 from __future__ import annotations
