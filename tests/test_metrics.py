@@ -11,6 +11,7 @@ import pytest
 import fxtquad
 from fxtquad.metrics import (commanded_tilt, compute_metrics, control_effort, error_stats, infeasible_share,
                              settling_time, tilt, tracking_errors)
+from fxtquad.metrics.core import tilt_angle
 from fxtquad.plant import PAPER, get_vehicle
 from fxtquad.simulation import SimulationResult, Status
 
@@ -137,6 +138,23 @@ def test_tilt_closed_form(phi, theta, want):
     np.testing.assert_allclose(tilt(res), want, rtol=1e-12)
     np.testing.assert_allclose(commanded_tilt(res), want, rtol=1e-12)
     assert compute_metrics(res)["max_tilt"] == pytest.approx(want, rel=1e-12)
+
+
+def test_tilt_is_the_c_librarys_cos_and_acos_on_every_machine():
+    # numpy's cos/arccos are dispatched by CPU (AVX-512 SIMD code on some machines) and may differ
+    # from libm's in the last bit; the metric takes libm's, as the compiled loop does
+    rng = np.random.default_rng(3)
+    a = np.concatenate([rng.uniform(-4, 4, 2000), [0.0, -0.0, math.pi, 1e300, math.inf, math.nan]])
+    b = np.concatenate([rng.uniform(-4, 4, 2000), [math.pi, 0.0, math.pi, 0.5, 0.0, 0.0]])
+    got = tilt_angle(a, b)
+    want = [math.acos(min(max(math.cos(x) * math.cos(y), -1.0), 1.0)) if math.isfinite(x) else math.nan
+            for x, y in zip(a, b)]
+    np.testing.assert_array_equal(got, want)
+    # a strided column, as tilt() passes it
+    states = np.zeros((5, 12))
+    states[:, PHI], states[:, THETA] = a[:5], b[:5]
+    res = fake_result(np.linspace(0, 1, 5), states=states)
+    np.testing.assert_array_equal(tilt(res), want[:5])
 
 
 # --- motor forces ------------------------------------------------------------------------

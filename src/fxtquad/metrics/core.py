@@ -14,7 +14,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import types
 
+from .._jit import OPTIONS, compile_cached, vec
 from ..plant.quadrotor import PHI, PSI, THETA, X, Y, Z
 
 AXES = ("x", "y", "z", "yaw")
@@ -95,18 +97,44 @@ def settling_time(t: np.ndarray, e: np.ndarray, tol: float) -> float:
     return float(t[last + 1])
 
 
+def _tilt_kernel(a, b, out):
+    for i in range(a.size):
+        c = math.cos(a[i]) * math.cos(b[i])
+        if c > 1.0:
+            c = 1.0
+        elif c < -1.0:
+            c = -1.0
+        out[i] = math.acos(c)  # NaN stays NaN (cos of a non-finite last row)
+
+
+# The C library's cos and acos, as the compiled loop (and metrics.online) calls them, not numpy's
+# ufuncs: numpy dispatches those by CPU (on AVX-512 machines to SIMD code whose last bit differs
+# from libm's), which made max_tilt of the same flight differ by an ulp between machines.
+_TILT = compile_cached(_tilt_kernel, types.void(vec, vec, vec), _nrt=False, **OPTIONS)
+
+
+def tilt_angle(roll, pitch) -> np.ndarray:
+    """acos(cos roll cos pitch) elementwise [rad]: the angle of the body z axis from vertical.
+
+    The same on every machine (the C library's cos and acos, see above); NaN where an
+    angle is not finite.
+    """
+    a = np.ascontiguousarray(roll, dtype=float)
+    b = np.ascontiguousarray(pitch, dtype=float)
+    out = np.empty(a.shape)
+    _TILT(a.reshape(-1), b.reshape(-1), out.reshape(-1))
+    return out
+
+
 def tilt(result) -> np.ndarray:
     """(N,) tilt of the thrust axis from vertical, acos(cos phi cos theta) [rad]."""
-    with np.errstate(all="ignore"):  # cos(inf) of a non-finite last row is NaN
-        c = np.cos(result.states[:, PHI]) * np.cos(result.states[:, THETA])
-        return np.arccos(np.clip(c, -1.0, 1.0))
+    return tilt_angle(result.states[:, PHI], result.states[:, THETA])
 
 
 def commanded_tilt(result) -> np.ndarray:
     """(N,) tilt of the controller's desired attitude [rad]."""
     a = result.desired_attitude
-    with np.errstate(all="ignore"):
-        return np.arccos(np.clip(np.cos(a[:, 0]) * np.cos(a[:, 1]), -1.0, 1.0))
+    return tilt_angle(a[:, 0], a[:, 1])
 
 
 def control_effort(result) -> float:

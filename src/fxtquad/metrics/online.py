@@ -8,8 +8,8 @@ last row and the failing row included), and :func:`finish` turns it into the sam
 dict :func:`~.core.compute_metrics` returns for the logged result.
 
 The two agree to float64 rounding, not bit for bit: sums are compensated (Knuth's TwoSum)
-where numpy sums pairwise, and where numpy's ``cos`` is a vectorised one it may differ
-from libm's by an ulp (on the machines tested here it is libm's). tests/test_batch.py holds them to 1e-12 relative on completed, diverged,
+where numpy sums pairwise (tilts are bit for bit: both take the C library's cos and acos).
+tests/test_batch.py holds them to 1e-12 relative on completed, diverged,
 disturbed and motor-limited flights. Where :func:`~.core.compute_metrics` rescales to
 avoid overflow (magnitudes beyond 1e140 or below 1e-140) or sees a non-finite value,
 the accumulator raises its ``exact`` flag instead of imitating it, and the caller
@@ -358,7 +358,7 @@ def finish(acc: np.ndarray, completed: bool, mp: np.ndarray) -> dict:
     m["position_rms_after"] = math.hypot(m["x_rms_after"], m["y_rms_after"], m["z_rms_after"])
 
     def _acos(c):
-        return float(np.arccos(c)) if math.isfinite(c) else nan
+        return math.acos(c) if math.isfinite(c) else nan
 
     m["max_tilt"] = _acos(min(acc[A.cos_tilt], acc[A.cos_tilt_a])) if n else nan
     m["max_tilt_after"] = _acos(acc[A.cos_tilt_a]) if na else nan
