@@ -556,3 +556,22 @@ def test_rigid_body_html_section_shows_every_row_and_verdict(tmp_path):
     body = section_html(sec)
     assert body.count("<tr>") == 1 + 2 + 1 + 1 + 1 + 1  # headers and rows of the three tables
     assert '<td class="bad">no</td>' in body and '<td class="ok">yes</td>' in body
+
+
+def _fail_to_draw(run):
+    raise InputError("this figure cannot be drawn")
+
+
+def test_figures_drawn_in_parallel_are_the_files_drawn_in_order(tmp_path):
+    run = fxtquad.simulate("hover", "pid")
+    jobs = [("forces", F.fig_motor_forces, (run,)), ("errors", F.fig_spiral_errors, (run,)),
+            ("tracking", F.fig_spiral_tracking, (run,))]
+    serial = F.save_all(jobs, tmp_path / "a", workers=1)
+    parallel = F.save_all(jobs, tmp_path / "b", workers=2)
+    assert list(serial) == list(parallel) == ["forces", "errors", "tracking"]
+    names = sorted(p.name for p in (tmp_path / "a").iterdir())
+    assert len(names) == 6 and names == sorted(p.name for p in (tmp_path / "b").iterdir())
+    for name in names:  # PNG and SVG byte for byte (no date, no random ids in the SVG)
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    with pytest.raises(InputError, match="cannot be drawn"):  # a worker's error reaches the caller
+        F.save_all(jobs[:1] + [("bad", _fail_to_draw, (run,))], tmp_path / "c", workers=2)

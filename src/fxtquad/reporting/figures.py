@@ -19,6 +19,9 @@ strided); metrics are never computed from the thinned data.
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
+import signal
 import warnings
 import zlib
 from contextlib import contextmanager
@@ -41,6 +44,7 @@ _STYLE = {
     "font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8,
     "axes.grid": True, "grid.alpha": 0.3, "grid.linewidth": 0.6, "lines.linewidth": 1.2,
     "axes.spines.top": False, "axes.spines.right": False, "svg.fonttype": "none",
+    "svg.hashsalt": "fxtquad",  # clip-path ids from the content, not random: the same figure, the same file
     "savefig.dpi": 110, "figure.dpi": 110,
 }
 
@@ -665,8 +669,58 @@ def save(fig: Figure, out_dir: str | Path, stem: str) -> Path:
     png = out / f"{stem}.png"
     with _style():
         fig.savefig(png, format="png")
-        fig.savefig(out / f"{stem}.svg", format="svg")
+        fig.savefig(out / f"{stem}.svg", format="svg", metadata={"Date": None})
     return png
+
+
+#: Figures of the :func:`save_all` call in progress, read by its forked workers.
+_PENDING: list = []
+
+
+def _save_job(i: int) -> Path:
+    stem, draw, args, out_dir = _PENDING[i]
+    return save(draw(*args), out_dir, stem)
+
+
+def _ignore_sigint():  # Ctrl-C is the parent's to handle (it stops the pool), not each worker's
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def figure_workers() -> int:
+    """How many processes :func:`save_all` draws in: the cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def save_all(jobs, out_dir: str | Path, workers: int | None = None) -> dict[str, Path]:
+    """Draw and :func:`save` many figures; ``{stem: PNG path}`` in the order of ``jobs``.
+
+    Parameters
+    ----------
+    jobs : iterable of (stem, draw, args)
+        ``draw(*args)`` returns the figure written as ``out_dir/<stem>.png|svg``.
+    out_dir : str or Path
+    workers : int, optional
+        Processes to draw in (default :func:`figure_workers`). Drawing is nearly all of a
+        report's figure time and each figure is independent, so with several cores the jobs
+        are shared among forked workers (they inherit the data; only paths come back). Where
+        ``fork`` is not available, or for one job or one worker, they are drawn here, in order.
+        The files are the same either way.
+    """
+    global _PENDING
+    jobs = [(stem, draw, tuple(args), out_dir) for stem, draw, args in jobs]
+    n = min(figure_workers() if workers is None else workers, len(jobs))
+    if n <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return {job[0]: save(job[1](*job[2]), out_dir, job[0]) for job in jobs}
+    _PENDING = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(n, initializer=_ignore_sigint) as pool:
+            paths = pool.map(_save_job, range(len(jobs)), chunksize=1)
+    finally:
+        _PENDING = []
+    return {job[0]: path for job, path in zip(jobs, paths)}
 
 
 def data_lines(ax) -> list[Line2D]:

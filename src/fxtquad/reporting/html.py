@@ -168,35 +168,42 @@ def write_figures(out_dir, results: dict, spiral_runs, step_runs, condition_runs
         ``beyond_<condition>``, ``beyond_observer_wind`` (each only when its data is there).
     """
     fig_dir = Path(out_dir) / "figures"
-    out: dict[str, Path] = {}
+    jobs = []  # (stem, draw, args), drawn by F.save_all
     spiral_runs = list(spiral_runs)
     for run in spiral_runs:
         stems = per_controller_stems(F.run_label(run))
         for kind, draw in (("3d", F.fig_spiral_3d), ("errors", F.fig_spiral_errors),
                            ("tracking", F.fig_spiral_tracking), ("forces", F.fig_motor_forces)):
-            out[stems[kind]] = F.save(draw(run), fig_dir, stems[kind])
+            jobs.append((stems[kind], draw, (run,)))
     if spiral_runs:
-        out["errors_all"] = F.save(F.fig_errors_all(spiral_runs), fig_dir, "errors_all")
+        jobs.append(("errors_all", F.fig_errors_all, (spiral_runs,)))
     step_runs = list(step_runs or [])
     if step_runs:
         tol = (results.get("fig13") or {}).get("tolerance")
-        out["step_x_integral"] = F.save(F.fig_step_x(step_runs, tolerance=tol), fig_dir, "step_x_integral")
+        jobs.append(("step_x_integral", _step_x, (step_runs, tol)))
     ft = results.get("fixed_time") or {}
     if ft.get("rows"):
-        out["fixed_time_settling"] = F.save(F.fig_fixed_time_settling(ft["rows"], ft.get("t_max") or {}),
-                                            fig_dir, "fixed_time_settling")
+        jobs.append(("fixed_time_settling", F.fig_fixed_time_settling, (ft["rows"], ft.get("t_max") or {})))
     t3 = results.get("table3") or {}
     if t3.get("rows"):
-        out["compute_time"] = F.save(F.fig_compute_time(t3["rows"], paper=t3.get("paper")), fig_dir, "compute_time")
+        jobs.append(("compute_time", _compute_time, (t3["rows"], t3.get("paper"))))
     conds = (results.get("beyond_the_paper") or {}).get("conditions") or {}
     for cname, runs in (condition_runs or {}).items():
         title = f"Spiral, {cname}: " + (conds.get(cname) or {}).get("title", cname)
-        out[f"beyond_{slug(cname)}"] = F.save(F.fig_condition(runs, title), fig_dir, f"beyond_{slug(cname)}")
+        jobs.append((f"beyond_{slug(cname)}", F.fig_condition, (runs, title)))
     for run in (condition_runs or {}).get(OBSERVER_FIGURE[0], []):  # issue 13: estimate vs truth under wind
         if run.controller == OBSERVER_FIGURE[1] and getattr(run, "disturbance_estimate", None) is not None:
             title = f"{run.controller} on {OBSERVER_FIGURE[0]}: force estimate vs applied force (seed 0)"
-            out["beyond_observer_wind"] = F.save(F.fig_estimate_vs_truth(run, title), fig_dir, "beyond_observer_wind")
-    return out
+            jobs.append(("beyond_observer_wind", F.fig_estimate_vs_truth, (run, title)))
+    return F.save_all(jobs, fig_dir)
+
+
+def _step_x(runs, tolerance):
+    return F.fig_step_x(runs, tolerance=tolerance)
+
+
+def _compute_time(rows, paper):
+    return F.fig_compute_time(rows, paper=paper)
 
 
 _CAPTIONS = {
