@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from .._parallel import fork_map
 from ..jsonsafe import json_safe
 from ..control import REGISTRY, make_controller
 from ..control.fxt import settling_bound
@@ -213,21 +214,20 @@ def run_fixed_time(progress, names=None, vehicle: str | None = None, t_max: dict
                                                output={"log_every": 10}, **({"plant": {"model": plant}} if plant else {}))
     if vehicle is not None:
         base = base.with_changes(vehicle={"preset": vehicle})
-    rows = []
-    total = len(names) * len(DIRECTIONS) * len(FIXED_TIME_E0)
-    with progress.task(label + (f" ({plant})" if plant else ""), total) as step:
-        for name in names:
-            ctrl = make_controller(name)
-            for dname, d in DIRECTIONS.items():
-                for e0 in FIXED_TIME_E0:
-                    sc = base.with_changes(initial={"position": [float(-e0 * v) for v in d]})
-                    r = simulate(sc, ctrl)
-                    ts = settling_time(r.t, tracking_errors(r)[:, :3], FIXED_TIME_TOL)
-                    if r.status.value != "completed":
-                        ts = float("inf")
-                    rows.append({"controller": name, "direction": dname, "e0": e0, "settling_time": ts,
-                                 "status": r.status.value, "max_tilt_deg": _deg(r.metrics["max_tilt"])})
-                    step()
+    ctrls = {name: make_controller(name) for name in names}
+
+    def settle(job):
+        name, dname, d, e0 = job
+        r = simulate(base.with_changes(initial={"position": [float(-e0 * v) for v in d]}), ctrls[name])
+        ts = settling_time(r.t, tracking_errors(r)[:, :3], FIXED_TIME_TOL)
+        if r.status.value != "completed":
+            ts = float("inf")
+        return {"controller": name, "direction": dname, "e0": e0, "settling_time": ts,
+                "status": r.status.value, "max_tilt_deg": _deg(r.metrics["max_tilt"])}
+
+    jobs = [(name, dname, d, e0) for name in names for dname, d in DIRECTIONS.items() for e0 in FIXED_TIME_E0]
+    with progress.task(label + (f" ({plant})" if plant else ""), len(jobs)) as step:
+        rows = fork_map(settle, jobs, on_result=lambda _: step())  # independent flights, on every core
     return {"tolerance": FIXED_TIME_TOL, "duration": duration, "t_max": bounds, "rows": rows,
             "directions": {k: list(v) for k, v in DIRECTIONS.items()}}
 

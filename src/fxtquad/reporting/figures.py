@@ -19,9 +19,6 @@ strided); metrics are never computed from the thinned data.
 from __future__ import annotations
 
 import math
-import multiprocessing
-import os
-import signal
 import warnings
 import zlib
 from contextlib import contextmanager
@@ -673,27 +670,6 @@ def save(fig: Figure, out_dir: str | Path, stem: str) -> Path:
     return png
 
 
-#: Figures of the :func:`save_all` call in progress, read by its forked workers.
-_PENDING: list = []
-
-
-def _save_job(i: int) -> Path:
-    stem, draw, args, out_dir = _PENDING[i]
-    return save(draw(*args), out_dir, stem)
-
-
-def _ignore_sigint():  # Ctrl-C is the parent's to handle (it stops the pool), not each worker's
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def figure_workers() -> int:
-    """How many processes :func:`save_all` draws in: the cores this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
-
 def save_all(jobs, out_dir: str | Path, workers: int | None = None) -> dict[str, Path]:
     """Draw and :func:`save` many figures; ``{stem: PNG path}`` in the order of ``jobs``.
 
@@ -703,23 +679,14 @@ def save_all(jobs, out_dir: str | Path, workers: int | None = None) -> dict[str,
         ``draw(*args)`` returns the figure written as ``out_dir/<stem>.png|svg``.
     out_dir : str or Path
     workers : int, optional
-        Processes to draw in (default :func:`figure_workers`). Drawing is nearly all of a
-        report's figure time and each figure is independent, so with several cores the jobs
-        are shared among forked workers (they inherit the data; only paths come back). Where
-        ``fork`` is not available, or for one job or one worker, they are drawn here, in order.
-        The files are the same either way.
+        Processes to draw in (default: every core). Drawing is nearly all of a report's figure
+        time and each figure is independent, so the jobs are shared among forked workers
+        (:func:`fxtquad._parallel.fork_map`); the files are the same as drawn one by one here.
     """
-    global _PENDING
-    jobs = [(stem, draw, tuple(args), out_dir) for stem, draw, args in jobs]
-    n = min(figure_workers() if workers is None else workers, len(jobs))
-    if n <= 1 or "fork" not in multiprocessing.get_all_start_methods():
-        return {job[0]: save(job[1](*job[2]), out_dir, job[0]) for job in jobs}
-    _PENDING = jobs
-    try:
-        with multiprocessing.get_context("fork").Pool(n, initializer=_ignore_sigint) as pool:
-            paths = pool.map(_save_job, range(len(jobs)), chunksize=1)
-    finally:
-        _PENDING = []
+    from .._parallel import fork_map
+
+    jobs = list(jobs)
+    paths = fork_map(lambda job: save(job[1](*job[2]), out_dir, job[0]), jobs, workers)
     return {job[0]: path for job, path in zip(jobs, paths)}
 
 

@@ -1,0 +1,69 @@
+"""Independent jobs on every core: one fork-based map for the report's figures and the reproduction's flights.
+
+Forked workers inherit the caller's memory (the flown runs, the compiled kernels), so
+neither the function nor its items are pickled; only results travel back. Results come
+in the order of the items, whatever the number of workers, and each is computed exactly
+as it would be here, so the output does not depend on the machine's core count.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+
+_JOB = None  # (fn, items) of the fork_map call in progress; its forked workers read it
+
+
+def _call(i: int):
+    fn, items = _JOB
+    return fn(items[i])
+
+
+def _ignore_sigint():  # Ctrl-C is the parent's to handle (leaving the pool stops the workers)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def fork_map(fn, items, workers: int | None = None, on_result=None) -> list:
+    """``[fn(item) for item in items]``, shared among forked worker processes.
+
+    Parameters
+    ----------
+    fn : callable
+        Any callable (a closure is fine: workers are forked, not sent it); its results must pickle.
+    items : iterable
+    workers : int, optional
+        Processes (default :func:`cores`). With one, one item, no ``fork`` start method, or when
+        called from a worker itself, the items are mapped here, in order.
+    on_result : callable, optional
+        Called with each result as it arrives, in item order (a progress bar's step).
+    """
+    global _JOB
+    items = list(items)
+    n = min(cores() if workers is None else workers, len(items))
+    out = []
+    if (n <= 1 or "fork" not in multiprocessing.get_all_start_methods()
+            or multiprocessing.current_process().daemon or _JOB is not None):
+        for item in items:
+            out.append(fn(item))
+            if on_result is not None:
+                on_result(out[-1])
+        return out
+    _JOB = (fn, items)
+    try:
+        with multiprocessing.get_context("fork").Pool(n, initializer=_ignore_sigint) as pool:
+            for res in pool.imap(_call, range(len(items)), chunksize=1):
+                out.append(res)
+                if on_result is not None:
+                    on_result(res)
+    finally:
+        _JOB = None
+    return out
