@@ -155,6 +155,8 @@ def test_tilt_is_the_c_librarys_cos_and_acos_on_every_machine():
     states[:, PHI], states[:, THETA] = a[:5], b[:5]
     res = fake_result(np.linspace(0, 1, 5), states=states)
     np.testing.assert_array_equal(tilt(res), want[:5])
+    with pytest.raises(ValueError, match="differ in shape"):
+        tilt_angle(a[:3], b[:4])
 
 
 # --- motor forces ------------------------------------------------------------------------

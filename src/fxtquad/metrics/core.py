@@ -121,6 +121,8 @@ def tilt_angle(roll, pitch) -> np.ndarray:
     """
     a = np.ascontiguousarray(roll, dtype=float)
     b = np.ascontiguousarray(pitch, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"tilt_angle: roll {a.shape} and pitch {b.shape} differ in shape")
     out = np.empty(a.shape)
     _TILT(a.reshape(-1), b.reshape(-1), out.reshape(-1))
     return out
