@@ -473,6 +473,28 @@ def test_cli_plot_writes_standard_figures(run_dir, tmp_path):
     verify_output(rd)  # the run directory is still complete: figures/ is an output of its own
 
 
+def test_cli_plot_draws_the_observers_estimate_from_a_run_directory(tmp_path):
+    sc = fxtquad.load_scenario("windy-spiral").with_changes(scenario={"duration": 3.0})
+    res = fxtquad.simulate(sc, "fxt-ibs-do")
+    rd = tmp_path / "do"
+    res.save(rd)
+    out = invoke("plot", rd, "--out", tmp_path / "figs")
+    assert out.exit_code == 0, out.output
+    png = tmp_path / "figs" / "estimate_fxt-ibs-do.png"
+    assert png.stat().st_size > 5000 and png.with_suffix(".svg").is_file()
+    # the truth read back from the run directory is the one computed from the result in memory
+    # (to the precision timeseries.csv keeps)
+    np.testing.assert_allclose(F.applied_force(load_run(rd)), F.applied_force(res), rtol=1e-6, atol=1e-9)
+    assert np.max(np.abs(F.applied_force(res))) > 0.01  # the windy spiral's drag is there
+    assert not F.has_estimate(load_run(run_dir_of(tmp_path)))
+
+
+def run_dir_of(tmp_path):  # a run without an observer
+    rd = tmp_path / "pid"
+    fxtquad.simulate(fxtquad.load_scenario("hover").with_changes(scenario={"duration": 0.5}), "pid").save(rd)
+    return rd
+
+
 def test_cli_compare_overlays_runs(run_dir, tmp_path, base_spiral):
     other = tmp_path / "smc-run"
     dataclasses.replace(base_spiral, controller="smc", states=base_spiral.states * 1.01).save(other)

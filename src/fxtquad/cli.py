@@ -135,7 +135,7 @@ def plot(ctx: typer.Context,
          run_dir: Path = typer.Argument(..., help="A directory written by `fxtquad run`."),
          out: Optional[str] = typer.Option(None, "--out", "-o", help="Output directory (default RUN_DIR/figures)."),
          force: bool = _FORCE):
-    """Draw the standard figures (3D, errors, tracking, motor forces) of one run; never re-simulates."""
+    """Draw the standard figures (3D, errors, tracking, motor forces; an observer's estimate vs the applied force) of one run; never re-simulates."""
     from .reporting import plot_run
 
     with _bad_input("plot"):

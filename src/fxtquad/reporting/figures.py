@@ -479,22 +479,66 @@ def fig_condition(runs, title: str) -> Figure:
     return fig
 
 
-def fig_estimate_vs_truth(run, title: str, t_window: float = 20.0) -> Figure:
-    """A disturbance observer's force estimate against the force the plant applied.
+def _columns_or_zeros(run, names) -> np.ndarray:
+    n = len(run.column("t"))
+    out = np.zeros((n, len(names)))
+    for i, name in enumerate(names):
+        try:
+            out[:, i] = run.column(name)
+        except KeyError:  # not logged: that block was off
+            pass
+    return out
 
-    Truth is the plant's drag model on the logged state and wind
+
+def applied_force(run) -> np.ndarray:
+    """(N, 3) force the plant added in the world frame [N]: drag on the logged state and wind
     (:func:`fxtquad.plant.quadrotor.drag_force`) plus the external force ``fd_*``.
+
+    ``run`` is a :class:`~fxtquad.simulation.SimulationResult` or a run directory's
+    :class:`~fxtquad.reporting.rundir.RunData` (drag from its resolved ``scenario.toml``).
+    """
+    from ..environment.wind import Aero
+    from ..plant.quadrotor import STATE_COLUMNS, drag_force
+
+    cfg = getattr(run, "scenario_config", None)
+    aero = Aero.model_validate(cfg.get("aero") or {}) if cfg is not None else run.scenario.aero
+    states = np.zeros((len(run.column("t")), 12))
+    for name, idx in STATE_COLUMNS:
+        states[:, idx] = run.column(name)
+    wind = _columns_or_zeros(run, ("wind_x", "wind_y", "wind_z"))
+    drag = drag_force(states, wind, aero.drag) if aero.active else 0.0
+    return drag + _columns_or_zeros(run, ("fd_x", "fd_y", "fd_z"))
+
+
+def has_estimate(run) -> bool:
+    """Whether the run logged a disturbance observer's force estimate ``dhat_x..dhat_z``."""
+    try:
+        run.column("dhat_x")
+    except KeyError:
+        return False
+    return True
+
+
+def fig_estimate_vs_truth(run, title: str | None = None, t_window: float = 20.0) -> Figure:
+    """A disturbance observer's force estimate against the force the plant applied (:func:`applied_force`).
+
+    Parameters
+    ----------
+    run : SimulationResult or RunData
+        A flight of a controller with an observer (``dhat_*`` logged).
+    title : str, optional
+        Default: the run's label and status.
+    t_window : float
+        Seconds drawn from the start [s].
 
     Returns
     -------
     Figure
         Three axes (x, y, z [N]) over the first ``t_window`` seconds: truth and ``dhat_*``.
     """
-    from ..plant.quadrotor import drag_force
-
-    drag = run.scenario.aero.drag if run.scenario.aero.active else (0.0, 0.0, 0.0)
-    truth = drag_force(run.states, run.wind, drag) + run.external_force
-    est = run.disturbance_estimate
+    truth = applied_force(run)
+    est = _columns_or_zeros(run, ("dhat_x", "dhat_y", "dhat_z"))
+    title = title or _title(run, "Force estimate vs applied force")
     t = run.column("t")
     w = t <= t_window
     with _style():

@@ -50,7 +50,8 @@ def plot_run(run_dir: str | Path, out_dir: str | Path | None = None, *, force: b
     -------
     dict of str to Path
         Stem -> PNG path: ``<scenario>_3d_<c>``, ``<scenario>_errors_<c>``,
-        ``<scenario>_tracking_<c>``, ``motor_forces_<c>`` (SVG beside each PNG).
+        ``<scenario>_tracking_<c>``, ``motor_forces_<c>``, and ``estimate_<c>`` when the run
+        logged a disturbance observer's estimate (SVG beside each PNG).
 
     Raises
     ------
@@ -64,10 +65,11 @@ def plot_run(run_dir: str | Path, out_dir: str | Path | None = None, *, force: b
     c, sc = slug(run.label), slug(run.scenario or "run")
     figs = {f"{sc}_3d_{c}": F.fig_spiral_3d, f"{sc}_errors_{c}": F.fig_spiral_errors,
             f"{sc}_tracking_{c}": F.fig_spiral_tracking, f"motor_forces_{c}": F.fig_motor_forces}
+    if F.has_estimate(run):  # a controller with a disturbance observer (issue 13)
+        figs[f"estimate_{c}"] = F.fig_estimate_vs_truth
     with staged_output(out, command=command, scenario_sha256=run.scenario_sha256, force=force,
                        protect=[run_dir], extra={"inputs": [_input(run)]}) as tmp:
-        for stem, draw in figs.items():
-            F.save(draw(run), tmp, stem)
+        F.save_all([(stem, draw, (run,)) for stem, draw in figs.items()], tmp)
     return {stem: out / f"{stem}.png" for stem in figs}
 
 
