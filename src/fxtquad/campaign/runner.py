@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import time
 from concurrent import futures as cf
@@ -22,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
+from .._parallel import cores
 from ..errors import InputError
 from .spec import Campaign, campaign_from_data, metric_names
 from .store import STORE_NAME, Store, store_path
@@ -256,7 +256,7 @@ def run_campaign(camp: Campaign, out_dir, *, workers: int | None = None, chunk: 
             if progress is not None:
                 progress(n_done, camp.size)
 
-        if todo and dask is None and (workers or os.cpu_count() or 1) == 1:
+        if todo and dask is None and (workers or cores()) == 1:
             size = chunk or LOCAL_CHUNK
             try:
                 for ks in _chunks(todo, size):
@@ -287,7 +287,7 @@ def _executor(workers, dask):
         return client.get_executor(), client, len(client.scheduler_info().get("workers", {})) or 1
     import multiprocessing as mp
 
-    n = workers or os.cpu_count() or 1
+    n = workers or cores()
     # forkserver: workers do not inherit the parent's threads (numba's, the progress bar's);
     # the server imports fxtquad once and every worker forks from it
     ctx = mp.get_context("forkserver")

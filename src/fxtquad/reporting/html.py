@@ -180,30 +180,22 @@ def write_figures(out_dir, results: dict, spiral_runs, step_runs, condition_runs
     step_runs = list(step_runs or [])
     if step_runs:
         tol = (results.get("fig13") or {}).get("tolerance")
-        jobs.append(("step_x_integral", _step_x, (step_runs, tol)))
+        jobs.append(("step_x_integral", F.fig_step_x, (step_runs, tol)))
     ft = results.get("fixed_time") or {}
     if ft.get("rows"):
         jobs.append(("fixed_time_settling", F.fig_fixed_time_settling, (ft["rows"], ft.get("t_max") or {})))
     t3 = results.get("table3") or {}
     if t3.get("rows"):
-        jobs.append(("compute_time", _compute_time, (t3["rows"], t3.get("paper"))))
+        jobs.append(("compute_time", F.fig_compute_time, (t3["rows"], t3.get("paper"))))
     conds = (results.get("beyond_the_paper") or {}).get("conditions") or {}
     for cname, runs in (condition_runs or {}).items():
         title = f"Spiral, {cname}: " + (conds.get(cname) or {}).get("title", cname)
         jobs.append((f"beyond_{slug(cname)}", F.fig_condition, (runs, title)))
     for run in (condition_runs or {}).get(OBSERVER_FIGURE[0], []):  # issue 13: estimate vs truth under wind
-        if run.controller == OBSERVER_FIGURE[1] and getattr(run, "disturbance_estimate", None) is not None:
+        if run.controller == OBSERVER_FIGURE[1] and F.has_estimate(run):
             title = f"{run.controller} on {OBSERVER_FIGURE[0]}: force estimate vs applied force (seed 0)"
             jobs.append(("beyond_observer_wind", F.fig_estimate_vs_truth, (run, title)))
     return F.save_all(jobs, fig_dir)
-
-
-def _step_x(runs, tolerance):
-    return F.fig_step_x(runs, tolerance=tolerance)
-
-
-def _compute_time(rows, paper):
-    return F.fig_compute_time(rows, paper=paper)
 
 
 _CAPTIONS = {
