@@ -154,6 +154,26 @@ def target_observer(args) -> None:
             print(f"   {name:15s} {label:8s} back within {BAND} m after {ts:.2f} s (peak {peak:.3f} m)")
 
 
+def tables(args) -> None:
+    """Markdown tables of a regeneration (docs/tuning.md, "Results"): one row per study."""
+    if not args.src:
+        print("   needs --from DIR (a regeneration)")
+        return
+    for objective in ("track-ideal", "track-real"):
+        studies = _studies(Path(args.src), objective)
+        if not studies:
+            continue
+        print(f"\n{objective}:\n")
+        print("| study | tuned parameters | wall [s] | train cost: default -> tuned | test cost: default -> tuned | "
+              "best within 1 % from trial | best fell in the last third |")
+        print("|---|---|---|---|---|---|---|")
+        for e in studies:
+            worse = "" if e["tuned"]["test"] < e["default"]["test"] else " (not better)"
+            print(f"| `{e['study']}` | {e['n_params']} | {e['wall_time']:.0f} | {e['default']['train']:.3g} -> "
+                  f"{e['tuned']['train']:.3g} | {e['default']['test']:.3g} -> **{e['tuned']['test']:.3g}**{worse} | "
+                  f"{e['flattened_at']} | {100 * e['last_third_gain']:.1f} % |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--from", dest="src", help="a regeneration directory (benchmarks/regenerate_tuned.py --out)")
@@ -161,10 +181,11 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=int, default=None)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--seed", type=int, default=0, help="seed of the kill moment")
-    ap.add_argument("--only", default="1,2,3,4")
+    ap.add_argument("--only", default="1,2,3,4", help="comma-separated: 1, 2, 3, 4, tables")
     args = ap.parse_args(argv)
     print(f"load average {os.getloadavg()[0]:.2f} at the start")
-    for key, fn in (("1", target_time), ("2", target_test), ("3", target_kill), ("4", target_observer)):
+    for key, fn in (("1", target_time), ("2", target_test), ("3", target_kill), ("4", target_observer),
+                    ("tables", tables)):
         if key in args.only.split(","):
             fn(args)
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
