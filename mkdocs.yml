@@ -50,7 +50,10 @@ nav:
       - Metrics: metrics.md
       - Campaigns: campaigns.md
       - Tuning: tuning.md
+      - The benchmark: benchmark.md
+      - Leaderboard: leaderboard.md
       - Export to C: export-c.md
+      - Gymnasium environments: gym.md
   - Controllers:
       - Writing and using controllers: controllers.md
       - Fixed-time integral backstepping: fxt-ibs.md
@@ -66,5 +69,8 @@ nav:
       - Scenarios: api/scenario.md
       - Metrics: api/metrics.md
       - Tuning: api/tuning.md
+      - Benchmark: api/bench.md
+      - Report sections: api/reports.md
+      - Gymnasium environments: api/envs.md
 extra:
   generator: false

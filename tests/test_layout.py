@@ -9,7 +9,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "fxtquad"
 #: package -> packages it must never import (directly, at any depth of the module).
-_ABOVE_BLOCKS = {"scenario", "simulation", "campaign", "experiments", "reporting", "codegen", "cli"}
+_ABOVE_BLOCKS = {"scenario", "simulation", "campaign", "experiments", "reporting", "codegen", "cli", "envs"}
 FORBIDDEN = {
     # the block contract and the compiler: leaves (the error type is all they may import)
     "blocks": {"plant", "actuators", "environment", "sensors", "control", "reference", "metrics", "params",
@@ -23,10 +23,12 @@ FORBIDDEN = {
     "sensors": {"control"} | _ABOVE_BLOCKS,
     "reference": {"plant", "control"} | _ABOVE_BLOCKS,
     "control": _ABOVE_BLOCKS,
-    "reporting": {"experiments", "cli"},
-    "simulation": {"experiments", "reporting", "cli"},
-    "metrics": {"experiments", "reporting", "cli", "simulation.simulate"},
-    "codegen": {"experiments", "reporting", "cli"},
+    "reporting": {"experiments", "cli", "envs"},
+    "simulation": {"experiments", "reporting", "cli", "envs"},
+    "metrics": {"experiments", "reporting", "cli", "simulation.simulate", "envs"},
+    "codegen": {"experiments", "reporting", "cli", "envs"},
+    # the learning environments sit on the engine and the blocks, beside the campaigns
+    "envs": {"experiments", "reporting", "cli"},
 }
 
 
@@ -52,3 +54,43 @@ def test_no_upward_imports(package):
         for mod in _imports(path, package):
             for bad in FORBIDDEN[package]:
                 assert not (mod == bad or mod.startswith(bad + ".")), f"{path.relative_to(SRC)} imports {mod}"
+
+
+def _module_graph(package: str) -> dict:
+    """module -> the modules of ``package`` it imports (any depth of the module, function bodies included)."""
+    mods = {p.relative_to(SRC).with_suffix("").as_posix().replace("/", "."): p for p in (SRC / package).rglob("*.py")}
+    graph = {}
+    for name, path in mods.items():
+        deps = set()
+        for mod in _imports(path, package):
+            for other in mods:
+                if mod == other or mod.startswith(other + "."):
+                    deps.add(other)
+            if mod == package:  # ``from . import x``: the names imported are modules
+                tree = ast.parse(path.read_text())
+                for node in ast.walk(tree):
+                    if isinstance(node, ast.ImportFrom) and node.level and node.module is None:
+                        deps |= {f"{package}.{a.name}" for a in node.names if f"{package}.{a.name}" in mods}
+        graph[name] = deps - {name}
+    return graph
+
+
+@pytest.mark.parametrize("package", ["experiments", "reporting", "campaign", "codegen"])
+def test_no_import_cycle_inside_a_package(package):
+    """Modules of a package import each other one way only: no cycle, even through function-level imports."""
+    graph = _module_graph(package)
+    state: dict = {}
+
+    def visit(node, stack):
+        state[node] = "open"
+        for dep in sorted(graph[node]):
+            if state.get(dep) == "open":
+                cycle = stack[stack.index(dep):] + [dep]
+                pytest.fail(f"import cycle in {package}: {' -> '.join(cycle)}")
+            if dep not in state:
+                visit(dep, stack + [dep])
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 from fxtquad.cli import app
 from fxtquad.control import REGISTRY
 from fxtquad.experiments import paper_values as paper
+from fxtquad.experiments.base import Claim, Verdict
 
 
 @pytest.fixture(scope="module")
@@ -70,8 +71,12 @@ def test_claims_audit_covers_every_quantitative_claim(reproduced):
     text = " ".join(c["claim"] for c in claims)
     for needle in ("50%", "80%", "2%", "60%", "yaw", "51.6%", "predefined", "smooth"):
         assert needle in text
-    assert {c["verdict"].split(" ")[0] for c in claims} <= {"holds", "does", "not"}
-    assert all(c["measured"] and c["reason"] for c in claims)
+    parsed = [Claim.from_dict(c) for c in claims]  # every verdict is a Verdict (ValueError otherwise)
+    assert all(c.measured and c.reason for c in parsed)
+    smooth = next(c for c in parsed if "smooth" in c.claim)
+    assert smooth.verdict is Verdict.DOES_NOT_HOLD and smooth.scope == ""
+    fixed = next(c for c in parsed if "predefined" in c.claim)  # a qualified verdict keeps its words in scope
+    assert fixed.verdict is Verdict.DOES_NOT_HOLD and fixed.verdict_text.startswith("does not hold")
 
 
 def test_paper_law_is_flown_with_every_alpha_filter(reproduced):
@@ -108,25 +113,34 @@ def test_beyond_the_paper_flies_every_condition(reproduced):
 
 
 def test_beyond_the_paper_measures_the_observer_and_its_wind_target(reproduced):
-    """Issue 13: the -do laws fly every condition; the wind target is measured and stated."""
+    """The observer laws fly every condition; the wind target is measured and stated; the settling table."""
     out, res = reproduced
     ob = res["beyond_the_paper"]["observer"]
     wt = ob["wind_target"]
     assert wt["condition"] == "wind-limited" and isinstance(wt["met"], bool)
     assert wt["ratio"] == pytest.approx(wt["rms_base"] / wt["rms_do"])
     assert {(p["condition"], p["do"]) for p in ob["pairs"]} == {
-        (c, d) for c in res["beyond_the_paper"]["conditions"] for d in ("fxt-ibs-do", "fxt-ibs-sat-do")}
-    est = ob["estimates"]["wind/fxt-ibs-do"]
-    assert all(e < 0.2 * t for e, t in zip(est["error_rms"], est["truth_rms"]))  # the estimate follows the wind
+        (c, d) for c in res["beyond_the_paper"]["conditions"]
+        for d in ("fxt-ibs-do", "fxt-ibs-sat-do", "fxt-ibs-fxo", "fxt-ibs-sat-fxo")}
+    for law in ("fxt-ibs-do", "fxt-ibs-fxo"):
+        est = ob["estimates"][f"wind/{law}"]
+        assert all(e < 0.2 * t for e, t in zip(est["error_rms"], est["truth_rms"]))  # the estimate follows the wind
+    st = ob["settling"]
+    assert all(r["fxo"] <= st["fxo_bound"] for r in st["rows"])  # fixed time, every decade
+    eso = [r["eso"] for r in st["rows"] if r["kind"] == "disturbance"]
+    assert eso == sorted(eso) or eso[-1] > 2 * eso[0]  # the smooth one grows with the error
+    gw = ob["gust_windows"]
+    assert len(gw["ratio"]) == len(gw["windows"]) and gw["kept"] == sorted(gw["kept"], reverse=True)
     md = (out / "report.md").read_text()
-    assert "### With a disturbance observer (issue 13)" in md and ("**met**" in md or "**not met**" in md)
+    assert "## Beyond the paper: with a disturbance observer" in md and ("**met**" in md or "**not met**" in md)
+    assert "fixed-time observer" in md and "W [s]" in md
 
 
 def test_rigid_body_section_flies_every_experiment_beside_eq6(reproduced):
     """Beyond the paper: Table 2 and the fixed-time check on the rigid body, next to eq. 6's numbers."""
     import math
 
-    from fxtquad.experiments.reproduce import CONTROLLERS, FIXED_TIME_CONTROLLERS
+    from fxtquad.experiments.paper import CONTROLLERS, FIXED_TIME_CONTROLLERS
     from fxtquad.experiments.rigid_body import RESULTS_KEY, TITLE
     from fxtquad.scenario import load_scenario
     from fxtquad.simulation import simulate
@@ -206,8 +220,10 @@ def test_equal_budget_tuning_puts_default_and_tuned_gains_side_by_side(reproduce
         assert row["costs"]["test_tuned"] == shipped["pid"].provenance["test_tuned"]
     md = (out / "report.md").read_text()
     assert "## Equal-budget tuning" in md
-    judged = [c for c in res["claims"] if "tuned gains" in c["verdict"]]
-    assert judged and all("default gains" in c["verdict"] for c in judged)
+    judged = [c for c in res["claims"] if "verdict_tuned" in c]
+    assert judged == sec["claims"]  # the claims audit carries them
+    assert all(c["verdict"] == c["verdict_tuned"] and "default gains: " + c["verdict_default"] in c["scope"]
+               for c in judged)
 
 
 def load_scenario_with_gains(name, gains):
@@ -215,3 +231,41 @@ def load_scenario_with_gains(name, gains):
 
     sc = load_scenario(name)
     return sc.with_changes(controller={**sc.controller.model_dump(), "gains": gains})
+
+
+def test_report_md_is_rendered_again_from_results_json(reproduced):
+    """The report is a function of results.json: rendering it again from the file gives the same report.md."""
+    from fxtquad.experiments.reproduce import document, load_results
+    from fxtquad.reporting.document import render_markdown
+
+    out, _ = reproduced
+    again = render_markdown(document(load_results(out / "results.json")), {}, out)
+    assert again == (out / "report.md").read_text()
+
+
+def test_the_fixed_time_check_can_fail_and_tells_the_laws_apart(reproduced):
+    """Every controller is judged by the growth of its settling time per decade: the fixed-time laws are
+    fixed-time on the attitude loop, the exponential ones grow, and the claim says which is which."""
+    out, res = reproduced
+    v = res["fixed_time_attitude"]["verdicts"]
+    assert set(v) == set(res["controllers"])
+    assert v["fxt-ibs"]["verdict"] == v["fxt-bs"]["verdict"] == "fixed-time in the tested range"
+    assert v["se3"]["verdict"] == v["smc"]["verdict"] == "grows with the initial error"
+    assert v["paper-literal"]["verdict"] == "does not settle"
+    claim = next(c for c in res["claims"] if c["claim"].startswith("convergence within a predefined"))
+    assert claim["verdict"] == "does not hold" and "fxt-ibs" in claim["scope"] and "position loop" in claim["scope"]
+    md = (out / "report.md").read_text()
+    assert "## Fixed-time check that can fail" in md and "last decade adds [s]" in md
+
+
+def test_the_report_names_no_tracker_issue(reproduced):
+    """Readers of report.md and report.html cannot see the tracker: no "issue 12" in either."""
+    from fxtquad.experiments.reproduce import document, load_results
+    from fxtquad.reporting.document import render_html
+
+    from test_no_tracker_references import tracker_references
+
+    out, _ = reproduced
+    html = render_html(document(load_results(out / "results.json")))  # --no-figures writes no report.html
+    assert not tracker_references((out / "report.md").read_text()), "report.md"
+    assert not tracker_references(html), "report.html"

@@ -105,6 +105,8 @@ def test_every_numeric_gain_of_a_tuned_law_has_a_range_or_is_a_flag():
         for field, info in cls.gains_class.model_fields.items():
             if info.annotation is bool:
                 assert field not in params
+            elif (info.json_schema_extra or {}).get("tune") is False:  # declared: a period, not a knob
+                assert field not in params and field.endswith("period"), (name, field)
             else:
                 assert field in params, (name, field)
 

@@ -40,6 +40,7 @@ from numba import njit, types
 from numba.core import dispatcher as _nb_dispatcher
 from numba.core.caching import FunctionCache
 from numba.core.errors import NumbaError, NumbaExperimentalFeatureWarning
+from numba.core.extending import _Intrinsic
 from numba.extending import typeof_impl
 
 #: Compilation options for every kernel: cached on disk; IEEE division semantics
@@ -59,6 +60,8 @@ def _digest_value(v, h, seen, names=()):
     """Feed into ``h`` what a compilation can read of the global value ``v``."""
     if isinstance(v, Kernel):
         v = v.py_func
+    elif isinstance(v, _Intrinsic):  # what it generates is its definition's code (and the types it closes over)
+        v = v._defn
     elif isinstance(v, _nb_dispatcher.Dispatcher):
         h.update(repr(sorted(v.targetoptions.items(), key=str)).encode())
         v = v.py_func
@@ -389,6 +392,9 @@ PLANT_SIG = types.void(f8, vec, vec, vec, vec)
 OUTPUT_SIG = types.void(vec, vec, vec)
 #: Plant projection ``proj(x, p)`` after each step (e.g. renormalising a quaternion), in place.
 PROJECT_SIG = types.void(vec, vec)
+#: Plant measurement ``meas(x, dx, p, m)``: the plant's extra measured outputs m (e.g. an
+#: accelerometer's specific force) from its state x and state derivative dx.
+MEASURE_SIG = types.void(vec, vec, vec, vec)
 #: Actuator ``act(t, xa, cmd, p, uin, dxa, sig)``: from its continuous state xa and the
 #: held command cmd (4,), writes the applied inputs uin[0:4], dxa and its logged signals sig.
 ACTUATOR_SIG = types.void(f8, vec, vec, vec, vec, vec, vec)
@@ -403,6 +409,7 @@ REFERENCE_SIG = types.void(f8, vec, vec)
 PLANT_FN = types.FunctionType(PLANT_SIG)
 OUTPUT_FN = types.FunctionType(OUTPUT_SIG)
 PROJECT_FN = types.FunctionType(PROJECT_SIG)
+MEASURE_FN = types.FunctionType(MEASURE_SIG)
 ACTUATOR_FN = types.FunctionType(ACTUATOR_SIG)
 DISCRETE_FN = types.FunctionType(DISCRETE_SIG)
 CONTROLLER_FN = types.FunctionType(CONTROLLER_SIG)
@@ -422,6 +429,11 @@ def jit_output(fn):
 def jit_project(fn):
     """A plant projection with the projection signature."""
     return _jit_kernel(fn, PROJECT_SIG)
+
+
+def jit_measure(fn):
+    """A plant measurement map with the measurement signature."""
+    return _jit_kernel(fn, MEASURE_SIG)
 
 
 def jit_actuator(fn):
@@ -447,6 +459,30 @@ def jit_reference(fn):
 def jit_helper(fn):
     """An inlinable scalar helper (no fixed signature; compiled inside the kernels that call it)."""
     return njit(inline="always", **OPTIONS)(fn)
+
+
+def pure_python(fn, _done=None):
+    """A copy of ``fn`` that runs uncompiled all the way down.
+
+    A kernel's ``py_func`` still calls its helpers compiled (they are numba dispatchers
+    among its globals). Here every kernel or dispatcher ``fn`` reads as a global is
+    replaced, recursively, by its own uncompiled copy: the whole law in the interpreter
+    (what "pure Python" timings measure). Same numbers as the compiled law up to the last
+    bit (CPython's ``x ** n`` calls ``pow``).
+    """
+    done = {} if _done is None else _done
+    fn = getattr(fn, "py_func", fn)
+    if id(fn) in done:
+        return done[id(fn)]
+    names = {n for code in _code_objects(fn.__code__) for n in code.co_names}
+    glb = dict(fn.__globals__)
+    copy = _pytypes.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+    done[id(fn)] = copy
+    for n in names:
+        v = glb.get(n)
+        if isinstance(v, (Kernel, _nb_dispatcher.Dispatcher)):
+            glb[n] = pure_python(v.py_func, done)
+    return copy
 
 
 # --- a fused sine/cosine ------------------------------------------------------

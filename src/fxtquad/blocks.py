@@ -23,6 +23,7 @@ Kernel signatures (compiled on first use, :mod:`fxtquad._jit`)::
     plant        rhs(t, x, uin, p, dx)                :data:`PLANT_SIG`
     output map   out(x, p, y)                         :data:`OUTPUT_SIG`
     projection   proj(x, p)                           :data:`PROJECT_SIG`
+    measurement  meas(x, dx, p, m)                    :data:`MEASURE_SIG`
     actuator     act(t, xa, cmd, p, uin, dxa, sig)    :data:`ACTUATOR_SIG`
     discrete     blk(k, t, y, p, s, out)              :data:`DISCRETE_SIG` (environment, sensor)
     controller   ctrl(t, x, xc, r, g, u, dxc, aux)    :data:`CONTROLLER_SIG`
@@ -42,9 +43,9 @@ import numpy as np
 from numba import types as _types
 
 from ._jit import (ACTUATOR_FN, ACTUATOR_SIG, CONTROLLER_FN, CONTROLLER_SIG, DISCRETE_FN, DISCRETE_SIG,
-                   OPTIONS, OUTPUT_FN, OUTPUT_SIG, PLANT_FN, PLANT_SIG, PROJECT_FN, PROJECT_SIG, REFERENCE_FN,
-                   REFERENCE_SIG, Kernel, jit_actuator, jit_controller, jit_discrete, jit_helper, jit_output,
-                   jit_plant, jit_project, jit_reference, kernel)
+                   MEASURE_FN, MEASURE_SIG, OPTIONS, OUTPUT_FN, OUTPUT_SIG, PLANT_FN, PLANT_SIG, PROJECT_FN,
+                   PROJECT_SIG, REFERENCE_FN, REFERENCE_SIG, Kernel, jit_actuator, jit_controller, jit_discrete,
+                   jit_helper, jit_measure, jit_output, jit_plant, jit_project, jit_reference, kernel)
 from .errors import InputError
 
 
@@ -66,6 +67,10 @@ class Block:
         Names of the logged outputs, in the order the kernel writes them.
     state_names : tuple of str
         Names of the state entries (for divergence messages).
+    scratch : int
+        Entries at the end of ``params`` that the kernel itself writes: a discrete state the
+        engine does not hold for this kind of block (an actuator's delay line), which the
+        kernel resets at t = 0. 0 for every block whose parameters are read-only.
     """
 
     name: str
@@ -74,6 +79,7 @@ class Block:
     state: np.ndarray
     signals: tuple = ()
     state_names: tuple = field(default=())
+    scratch: int = 0
 
 
 @dataclass(frozen=True)
@@ -95,6 +101,15 @@ class PlantBlock(Block):
         (none when its state is the eq. 7 state).
     singular : str
         Where the output map is undefined, for the ``output-non-finite`` message.
+    measure : Kernel
+        The measurement map (signature ``MEASURE_SIG``): extra measured outputs computed
+        from the state and its derivative, e.g. an accelerometer's specific force.
+    measurements : tuple of str
+        Names of the entries ``measure`` writes (in order); the engine evaluates them only for
+        a flight whose controller reads them (:attr:`fxtquad.control.base.Controller.measured`).
+    time_signals : tuple of (str, callable)
+        Signals that are functions of time alone (a payload's mass): ``fn(t) -> values``
+        over the logged times, added to the result's signals after the flight.
     """
 
     output: object = None
@@ -104,6 +119,9 @@ class PlantBlock(Block):
     needs_project: bool = False
     columns: tuple = ()
     singular: str = ""
+    measure: object = None
+    measurements: tuple = ()
+    time_signals: tuple = ()
 
 
 @jit_discrete
@@ -114,6 +132,11 @@ def null_discrete(k, t, y, p, s, out):
 @jit_project
 def null_project(x, p):
     """A projection that does nothing (plants whose state needs none)."""
+
+
+@jit_measure
+def null_measure(x, dx, p, m):
+    """A measurement map that measures nothing (the engine never calls it: ``flags[F_MEAS] = 0``)."""
 
 
 def null_block(name: str) -> Block:
@@ -261,8 +284,9 @@ class Registry:
 
 __all__ = [
     "OPTIONS", "kernel", "ACTUATOR_FN", "ACTUATOR_SIG", "Block", "CONTROLLER_FN", "CONTROLLER_SIG", "DISCRETE_FN", "DISCRETE_SIG",
-    "Entry", "Kernel", "OUTPUT_FN", "OUTPUT_SIG", "PLANT_FN", "PLANT_SIG", "PROJECT_FN", "PROJECT_SIG", "PlantBlock",
+    "Entry", "Kernel", "MEASURE_FN", "MEASURE_SIG", "OUTPUT_FN", "OUTPUT_SIG", "PLANT_FN", "PLANT_SIG", "PROJECT_FN", "PROJECT_SIG", "PlantBlock",
     "REFERENCE_FN", "REFERENCE_SIG", "Registry", "jit_actuator", "jit_controller", "jit_discrete", "jit_helper",
-    "jit_output", "jit_plant", "jit_project", "jit_reference", "null_block", "null_discrete", "null_project",
+    "jit_measure", "jit_output", "jit_plant", "jit_project", "jit_reference", "null_block", "null_discrete",
+    "null_measure", "null_project",
     "sample_block",
 ]

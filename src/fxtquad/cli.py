@@ -76,6 +76,17 @@ _state = {"debug": False}
 @app.callback()
 def _main(debug: bool = typer.Option(False, "--debug", help="Show tracebacks for errors.")):
     _state["debug"] = debug
+    _quiet_plugin_warnings()
+
+
+def _quiet_plugin_warnings() -> None:
+    """A plugin that fails to load does not disturb other commands: ``list`` names it (one
+    ``warning:`` line each), and asking for it by name is the error (one line)."""
+    import warnings
+
+    from .control.plugins import PluginWarning
+
+    warnings.filterwarnings("ignore", category=PluginWarning)
 
 
 def _fail(err: Exception) -> None:
@@ -109,8 +120,8 @@ def _bad_input(what: str):
 def run(ctx: typer.Context,
         scenario: str = typer.Option(..., "--scenario", "-s", help="Shipped scenario name or TOML file."),
         controller: Optional[str] = typer.Option(
-            None, "--controller", "-c", help="Controller name (see `fxtquad list`); default: the scenario's "
-            "[controller] name, else pid."),
+            None, "--controller", "-c", help="Controller name (see `fxtquad list`) or module:attr; default: the "
+            "scenario's [controller] name, else pid."),
         gains: Optional[str] = typer.Option(
             None, "--gains", "-g", help="TOML file of gains as top-level keys (k1_xy = 3.0), or tuned (the shipped "
             "tuned set for the scenario's vehicle); same as [controller] gains."),
@@ -119,6 +130,7 @@ def run(ctx: typer.Context,
         force: bool = _FORCE):
     """Fly one scenario with one controller; write timeseries.csv, metrics.json, scenario.toml."""
     from .outputs import check_target
+    from .reporting.format import num
     from .scenario import load_scenario, with_gains_file
     from .simulation import simulate
 
@@ -131,8 +143,8 @@ def run(ctx: typer.Context,
         result.save(out, force=force, command=_command(ctx))
     m = result.metrics
     typer.echo(f"{result.status.value}: {result.message}")
-    typer.echo(f"rms error x {m['x_rms']:.4g} m, y {m['y_rms']:.4g} m, z {m['z_rms']:.4g} m, "
-               f"yaw {m['yaw_rms']:.4g} rad; written to {out}")
+    typer.echo(f"rms error x {num(m['x_rms'])} m, y {num(m['y_rms'])} m, z {num(m['z_rms'])} m, "
+               f"yaw {num(m['yaw_rms'])} rad; written to {out}")
 
 
 @app.command()
@@ -158,23 +170,29 @@ def compare(ctx: typer.Context,
     from rich.console import Console
 
     from .reporting import compare_runs
-    from .reporting.workflows import rich_table
 
     with _bad_input("compare"):
         cmp = compare_runs(run_dirs, out, force=force, command=_command(ctx))
-    Console().print(rich_table(cmp.headers, cmp.rows))
+    Console().print(cmp.table.rich("Run comparison", transpose=True))
     typer.echo(f"written to {out}: {cmp.markdown.name}, " + ", ".join(f"{s}.png/.svg" for s in cmp.figures))
 
 
 @app.command("list")
 def list_():
-    """Name the controllers, scenarios, vehicle presets, plants, objectives and tuned gain sets."""
+    """Name the controllers (and where each plugin comes from), scenarios, vehicle presets, plants, objectives
+    and tuned gain sets."""
     from .control import REGISTRY
+    from .control.plugins import BUILTIN
     from .plant.registry import PLANTS
     from .plant.vehicle import PRESETS
     from .scenario import shipped_scenarios
 
     typer.echo("controllers: " + ", ".join(REGISTRY))
+    plugins = [e for e in REGISTRY.entries() if e.source != BUILTIN]
+    if plugins:
+        typer.echo("plugins:     " + "; ".join(f"{e.name} from {e.source}" for e in plugins))
+    for msg in REGISTRY.failures.values():
+        typer.echo(f"warning: {msg}", err=True)
     typer.echo("scenarios:   " + ", ".join(shipped_scenarios()))
     typer.echo("presets:     " + ", ".join(PRESETS))
     typer.echo("plants:      " + ", ".join(PLANTS))
@@ -189,6 +207,40 @@ def list_():
     for (obj, veh), names in sets.items():
         typer.echo(f"  {obj} / {veh}: " + ", ".join(sorted(names, key=lambda n: list(REGISTRY).index(n)
                                                            if n in REGISTRY else len(REGISTRY))))
+
+
+@app.command("check-controller")
+def check_controller(controller: str = typer.Argument(..., metavar="NAME|MODULE:ATTR",
+                                                      help="A registered controller or a module:attr reference."),
+                     cases: int = typer.Option(10_000, "--cases", min=1, help="Random states of the finite check."),
+                     no_flights: bool = typer.Option(False, "--no-flights", help="Skip the hover, spiral and "
+                                                     "twin flights (the per-call checks only).")):
+    """Run a controller through the contract every built-in passes; exit 0 only when every check passes.
+
+    Prints one line per check (pass/FAIL) with the first counter-example of each failure.
+    """
+    from .contract import check_controller as run_checks
+
+    with _bad_input("controller"):
+        report = run_checks(controller, cases=cases, flights=not no_flights)
+    for line in report.lines():
+        typer.echo(line)
+    if not report.ok:
+        raise typer.Exit(1)
+
+
+@app.command("new-controller")
+def new_controller(name: str = typer.Argument(..., help="Controller name, e.g. my-pd (letters, digits, -)."),
+                   out: str = typer.Option(..., "--out", "-o", help="Directory for the new package (absent or empty)."),
+                   force: bool = _FORCE):
+    """Write a small installable package with a compiled controller of your own: the law, its gains model,
+    the entry point that registers it, and a test that runs check-controller on it."""
+    from .control.template import write_package
+
+    with _bad_input("--out"):
+        written = write_package(name, out, force=force)
+    typer.echo(f"{name}: package written to {out} ({', '.join(written)})")
+    typer.echo(f"next: pip install -e {out} && pytest {out} && fxtquad check-controller {name}")
 
 
 @app.command()
@@ -212,7 +264,7 @@ def reproduce(ctx: typer.Context,
     html = out / "report.html"
     typer.echo(f"report: {md}" + (f" and {html}" if html.exists() else "") + f"; data: {out / 'results.json'}")
 
-# -- fxtquad campaign: Monte Carlo campaigns (issue 9) ------------------------------------
+# -- fxtquad campaign: Monte Carlo campaigns ---------------------------------------------
 campaign_app = typer.Typer(no_args_is_help=True, help="Monte Carlo campaigns: many seeded flights, a store, a report.")
 app.add_typer(campaign_app, name="campaign")
 
@@ -302,10 +354,15 @@ def campaign_replay(ctx: typer.Context,
     s = rep.sample
     typer.echo(f"flight {sample}: {s.controller}, {s.grid}, seed {s.seed}; {rep.result.status.value}: "
                f"{rep.result.message}; written to {out}")
-    if rep.stored is None:
-        typer.echo("not in the store yet: nothing to compare")
-    elif rep.differ:
-        typer.echo(f"metrics differ from the stored row: {', '.join(rep.differ)}", err=True)
+    _replay_verdict(rep.stored, rep.differ, "not in the store yet: nothing to compare")
+
+
+def _replay_verdict(stored, differ, absent: str) -> None:
+    """What a replay found against its stored row (exit 1 when a metric differs)."""
+    if stored is None:
+        typer.echo(absent)
+    elif differ:
+        typer.echo(f"metrics differ from the stored row: {', '.join(differ)}", err=True)
         raise typer.Exit(1)
     else:
         typer.echo("metrics equal the stored row bit for bit")
@@ -372,9 +429,119 @@ def tune(ctx: typer.Context,
                "<controller>/gains.toml")
 
 
+# -- fxtquad bench: the benchmark suite, one scorecard per controller ----------------------
+bench_app = typer.Typer(no_args_is_help=True, help="The benchmark suite: a scorecard for any controller (docs/benchmark.md).")
+app.add_typer(bench_app, name="bench")
+_BENCH_WORKERS = typer.Option(None, "--workers", "-j", min=1, help="Local processes (default: all cores).")
+_BENCH_DASK = typer.Option(None, "--dask", help="Address of a dask.distributed scheduler.")
+_BENCH_SUITE = typer.Option("fxtquad-1", "--suite", help="Shipped suite name or TOML file.")
+_BENCH_GAINS = typer.Option(None, "--gains", help="A flat gains TOML file, or 'tuned' (the tuner's sets).")
+
+
+@bench_app.command("run")
+def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Controller name (built-in or plugin)."),
+              out: Path = typer.Option(..., "--out", "-o", help="Bench directory (resumed if it holds this bench)."),
+              gains: Optional[str] = _BENCH_GAINS, suite: str = _BENCH_SUITE,
+              quick: bool = typer.Option(False, "--quick", help="The suite's quick subset (a first look)."),
+              workers: Optional[int] = _BENCH_WORKERS, dask: Optional[str] = _BENCH_DASK,
+              quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
+    """Fly the suite's test split and stress tests; write scorecard.json/.md/.html (kill it: it resumes)."""
+    from .bench.run import fly_bench, plan_bench
+
+    with _bad_input("--out"):
+        plan = plan_bench(controller, out, suite=suite, gains=gains, quick=quick)  # bad input: before any output
+    with _bad_input("--out"), _campaign_progress(quiet) as bar:
+        res = fly_bench(plan, workers=workers, dask=dask, progress=_stage_progress(bar, controller))
+    if res.interrupted:
+        cmd = f"fxtquad bench run --controller {controller} --out {out}" + (" --quick" if quick else "")
+        typer.echo(f"interrupted ({res.reason}): the flights flown are stored in {out}; resume with: {cmd}", err=True)
+        _state["interrupted"] = True
+        raise typer.Exit(res.exit_status or 130)
+    card = res.scorecard
+    typer.echo(f"{res.flown} flights flown in {res.seconds:.1f} s; summary score {card['score']['value']:.3g} "
+               f"({card['score']['definition']}); scorecard: {out / 'scorecard.json'}, .md, .html")
+
+
+def _stage_progress(bar, name: str):
+    """``progress(stage, done, total)`` drawing one bar per stage of a bench (None when quiet)."""
+    if bar.progress is None:
+        return None
+    tasks: dict = {}
+
+    def update(stage, done, total):
+        if stage not in tasks:
+            tasks[stage] = bar.task(f"{name} stage {stage}")
+        tasks[stage](done, total)
+
+    return update
+
+
+@bench_app.command("compare")
+def bench_compare(ctx: typer.Context,
+                  bench_dirs: list[Path] = typer.Argument(..., help="Two or more bench directories."),
+                  out: str = typer.Option("bench-compare", "--out", "-o", help="Output directory."),
+                  force: bool = _FORCE):
+    """Several scorecards of one suite side by side: compare.md and compare.html."""
+    from .bench.tools import compare as bench_compare_dirs
+
+    with _bad_input("bench compare"):
+        md = bench_compare_dirs(bench_dirs, out, force=force, command=_command(ctx))
+    typer.echo(md.read_text(encoding="utf-8"))
+    typer.echo(f"written to {out}: compare.md, compare.html")
+
+
+@bench_app.command("replay")
+def bench_replay(ctx: typer.Context,
+                 bench_dir: Path = typer.Argument(..., help="A directory written by `fxtquad bench run`."),
+                 sample: str = typer.Option(..., "--sample", "-k", help="Flight id (as the scorecard names it)."),
+                 out: str = typer.Option(..., "--out", "-o", help="Output directory for the flight."),
+                 force: bool = _FORCE):
+    """Fly one flight of a bench again, alone: its full time series, its metrics checked against the store."""
+    from .bench.tools import replay
+    from .outputs import check_target
+
+    with _bad_input("--out"):
+        check_target(out, force=force)
+        rep = replay(bench_dir, sample, out, force=force, command=_command(ctx))
+    typer.echo(f"{sample}: {rep.job.controller}, seed {rep.job.seed}; {rep.result.status.value}: {rep.result.message}; "
+               f"written to {out}")
+    _replay_verdict(rep.stored, rep.differ, "not in the bench's stores: nothing to compare")
+
+
+@bench_app.command("leaderboard")
+def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root", help="Where each controller's "
+                                                "bench directory goes (resumed)."),
+                      out: Path = typer.Option(Path("docs/leaderboard.md"), "--out", "-o", help="The Markdown file."),
+                      controllers: Optional[list[str]] = typer.Option(None, "--controller", "-c", help="Only these "
+                                                                       "(default: every built-in controller)."),
+                      gains: Optional[str] = typer.Option(None, "--gains", help="'tuned' (the tuner's sets)."),
+                      suite: str = _BENCH_SUITE, quick: bool = typer.Option(False, "--quick", help="The quick subset."),
+                      workers: Optional[int] = _BENCH_WORKERS, dask: Optional[str] = _BENCH_DASK,
+                      quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
+    """Bench every built-in controller and write the ranking (docs/leaderboard.md)."""
+    from .bench.tools import leaderboard
+    from .control import builtin_names
+
+    names = list(controllers) if controllers else list(builtin_names())
+    cmd = "fxtquad bench leaderboard" + "".join(f" -c {c}" for c in (controllers or [])) + (
+        " --quick" if quick else "") + (f" --gains {gains}" if gains else "") + f" --root {root} --out {out}"
+    with _bad_input("--out"), _campaign_progress(quiet) as bar:
+        stages: dict = {}
+
+        def progress(c, stage, done, total):
+            stages.setdefault(c, _stage_progress(bar, c))(stage, done, total)
+
+        md, times = leaderboard(names, root, out, suite=suite, quick=quick, workers=workers, dask=dask, gains=gains,
+                                progress=progress, command=cmd)
+    for c, t in times:
+        typer.echo(f"{c}: {t:.1f} s")
+    typer.echo(f"leaderboard: {md}")
+
+
 @app.command("export-c")
 def export_c(ctx: typer.Context,
-             controller: str = typer.Option(..., "--controller", "-c", help="Built-in compiled controller."),
+             controller: str = typer.Option(..., "--controller", "-c",
+                                            help="Compiled controller: a name or module:attr (a kernel law)."),
              out: str = typer.Option(..., "--out", "-o", help="Output directory for NAME.h, NAME.c, README.md."),
              gains: Optional[str] = typer.Option(None, "--gains", help="TOML file of gains (top-level keys)."),
              vehicle: str = typer.Option("paper", "--vehicle", help="Vehicle preset baked in as constants."),

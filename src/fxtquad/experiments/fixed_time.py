@@ -14,10 +14,10 @@ Two loops are checked, with every controller:
 * **attitude** -- where a bound can hold: the yaw channel, which is decoupled from the
   position loop on eq. 6 (``Jx = Jy``, level hover: the thrust stays vertical whatever the
   yaw), flown on the ideal-motor vehicle from initial yaw-rate errors of :data:`ATT_E0`
-  [rad/s] (four decades), without the angle's wrap-around entering the measure: the settling
+  [rad/s] (three decades), without the angle's wrap-around entering the measure: the settling
   time is the time after which ``|psi'| <= ATT_BALL`` for good (the deceleration phase; the
   largest rate any law commands to correct a yaw error of pi is below this ball).
-* **position** -- the existing 0.1-100 m check (:func:`fxtquad.experiments.reproduce.run_fixed_time`):
+* **position** -- the existing 0.1-100 m check (:func:`fxtquad.experiments.paper.run_fixed_time`):
   with a tilt limit and no thrust reversal, every law's settling time grows with the error
   once those limits bind (a 70 deg tilt gives at most g tan 70 deg sideways, braking a climb is
   limited by gravity), so no verdict "fixed-time" is possible there and the curve says so.
@@ -86,10 +86,16 @@ def judge(e0, times, bound: float | None = None) -> dict:
     -------
     dict
         ``verdict`` (:class:`Verdict`), ``first_decade`` and ``last_decade`` increments [s],
-        ``worst`` [s], ``bound``.
+        ``worst`` [s], ``bound``, ``settles_up_to`` (the largest initial error up to which every
+        flight settled; None if the smallest did not).
     """
     ts = [float(t) for t in times]
-    out = {"bound": bound, "worst": max(ts), "first_decade": None, "last_decade": None}
+    upto = None  # the largest initial error up to which every flight settled
+    for e, t in zip(e0, ts):
+        if not math.isfinite(t):
+            break
+        upto = float(e)
+    out = {"bound": bound, "worst": max(ts), "first_decade": None, "last_decade": None, "settles_up_to": upto}
     if not all(math.isfinite(t) for t in ts):
         return out | {"verdict": Verdict.FAILS}
     first, last = _decade_increments(e0, ts)

@@ -2,18 +2,20 @@
 
 Every controller but the paper's two laws was tuned by the same procedure at the same budget
 (``fxtquad tune``, docs/tuning.md; the shipped sets, :mod:`fxtquad.tuning.shipped`). This
-section (results.json key ``equal_budget_tuning``) flies:
+section (results.json key ``equal_budget_tuning``) reads the shipped sets (it never tunes) and
+flies:
 
 1. Table 2 again -- the 100-s spiral on preset ``paper`` -- with each controller's
    ``track-ideal`` set, beside the default-gain row of Table 2 (which stays as it is);
 2. the real-motor table again -- the 100-s spiral on ``paper-limited``, ``crazyflie`` and
    ``hummingbird`` -- with each controller's ``track-real`` set for that vehicle;
 3. the claims audit judged on both gain sets: the paper's error reductions against PID and
-   SMC, and "fixed-time integral backstepping beats PID and SMC" on real motors, each
-   ``holds`` / ``does not hold`` with the default gains and with the tuned ones, on the
-   spiral and on the objective's held-out (test) flights.
+   SMC, and "fixed-time integral backstepping beats PID and SMC" on real motors. Each claim's
+   :class:`~.base.Verdict` is the one with the tuned gains (the fair comparison); its scope
+   and ``verdict_default`` / ``verdict_tuned`` say both.
 
-:func:`run_tuning` computes it; :func:`markdown` and :func:`html_section` render it.
+:func:`run_section` computes it, :func:`content` gives its chapter (one renderer, numbers
+through :func:`fxtquad.reporting.format.num`).
 """
 
 from __future__ import annotations
@@ -21,14 +23,19 @@ from __future__ import annotations
 import math
 
 from ..metrics.core import COMMAND_GRACE
+from ..reporting.document import Heading, Markdown
+from ..reporting.format import MISSING, Table, num
 from . import paper_values as paper
-from .report import _f, _table
+from .base import Claim, Outcome, Verdict
+from .report import claims_table, status_cell
 
 RESULTS_KEY = "equal_budget_tuning"
 TITLE = "Equal-budget tuning"
 IDEAL_OBJECTIVE, REAL_OBJECTIVE = "track-ideal", "track-real"
 #: The paper's law (ours) and the baselines of its claims.
 LAW, REAL_LAWS, BASELINES = "fxt-ibs", ("fxt-ibs", "fxt-ibs-sat"), ("pid", "smc")
+#: The sections whose results this one reads.
+NEEDS = ("table2", "beyond_the_paper_motors")
 
 
 def _fly(jobs) -> list[dict]:
@@ -44,7 +51,9 @@ def _row(controller, m, constraint=None) -> dict:
     row = {"controller": controller, "status": m["status"], **{k: m.get(k) for k in keys}}
     if constraint is not None:
         name, limit = constraint
-        row["meets_constraint"] = bool(m["status"] == "completed" and not m["failed"] and m.get(name, math.inf) <= limit)
+        v = m.get(name)
+        row["meets_constraint"] = bool(m["status"] == "completed" and not m.get("failed")
+                                       and v is not None and v <= limit)
     return row
 
 
@@ -63,6 +72,12 @@ def _constraint(objective: str):
     return obj, (name, limit)
 
 
+def _ctrl(name, gains):
+    from ..control import make_controller
+
+    return make_controller(name, gains)
+
+
 def run_ideal(progress, table2: dict) -> dict:
     """Table 2's spiral with every controller's ``track-ideal`` set beside its default row."""
     from ..scenario import load_scenario
@@ -73,26 +88,19 @@ def run_ideal(progress, table2: dict) -> dict:
     sc = load_scenario("spiral")
     names = [r["controller"] for r in table2["rows"] if r["controller"] in sets]
     with progress.task(f"{TITLE}: Table 2 with tuned gains", max(1, len(names))) as step:
-        tuned = _fly([(sc, _ctrl(n, sets[n].gains)) for n in names])
+        by_name = dict(zip(names, _fly([(sc, _ctrl(n, sets[n].gains)) for n in names])))
         step(max(1, len(names)))
     rows = []
-    by_name = dict(zip(names, tuned))
     for r in table2["rows"]:
         n = r["controller"]
-        default = _row(n, {"status": r["status"], **r["metrics"]}, cons)
-        entry = {"controller": n, "default": default, "tuned": None, "costs": None}
+        entry = {"controller": n, "default": _row(n, {"status": r["status"], **r["metrics"]}, cons), "tuned": None,
+                 "costs": None}
         if n in by_name:
             entry["tuned"] = _row(n, by_name[n], cons)
             entry["costs"] = _costs(sets[n])
         rows.append(entry)
     return {"objective": IDEAL_OBJECTIVE, "objective_hash": obj.hash(), "constraint": list(cons),
             "scenario": "spiral", "vehicle": "paper", "rows": rows}
-
-
-def _ctrl(name, gains):
-    from ..control import make_controller
-
-    return make_controller(name, gains)
 
 
 def run_real(progress, motors: dict) -> dict:
@@ -126,7 +134,7 @@ def run_real(progress, motors: dict) -> dict:
         if (p, n) in flown:
             m = flown[(p, n)]
             t = _row(n, m, cons)
-            t["max_tilt_deg"] = math.degrees(m["max_tilt"]) if m["max_tilt"] is not None else math.nan
+            t["max_tilt_deg"] = math.degrees(m["max_tilt"]) if m.get("max_tilt") is not None else math.nan
             t["flip"] = bool(not (t["max_tilt_deg"] < 60.0))
             t["ok"] = bool(m["status"] == "completed" and not t["flip"])
             entry["tuned"] = t
@@ -151,23 +159,22 @@ def _reduction(a, b, key):
     return 1.0 - va / vb
 
 
-def _pct(v) -> str:
-    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:.0f} %"
-
-
 def _lower(v) -> str:
-    """A reduction as words: ``93 % lower`` or ``15 % higher``."""
+    """A reduction as words: ``93 % lower`` or ``15 % higher`` (``n/a`` when not measured)."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "n/a"
-    return f"{100 * abs(v):.0f} % {'lower' if v >= 0 else 'higher'}"
+        return num(None)
+    return f"{num(100 * abs(v), '.0f')} % {'lower' if v >= 0 else 'higher'}"
 
 
-def audit(ideal: dict, real: dict) -> list[dict]:
-    """The claims audit on default and on tuned gains (module docstring, point 3)."""
+def _verdict(holds: bool) -> Verdict:
+    return Verdict.HOLDS if holds else Verdict.DOES_NOT_HOLD
+
+
+def _reduction_claims(ideal: dict) -> list[Claim]:
     claims = []
     rows = ideal["rows"]
     law = _find(rows, LAW)
-    cname = ideal["constraint"][0]
+    cname, clim = ideal["constraint"]
     for (base, axis), claimed in paper.CLAIMED_REDUCTION.items():
         b = _find(rows, base)
         if law is None or b is None:
@@ -184,30 +191,34 @@ def audit(ideal: dict, real: dict) -> list[dict]:
         holds_t = spiral_t and test_t is not None and test_t > 0
         broken = [n for n, r in ((LAW, law), (base, b)) if not (r["tuned"] or {}).get("meets_constraint")]
         meas = (f"spiral {axis} RMS, {LAW} vs {base}: default gains {_lower(red_d)}, tuned gains {_lower(red_t)}"
-                + (f" ({', '.join(broken)} break {cname} <= {ideal['constraint'][1]:g} on it)" if broken else "")
+                + (f" ({', '.join(broken)} break `{cname}` <= {clim:g} on it)" if broken else "")
                 + f"; {ideal['objective']} test cost (held-out spirals and steps), tuned gains: {_lower(test_t)}")
+        default_text = f"default gains: {_verdict(holds_d).value}"
         if law["tuned"] is None or b["tuned"] is None:
-            verdict_t, why = "not testable", "no tuned gain set shipped"
+            verdict, scope, why = Verdict.NOT_TESTABLE, f"with tuned gains (no set shipped); {default_text}", \
+                "no tuned gain set shipped for one of the two laws"
         elif holds_t:
-            verdict_t, why = "holds", ("both laws tuned by the same procedure and budget: the reduction is as claimed "
-                                       "on the spiral, within the motor-force bound, and on the held-out flights")
+            verdict, scope, why = Verdict.HOLDS, f"with tuned gains; {default_text}", (
+                "both laws tuned by the same procedure and budget: the reduction is as claimed on the spiral, "
+                "within the motor-force bound, and on the held-out flights")
         elif spiral_t:
-            verdict_t, why = "holds on the spiral only", (
-                f"on the spiral the tuned {LAW} is {_lower(red_t)} in {axis}, both within the motor-force bound; "
-                f"on the objective's held-out flights its tuned set costs {_lower(test_t)} than {base}'s "
-                "(the steps: see the test costs)")
+            verdict, scope = Verdict.HOLDS, f"with tuned gains on the spiral only; {default_text}"
+            why = (f"on the spiral the tuned {LAW} is {_lower(red_t)} in {axis}, both within the motor-force bound; "
+                   f"on the objective's held-out flights its tuned set costs {_lower(test_t)} than {base}'s")
         else:
-            verdict_t = "does not hold"
+            verdict, scope = Verdict.DOES_NOT_HOLD, f"with tuned gains; {default_text}"
             why = (f"{', '.join(broken)} cannot fly the spiral within the motor-force bound with the tuned set"
-                   if broken else f"with both laws tuned the spiral's {axis} reduction is {_lower(red_t)}, "
-                                  f"below the claimed {claimed:.0%}")
-        verdict_d = "holds" if holds_d else "does not hold"
-        claims.append({"claim": f"{axis}-error {claimed:.0%} lower than {base.upper()} (abstract, conclusion), "
-                                f"judged on {LAW} (ours) with default and with tuned gains",
-                       "measured": meas, "verdict_default": verdict_d, "verdict_tuned": verdict_t,
-                       "verdict": f"default gains: {verdict_d}; tuned gains: {verdict_t}", "reason": why,
-                       "reduction_default": red_d, "reduction_tuned": red_t, "test_reduction_tuned": test_t})
-    # real motors: the best fixed-time IBS law against both baselines, on each vehicle's test flights
+                   if broken else f"with both laws tuned, {LAW}'s spiral {axis} RMS is {_lower(red_t)} than "
+                                  f"{base}'s (claimed: {num(100 * claimed, '.0f')} % lower)")
+        claims.append(Claim(
+            f"{axis}-error {num(100 * claimed, '.0f')} % lower than {base.upper()} (abstract, conclusion), judged on "
+            f"{LAW} (ours) with default and with tuned gains", meas, verdict, why, scope,
+            extra={"verdict_default": _verdict(holds_d).value, "verdict_tuned": verdict.value, "scope_tuned": scope,
+                   "reduction_default": red_d, "reduction_tuned": red_t, "test_reduction_tuned": test_t}))
+    return claims
+
+
+def _real_claim(real: dict) -> list[Claim]:
     per, parts = {}, []
     for p in real["presets"]:
         cost = {n: (_find(real["rows"], n, p) or {}).get("costs") for n in REAL_LAWS + BASELINES}
@@ -221,22 +232,32 @@ def audit(ideal: dict, real: dict) -> list[dict]:
         per[p] = {"best_law": best, "margin_tuned": margin, "margin_default": margin_d,
                   "holds_tuned": all(v > 0 for v in margin.values()),
                   "holds_default": all(v > 0 for v in margin_d.values())}
-        parts.append(f"{p}: {best} vs pid {_pct(margin['pid'])}, vs smc {_pct(margin['smc'])} lower (default gains: "
-                     f"{_pct(margin_d['pid'])}, {_pct(margin_d['smc'])})")
-    if per:
-        holds_t = all(v["holds_tuned"] for v in per.values())
-        holds_d = all(v["holds_default"] for v in per.values())
-        some = [p for p, v in per.items() if v["holds_tuned"]]
-        verdict = "holds" if holds_t else ("holds on " + ", ".join(some) + " only" if some else "does not hold")
-        claims.append({"claim": "fixed-time integral backstepping beats PID and SMC (abstract), on real motors, "
-                                "with default and with tuned gains",
-                       "measured": f"{real['objective']} test cost (held-out flights) of the better of "
-                                   f"{' / '.join(REAL_LAWS)}: " + "; ".join(parts),
-                       "verdict_default": "holds" if holds_d else "does not hold", "verdict_tuned": verdict,
-                       "verdict": f"default gains: {'holds' if holds_d else 'does not hold'}; tuned gains: {verdict}",
-                       "reason": "every law tuned by the same procedure, budget and training flights; judged on flights "
-                                 "none was tuned on", "per_vehicle": per})
-    return claims
+        parts.append(f"{p}: {best} vs pid {_lower(margin['pid'])}, vs smc {_lower(margin['smc'])} (default gains: "
+                     f"{_lower(margin_d['pid'])}, {_lower(margin_d['smc'])})")
+    if not per:
+        return []
+    holds_d = all(v["holds_default"] for v in per.values())
+    some = [p for p, v in per.items() if v["holds_tuned"]]
+    default_text = f"default gains: {_verdict(holds_d).value}"
+    if len(some) == len(per):
+        verdict, scope = Verdict.HOLDS, f"with tuned gains; {default_text}"
+    elif some:
+        verdict, scope = Verdict.HOLDS, f"with tuned gains on {', '.join(some)} only; {default_text}"
+    else:
+        verdict, scope = Verdict.DOES_NOT_HOLD, f"with tuned gains; {default_text}"
+    return [Claim("fixed-time integral backstepping beats PID and SMC (abstract), on real motors, with default and "
+                  "with tuned gains",
+                  f"{real['objective']} test cost (the benchmark suite's held-out flights) of the better of "
+                  f"{' / '.join(REAL_LAWS)}: " + "; ".join(parts), verdict,
+                  "every law tuned by the same procedure, budget and training flights; judged on flights none was "
+                  "tuned on", scope,
+                  extra={"verdict_default": _verdict(holds_d).value, "verdict_tuned": verdict.value,
+                         "scope_tuned": scope, "per_vehicle": per})]
+
+
+def audit(ideal: dict, real: dict) -> list[dict]:
+    """The claims audit on default and on tuned gains (module docstring, point 3), as results.json rows."""
+    return [c.as_dict() for c in _reduction_claims(ideal) + _real_claim(real)]
 
 
 def run_tuning(progress, table2: dict, motors: dict | None) -> dict:
@@ -249,60 +270,59 @@ def run_tuning(progress, table2: dict, motors: dict | None) -> dict:
                                         | {r["controller"] for r in real["rows"] if r["tuned"]})}
 
 
-# --------------------------------------------------------------------- rendering
-def _cell(r, key, fmt="{:.3g}"):
+def run_section(inputs) -> Outcome:
+    """The section's run (:func:`run_tuning` on Table 2 and the real-motor table)."""
+    return Outcome(run_tuning(inputs.progress, inputs.result("table2"), inputs.result("beyond_the_paper_motors")))
+
+
+# --------------------------------------------------------------------- the chapter
+def _cell(r, key, spec=".3g"):
     if r is None:
-        return "-"
+        return MISSING
     if r["status"] != "completed":
-        return r["status"]
-    return _f(r.get(key), fmt)
+        return status_cell(r["status"])
+    return num(r.get(key), spec)
 
 
-def ideal_rows(ideal: dict) -> tuple[list, list]:
-    """``(headers, rows)`` of Table 2 with default and tuned gains."""
-    cname, lim = ideal["constraint"]
+def ideal_table(ideal: dict) -> Table:
+    """Table 2 with default and tuned gains, and the objective's train and test costs."""
+    cname, _ = ideal["constraint"]
     head = ["controller", "x RMS [m] default", "tuned", "y RMS default", "tuned", "z RMS default", "tuned",
-            f"{cname} default", "tuned", "train cost default", "tuned", "test cost default", "tuned"]
+            f"`{cname}` default", "tuned", "train cost default", "tuned", "test cost default", "tuned"]
     rows = []
     for r in ideal["rows"]:
         d, t, c = r["default"], r["tuned"], r["costs"] or {}
+        cost = [num(c[k], ".3g") if c.get(k) is not None else MISSING
+                for k in ("train_default", "train_tuned", "test_default", "test_tuned")]
         rows.append([r["controller"], _cell(d, "x_rms"), _cell(t, "x_rms"), _cell(d, "y_rms"), _cell(t, "y_rms"),
-                     _cell(d, "z_rms"), _cell(t, "z_rms"), _cell(d, cname, "{:.2%}"), _cell(t, cname, "{:.2%}"),
-                     _f(c.get("train_default"), "{:.3g}", "-"), _f(c.get("train_tuned"), "{:.3g}", "-"),
-                     _f(c.get("test_default"), "{:.3g}", "-"), _f(c.get("test_tuned"), "{:.3g}", "-")])
-    return head, rows
+                     _cell(d, "z_rms"), _cell(t, "z_rms"), _cell(d, cname, ".2%"), _cell(t, cname, ".2%"), *cost])
+    return Table(head, rows)
 
 
 def _real_cell(r):
-    if r is None:
-        return "-"
+    if not r:
+        return MISSING
     if not r.get("ok"):
-        return f"flips ({_f(r.get('max_tilt_deg'), '{:.0f}')}°)" if r.get("flip") else r["status"]
-    return f"{_f(r['x_rms'], '{:.2g}')} / {_f(r['y_rms'], '{:.2g}')}"
+        return f"flips ({num(r.get('max_tilt_deg'), '.0f')} deg)" if r.get("flip") else status_cell(r["status"])
+    return f"{num(r['x_rms'], '.2g')} / {num(r['y_rms'], '.2g')}"
 
 
-def real_rows(real: dict) -> tuple[list, list]:
-    """``(headers, rows)`` of the real-motor spiral with default and tuned gains, per vehicle."""
+def real_table(real: dict) -> Table:
+    """The real-motor spiral with default and tuned gains, and the test costs, per vehicle."""
     head = ["controller"]
     for p in real["presets"]:
-        head += [f"{p} default x/y RMS [m]", "tuned", "test cost default", "tuned"]
-    names = list(dict.fromkeys(r["controller"] for r in real["rows"]))
+        head += [f"{p} default x / y RMS [m]", "tuned", "test cost default", "tuned"]
     rows = []
-    for n in names:
+    for n in dict.fromkeys(r["controller"] for r in real["rows"]):
         cells = [n]
         for p in real["presets"]:
             r = _find(real["rows"], n, p) or {}
             c = r.get("costs") or {}
-            cells += [_real_cell(r.get("default")), _real_cell(r.get("tuned")), _f(c.get("test_default"), "{:.3g}", "-"),
-                      _f(c.get("test_tuned"), "{:.3g}", "-")]
+            cells += [_real_cell(r.get("default")), _real_cell(r.get("tuned")),
+                      num(c["test_default"], ".3g") if c.get("test_default") is not None else MISSING,
+                      num(c["test_tuned"], ".3g") if c.get("test_tuned") is not None else MISSING]
         rows.append(cells)
-    return head, rows
-
-
-def claims_rows(claims) -> tuple[list, list]:
-    """``(headers, rows)`` of the audit on default and tuned gains."""
-    return (["claim", "measured", "default gains", "tuned gains", "reason"],
-            [[c["claim"], c["measured"], c["verdict_default"], c["verdict_tuned"], c["reason"]] for c in claims])
+    return Table(head, rows)
 
 
 def _intro(res) -> str:
@@ -313,33 +333,25 @@ def _intro(res) -> str:
     cname, lim = ideal["constraint"]
     return (f"Every controller but the paper's two laws tuned by the same procedure (seeded multivariate TPE, "
             f"equal budgets, the same training flights, trial 0 = the default gains; docs/tuning.md). Table 2's "
-            f"rows above stay as they are (default gains); here the same spiral flies each law's "
-            f"`{ideal['objective']}` set (cost: whole-run position RMS of the paper's spiral and 1 m step, with "
-            f"`{cname}` <= {lim:g}: the motor commands within [0, 2 x hover] on 99 % of the steps after "
-            f"{COMMAND_GRACE:g} s), and the real-motor spiral each law's `{res['real']['objective']}` set for that "
-            "vehicle. Train and test costs: the objective's, on its training and held-out flights.")
+            f"rows stay as they are (default gains); here the same spiral flies each law's `{ideal['objective']}` "
+            f"set (cost: whole-run position RMS of the paper's spiral and 1 m step, with `{cname}` <= {lim:g}: the "
+            f"motor commands within [0, 2 x hover] on 99 % of the steps after {COMMAND_GRACE:g} s), and the "
+            f"real-motor spiral each law's `{res['real']['objective']}` set for that vehicle (tuned on the "
+            "benchmark suite's train split, judged on its test split). Train and test costs: the objective's, on "
+            "its training and held-out flights.")
 
 
-def markdown(res: dict) -> str:
-    """The section as markdown."""
-    parts = [f"## {TITLE}", _intro(res), "### Table 2 (preset `paper`, ideal motors): default and tuned gains",
-             _table(*ideal_rows(res["ideal"]))]
+def content(res: dict, results: dict) -> list:
+    """The chapter: Table 2 and the real-motor table with both gain sets, and the claims judged on both."""
+    blocks = [Markdown(_intro(res)), Heading("Table 2 (preset `paper`, ideal motors): default and tuned gains"),
+              ideal_table(res["ideal"])]
     if res["real"]["rows"]:
-        parts += ["### Real motors (100-s spiral, whole-run RMS): default and tuned gains", _table(*real_rows(res["real"]))]
-    parts += ["### Claims audit, default and tuned gains", _table(*claims_rows(res["claims"]))]
-    return "\n\n".join(parts)
+        blocks += [Heading("Real motors (100-s spiral, whole-run RMS): default and tuned gains"),
+                   real_table(res["real"])]
+    blocks += [Heading("Claims audit, default and tuned gains"), claims_table(res["claims"]),
+               Markdown("Each verdict is the one with the tuned gains (every law tuned by the same procedure); "
+                        "its scope says the verdict with the default gains.", css="small")]
+    return blocks
 
 
-def html_section(res: dict) -> tuple[str, str, str]:
-    """``(id, title, html)`` for :func:`fxtquad.reporting.write_html_report`'s ``extra_sections``."""
-    from ..reporting.html import _table as table, markdown_to_html
-
-    body = [markdown_to_html(_intro(res)), "<h3>Table 2 (preset paper, ideal motors): default and tuned gains</h3>",
-            table(*ideal_rows(res["ideal"]))]
-    if res["real"]["rows"]:
-        body += ["<h3>Real motors (100-s spiral): default and tuned gains</h3>", table(*real_rows(res["real"]))]
-    body += ["<h3>Claims audit, default and tuned gains</h3>", table(*claims_rows(res["claims"]), cls="claims")]
-    return "equal-budget-tuning", TITLE, "".join(body)
-
-
-__all__ = ["RESULTS_KEY", "TITLE", "audit", "html_section", "markdown", "run_tuning"]
+__all__ = ["NEEDS", "RESULTS_KEY", "TITLE", "audit", "content", "run_section", "run_tuning"]

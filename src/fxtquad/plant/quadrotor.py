@@ -33,7 +33,10 @@ import math
 from collections import namedtuple
 
 from .._jit import sincos
-from ..blocks import PlantBlock, jit_output, jit_plant, null_project
+from .payload import L as PL
+from .payload import SIGNAL as PAYLOAD_SIGNAL
+from .payload import gravity_torque, payload_params
+from ..blocks import PlantBlock, jit_measure, jit_output, jit_plant, null_project
 from ..actuators.motors import mixer, motor_forces, motor_forces_of  # noqa: F401  (eq. 5, re-exported)
 
 PHI, DPHI, THETA, DTHETA, PSI, DPSI, Z, DZ, X, DX, Y, DY = range(12)
@@ -48,6 +51,10 @@ INPUT_SIZE = 4
 #: Plant input: applied eq. 5 inputs (4), wind (3), external force (3), external torque (3).
 PLANT_INPUT_SIZE = 13
 U_WIND, U_FORCE, U_TORQUE = 4, 7, 10
+#: The plants' measurement (:attr:`fxtquad.blocks.PlantBlock.measurements`): the
+#: specific force an accelerometer at the centre of mass reads, body axes [m/s^2],
+#: ``f_b = R^T (a + g e3)`` (thrust, drag, wind and external force over m; no gravity).
+SPECIFIC_FORCE = ("ax", "ay", "az")
 #: Limit group of each state (see ``[limits]``): position, velocity, angle, rate.
 STATE_GROUPS = ("angle", "rate", "angle", "rate", "angle", "rate",
                 "position", "velocity", "position", "velocity", "position", "velocity")
@@ -185,6 +192,52 @@ def drag_force(states: np.ndarray, wind: np.ndarray, drag) -> np.ndarray:
     return np.einsum("nij,nj->ni", r, fb)
 
 
+@jit_measure
+def eq6_specific_force(x, dx, p, m):
+    """Specific force in body axes [m/s^2] from the eq. 7 state x and its derivative dx (12,) each.
+
+    ``m = R^T (dx[DX, DY, DZ] + g e3)`` with R the ZYX attitude of x: the acceleration the
+    plant integrates, every force included, less gravity.
+    """
+    sphi, cphi = sincos(x[PHI])
+    sth, cth = sincos(x[THETA])
+    spsi, cpsi = sincos(x[PSI])
+    a0 = dx[DX]
+    a1 = dx[DY]
+    a2 = dx[DZ] + p[P.g]
+    m[0] = cpsi * cth * a0 + spsi * cth * a1 - sth * a2
+    m[1] = (cpsi * sth * sphi - spsi * cphi) * a0 + (spsi * sth * sphi + cpsi * cphi) * a1 + cth * sphi * a2
+    m[2] = (cpsi * sth * cphi + spsi * sphi) * a0 + (spsi * sth * cphi - cpsi * sphi) * a1 + cth * cphi * a2
+
+
+_NP = len(PLANT_PARAMS)
+
+
+@jit_plant
+def quadrotor_payload_rhs(t, x, u, p, dx):
+    """Eq. 6 carrying a payload from its start (:mod:`.payload`): the parameters switch, the
+    payload's gravity torque ``r x R^T (0, 0, -mass g)`` adds to the moments.
+
+    p = [eq. 6 parameters before (PLANT_PARAMS), after, payload.L entries].
+    """
+    tail = 2 * _NP
+    if t < p[tail + PL.start]:
+        quadrotor_rhs(t, x, u, p[:_NP], dx)
+        return
+    q = p[_NP:tail]
+    quadrotor_rhs(t, x, u, q, dx)
+    sphi, cphi = sincos(x[PHI])
+    sth, cth = sincos(x[THETA])
+    w = p[tail + PL.weight]
+    fx = w * sth  # R^T (0, 0, -w), R = Rz Ry Rx: minus w times the third row of R
+    fy = -w * cth * sphi
+    fz = -w * cth * cphi
+    tx, ty, tz = gravity_torque(p, tail, fx, fy, fz)
+    dx[DPHI] += tx / q[P.Jx]
+    dx[DTHETA] += ty / q[P.Jy]
+    dx[DPSI] += tz / q[P.Jz]
+
+
 @jit_output
 def eq6_output(x, p, y):
     """The eq. 6 plant's state is the eq. 7 state: ``y = x``."""
@@ -193,7 +246,7 @@ def eq6_output(x, p, y):
 
 
 
-def eq6_plant(vehicle, y0, drag=(0.0, 0.0, 0.0), environment: bool = False, dt: float = 0.0):
+def eq6_plant(vehicle, y0, drag=(0.0, 0.0, 0.0), environment: bool = False, dt: float = 0.0, payload=None):
     """The eq. 6 plant as a wired block (its state is the eq. 7 state).
 
     Parameters
@@ -207,8 +260,15 @@ def eq6_plant(vehicle, y0, drag=(0.0, 0.0, 0.0), environment: bool = False, dt: 
         Compute wind, drag and external force/torque (off: eq. 6 exactly, bit for bit).
     dt : float
         Integration step [s]; unused (the plant registry's common signature).
+    payload : Payload, optional
+        A point mass from its start on (:mod:`.payload`); without one the kernel is eq. 6 alone.
     """
-    return PlantBlock("eq6", quadrotor_rhs, plant_params(vehicle, drag, environment),
-                      np.array(y0, dtype=float),
+    p = plant_params(vehicle, drag, environment)
+    kern, signals = quadrotor_rhs, ()
+    if payload is not None:
+        p = payload_params(p, P, payload, vehicle.g)
+        kern, signals = quadrotor_payload_rhs, ((PAYLOAD_SIGNAL, payload.mass_at),)
+    return PlantBlock("eq6", kern, p, np.array(y0, dtype=float),
                       state_names=STATE_NAMES, output=eq6_output, state_is_output=True, groups=STATE_GROUPS,
-                      project=null_project, needs_project=False)
+                      project=null_project, needs_project=False, measure=eq6_specific_force,
+                      measurements=SPECIFIC_FORCE, time_signals=signals)

@@ -7,17 +7,21 @@ Tables and keys (SI units, angles in rad)::
                  moment_model, motor_force_max, torque_ratio, rotor_inertia,
                  thrust_coefficient (the last three: rigid-body plant only)
     [plant]      model = "paper-eq6" (default, the paper's eq. 6) | "rigid-body"
-    [reference]  kind = "spiral" | "step-x" | "hover" | "waypoints", plus its options
+    [reference]  kind = "spiral" | "figure-eight" | "step-x" | "hover" | "waypoints", plus its options
     [initial]    position = [x, y, z], velocity = [...], attitude = [roll, pitch, yaw],
                  rates = [...]          (all optional; see below)
     [output]     log_every = N         (steps between logged rows)
     [limits]     position, velocity, angle, rate, controller_state: the box whose
                  exit ends a run as "diverged"
-    [actuators]  force_min, force_max (N), time_constant (s): override the preset's motors
+    [actuators]  force_min, force_max (N), time_constant (s): override the preset's motors;
+                 delay (s, whole steps): input latency between controller and motors
+    [faults]     motors (1-based), efficiency, start (s): motors that lose effectiveness
+    [payload]    mass (kg, < 0 releases), offset (m, body frame), start (s): a point mass
     [wind]       mean, turbulence, intensity, altitude, airspeed, gusts
     [aero]       drag (N/(m/s)^2, body axes)
     [disturbance] force, torque: {kind = constant|step|sine|noise, ...}
-    [sensors]    rate, delay, *_noise, *_bias (omitted: the controller sees the true state)
+    [sensors]    rate, delay, *_noise, *_bias, accel_noise, accel_bias (omitted: the controller
+                 sees the true state, and the true specific force if it reads one)
     [model]      the controller's nominal model: mass_scale, inertia_scale, m, Jx, Jy, Jz,
                  l, force_min, force_max (omitted: the plant's own)
     [controller] name, rate (Hz), gains (validated against the controller's gains class)
@@ -43,9 +47,10 @@ from annotated_types import Len
 from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, StringConstraints, ValidationError, field_validator,
                       model_validator)
 
-from ..actuators.motors import Actuators
+from ..actuators.motors import MAX_DELAY, Actuators, Faults
 from ..environment.wind import DISTURBANCE_TAGS, Aero, Disturbance, Wind
 from ..errors import InputError, validation_message
+from ..plant.payload import Payload
 from ..plant.registry import DEFAULT_PLANT, PLANTS
 from ..sensors.state import Sensors
 from ..reference import REFERENCES
@@ -167,6 +172,7 @@ class ActuatorsSection(BaseModel):
     force_min: MotorForce | None = None
     force_max: MotorForce | None = None
     time_constant: Annotated[float, Field(ge=0, le=10.0, allow_inf_nan=False)] | None = None
+    delay: Annotated[float, Field(ge=0, le=MAX_DELAY, allow_inf_nan=False)] | None = None  # s
 
 
 class ModelSection(BaseModel):
@@ -247,6 +253,8 @@ class Scenario(BaseModel):
     aero: Aero = Aero()
     disturbance: Disturbance = Disturbance()
     sensors: Sensors | None = None
+    faults: Faults | None = None
+    payload: Payload | None = None
     model: ModelSection = ModelSection()
     controller: ControllerSection = ControllerSection()
     # Directory that relative paths (waypoint files) are resolved against: set by
@@ -267,8 +275,8 @@ class Scenario(BaseModel):
         from ..environment.wind import noise_size
 
         draws = noise_size(self.wind, self.disturbance, self.n_steps)
-        if self.sensors is not None:
-            draws += (self.n_steps + 1) * 12
+        if self.sensors is not None:  # with the accelerometer's, should the controller read it
+            draws += self.sensors.draws(self.n_steps, accelerometer=True)
         if draws > MAX_RANDOM_DRAWS:
             raise ValueError(f"the run would draw {draws:.3g} random numbers (turbulence, noise), more than the "
                              f"{MAX_RANDOM_DRAWS:.0e} allowed: shorten the run or raise dt")
@@ -283,6 +291,11 @@ class Scenario(BaseModel):
             except ValueError as err:
                 raise ValueError(f"sensors.{err}") from None
         self.controller_every()
+        if self.actuators.delay is not None:
+            try:
+                Actuators(delay=self.actuators.delay).delay_steps(dt)
+            except ValueError as err:
+                raise ValueError(f"actuators.{err}") from None
         return self
 
     def controller_every(self) -> int:
@@ -312,6 +325,22 @@ class Scenario(BaseModel):
             return v.with_actuators(**self.actuators.model_dump())
         except ValidationError as err:
             raise InputError(validation_message(err, prefix="actuators")) from None
+
+    def build_payload(self, vehicle=None):
+        """The checked ``[payload]`` (None without one): the vehicle's mass and inertia stay positive.
+
+        Raises
+        ------
+        InputError
+            A payload whose negative mass (a release) exceeds the vehicle's.
+        """
+        if self.payload is None:
+            return None
+        try:
+            self.payload.check(vehicle if vehicle is not None else self.build_vehicle())
+        except ValueError as err:
+            raise InputError(f"payload.{err}") from None
+        return self.payload
 
     def build_model(self, vehicle=None):
         """The controller's nominal :class:`~fxtquad.plant.Vehicle` (``[model]`` applied to the plant's)."""
@@ -354,7 +383,8 @@ class Scenario(BaseModel):
         """A copy whose ``[controller]`` names ``ctrl``, its rate and all of its gains (for the written scenario)."""
         gains = ctrl.gains.model_dump() if getattr(ctrl, "gains", None) is not None else {}
         rate = self.controller.rate if self.controller.rate is not None else 1.0 / self.scenario.dt
-        sec = ControllerSection(name=ctrl.name, rate=rate, gains=gains)
+        name = getattr(ctrl, "spec", None) or ctrl.name  # its "module:attr" if named so: the file flies again
+        sec = ControllerSection(name=name, rate=rate, gains=gains)
         if sec == self.controller:
             return self
         return self.model_copy(update={"controller": sec})
@@ -393,7 +423,9 @@ def parse_scenario(data: dict, base_dir: str | Path = ".") -> Scenario:
         raise InputError("scenario: empty scenario")
     try:
         sc = _with_base(Scenario.model_validate(data), base_dir)
-        sc.build_model(sc.build_vehicle())
+        vehicle = sc.build_vehicle()
+        sc.build_model(vehicle)
+        sc.build_payload(vehicle)
         sc.build_reference()
     except ValidationError as err:
         raise InputError(validation_message(err, tags=_SPEC_TAGS)) from None

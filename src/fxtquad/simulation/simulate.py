@@ -15,15 +15,16 @@ from .result import SimulationResult, Status
 DEFAULT_CONTROLLER = "pid"
 
 
-def resolve_controller(controller, gains=None) -> Controller:
-    """A controller from a registry name (with optional gains) or an existing object."""
+def resolve_controller(controller, gains=None, *, vehicle: str = "paper") -> Controller:
+    """A controller from a registry name (with optional gains; ``"tuned"`` means ``vehicle``'s shipped set)
+    or an existing object."""
     if isinstance(controller, Controller):
         if gains:
             raise InputError(f"controller {controller.name!r}: gains are given twice (object and table)")
         return controller
     from ..control import make_controller
 
-    return make_controller(str(controller), gains or None)
+    return make_controller(str(controller), gains or None, vehicle=vehicle)
 
 
 def prepare(scenario, controller=None, model=None, python: bool | None = None):
@@ -39,15 +40,12 @@ def prepare(scenario, controller=None, model=None, python: bool | None = None):
         controller = sc.controller.name or DEFAULT_CONTROLLER
     # the scenario's gains belong to the controller it names (or to any, if it names none)
     own = not isinstance(controller, Controller) and sc.controller.name in (None, str(controller))
-    gains = sc.controller.gains if own else None
-    if isinstance(gains, str):  # "tuned": the shipped set for this controller and the flight's vehicle
-        from ..tuning.shipped import resolve
-
-        gains = resolve(gains, str(controller), sc.vehicle.preset)
-    ctrl = resolve_controller(controller, gains)
+    # "tuned" in the gains table: the shipped set for this controller and the flight's vehicle
+    ctrl = resolve_controller(controller, sc.controller.gains if own else None, vehicle=sc.vehicle.preset)
+    ctrl = ctrl.with_period(sc.controller_every() * sc.scenario.dt)  # contract rule 6: the engine's dtc
     if model is not None and not isinstance(model, Vehicle):
         raise InputError(f"model: expected a fxtquad.plant.Vehicle, got {type(model).__name__}")
-    use_python = python if python is not None else not ctrl.compiled
+    use_python = bool(python)  # a Python law flies in the compiled loop too, called back (simulation/pycall.py)
     return sc, ctrl, wire(sc, ctrl, model, python=use_python), use_python
 
 
@@ -68,7 +66,10 @@ def simulate(scenario: str | Scenario, controller: str | Controller | None = Non
         The controller's nominal vehicle model; default: the scenario's ``[model]``
         applied to the plant's vehicle (the plant's own when ``[model]`` is absent).
     python : bool, optional
-        Force the pure-Python engine path (default: compiled when the controller is).
+        Force the pure-Python engine path (the loop and every block uncompiled). By default
+        the loop is compiled whatever the controller: a controller written in Python is
+        called back from it at each control step (:mod:`fxtquad.simulation.pycall`), at the
+        cost of the law plus about a microsecond.
     online_metrics : bool
         Compute the result's ``metrics`` online, in the loop, as campaigns do
         (:mod:`fxtquad.metrics.online`: equal to the default ones to 1e-12 relative, and
@@ -100,6 +101,7 @@ def simulate(scenario: str | Scenario, controller: str | Controller | None = Non
     f1 = names.index("f1")  # every actuator logs the actual forces f1..f4
     forces = out.S[:, f1:f1 + 4]
     signals = {n: out.S[:, i] for i, n in enumerate(names) if not f1 <= i < f1 + 4}
+    signals.update({n: fn(out.T) for n, fn in flight.plant.time_signals})
     res = SimulationResult(
         t=out.T, states=out.X, references=out.R, inputs=out.U, motor_forces=forces,
         desired_attitude=out.A[:, :2], controller_states=out.XC, status=status, message=message, dt=flight.dt,

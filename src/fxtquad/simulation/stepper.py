@@ -17,27 +17,8 @@ called. To command the vehicle from Python, wire the flight with
 from __future__ import annotations
 
 import numpy as np
-from numba.core.types import WrapperAddressProtocol
-
 from . import engine
 from .engine import MODE_LOG, MODE_METRICS, MODE_PAUSE, MODE_RESUME, STATUS_PAUSED, LoopOutput, Y_SIZE
-
-
-class _Address(WrapperAddressProtocol):
-    """A compiled kernel as numba's wrapper-address protocol: its C-callable address, looked up once."""
-
-    def __init__(self, dispatcher, fn_type):
-        from numba.experimental.function_type import _get_wrapper_address
-
-        self.kernel = dispatcher  # keeps the compiled code alive
-        self._sig = fn_type.signature
-        self._addr = _get_wrapper_address(dispatcher, self._sig)
-
-    def __wrapper_address__(self):
-        return self._addr
-
-    def signature(self):
-        return self._sig
 
 
 class Stepper:
@@ -76,7 +57,8 @@ class Stepper:
         self.se = f.environment.state.copy()
         self.ss = f.sensor.state.copy()
         self.controller_params = f.controller_params.copy()
-        self._layout = engine.workspace_layout(f.ref_size)
+        self.actuator_params = f.actuator.params.copy()  # a block's scratch (a delay line) is written
+        self._layout = engine.workspace_layout(f.ref_size, int(f.flags[engine.F_MEAS]))
         self.ws = np.zeros(self._layout["size"])
         n_xp = 0 if f.plant.state_is_output else f.x0.shape[0]
         widths = (1, Y_SIZE, f.ref_size, engine.CMD_SIZE, f.xc0.shape[0], f.aux_size, len(f.signal_names), n_xp)
@@ -84,12 +66,11 @@ class Stepper:
                       else [np.zeros((0, w)) for w in widths])
         self._mode = (MODE_LOG if log else 0) | (MODE_METRICS if metrics is not None else 0)
         self._metrics = metrics if metrics is not None else (engine._NONE, engine._NONE, engine._NONE)
-        sigs = engine._LOOP_SIG.args[:8]
-        # one address lookup per kernel here, not one per pause: passing a dispatcher to compiled
-        # code looks its address up in Python each call (~0.1 ms per kernel argument)
-        self._kernels = tuple(_Address(d, sig) for d, sig in zip(f.kernels(True, loop=engine.run_loop), sigs))
-        # the compiled loop's own entry point: no per-call type dispatch of 40 arguments
-        self._loop = engine.run_loop.dispatcher.overloads[engine._LOOP_SIG.args].entry_point
+        # the kernels' addresses are looked up once, here (engine.kernel_addresses), and the lean
+        # entry is called through its compiled entry point: no per-call type dispatch of its arguments
+        self._kernels = f.kernels(True, loop=engine.run_loop_at)  # keeps the dispatchers alive
+        self._fns = engine.kernel_addresses(self._kernels)
+        self._loop = engine.run_loop_at.dispatcher.overloads[engine.run_loop_at.signature.args].entry_point
         self._started = False
         self.k = 0
         self.status = STATUS_PAUSED
@@ -119,12 +100,15 @@ class Stepper:
     @property
     def output(self) -> np.ndarray:
         """The eq. 7 state at the pause step, (12,): the truth (rad, m, rad/s, m/s)."""
-        return self._view("y") if not self.flight.plant.state_is_output else self.x[:Y_SIZE]
+        return self._view("y")[:Y_SIZE] if not self.flight.plant.state_is_output else self.x[:Y_SIZE]
 
     @property
     def measurement(self) -> np.ndarray:
-        """What the controller sees at the pause step, (12,): the sensor's output, or the truth without sensors."""
-        return self._view("ym") if self.flight.flags[engine.F_SENSOR] else self.output
+        """What the controller sees at the pause step, (12,): the sensor's output, or the truth without sensors
+        (followed by the plant's measurements for a controller that reads them, ``flags[F_MEAS]`` more)."""
+        if self.flight.flags[engine.F_SENSOR]:
+            return self._view("ym")
+        return self._view("y") if self.flight.flags[engine.F_MEAS] else self.output
 
     @property
     def environment(self) -> np.ndarray:
@@ -159,11 +143,13 @@ class Stepper:
                              f"after the current step {self.k}")
         mode = self._mode | MODE_PAUSE | (MODE_RESUME if self._started else 0)
         status, k, fi, fv, rows = self._loop(
-            *self._kernels, self.flight.plant.params, self.flight.actuator.params, self.flight.environment.params,
+            self._fns, self.flight.plant.params, self.actuator_params, self.flight.environment.params,
             self.flight.sensor.params, self.controller_params, self.flight.reference.params, self.x, self.xa,
-            self.xc, self.se, self.ss, self.flight.bounds, self.flight.flags, self.flight.dt, self.n_steps,
+            self.xc, self.se, self.ss, self.flight.u0, self.flight.bounds, self.flight.flags, self.flight.dt, self.n_steps,
             self.log_every, *self._logs, mode, *self._metrics, self.k, kp, self.ws)
         self._started = True
+        if self.flight.callback is not None:  # a controller written in Python raised: its exception
+            self.flight.callback.reraise()
         self.status, self.k, self.fail_index, self.fail_value, self.rows = int(status), int(k), int(fi), float(fv), int(rows)
         return self.status
 

@@ -337,8 +337,10 @@ class Objective:
 
     def check_disjoint(self, vehicle) -> None:
         """Refuse a test flight equal to a training flight (module docstring)."""
-        if isinstance(self.train, SuiteSplit) or isinstance(self.test, SuiteSplit):
-            return  # the suite's own split
+        tr, te = self.train, self.test
+        if isinstance(tr, SuiteSplit) and isinstance(te, SuiteSplit) and (tr.suite, tr.split) == (te.suite, te.split):
+            _fail("test", f"the test flights are the training flights' split ({te.suite} {te.split}); use the "
+                          "suite's other split")
         seen = {_flight_key(sc) for sc in self.train.flights(vehicle)}
         for i, sc in enumerate(self.test.flights(vehicle)):
             if _flight_key(sc) in seen:

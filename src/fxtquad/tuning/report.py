@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 from .. import __version__
@@ -190,9 +191,10 @@ def _importance_figure(entry: dict) -> str:
                        config={"displaylogo": False})
 
 
-def report_html(data: dict) -> str:
-    """The report page (offline: plotly.js inlined once)."""
-    from ..reporting.html import _CSS, _esc, _table, fmt
+def report_document(data: dict):
+    """The report as a :class:`~fxtquad.reporting.document.Document` and its figures (plotly fragments)."""
+    from ..reporting.document import Chapter, Document, Figure, Markdown
+    from ..reporting.format import Table, num
 
     obj = data["objective"]
     head = ["study", "parameters", "trials", "flights", "drone-steps", "wall [s]", "train: default", "tuned",
@@ -200,50 +202,60 @@ def report_html(data: dict) -> str:
     rows = []
     for e in data["studies"]:
         if not e["complete"]:
-            rows.append([e["study"], e["n_params"], e["trials"], e["flights"], e["drone_steps"], fmt(e["wall_time"], 3),
-                         "unfinished", "", "", "", "", "", ""])
+            rows.append([f"`{e['study']}`", str(e["n_params"]), str(e["trials"]), str(e["flights"]),
+                         str(e["drone_steps"]), num(e["wall_time"], ".3g"), "unfinished", "", "", "", "", "", ""])
             continue
-        rows.append([e["study"], e["n_params"], e["trials"], e["flights"], e["drone_steps"], fmt(e["wall_time"], 3),
-                     fmt(e["default"]["train"]), fmt(e["tuned"]["train"]), fmt(e["default"]["test"]),
-                     fmt(e["tuned"]["test"]), f"{fmt(-100 * e['test_improvement'], 3)} %", e["flattened_at"],
-                     f"{fmt(100 * e['last_third_gain'], 2)} %"])
-    sections = [("summary", "Default against tuned gains, every study", _table(head, rows))]
+        rows.append([f"`{e['study']}`", str(e["n_params"]), str(e["trials"]), str(e["flights"]), str(e["drone_steps"]),
+                     num(e["wall_time"], ".3g"), num(e["default"]["train"]), num(e["tuned"]["train"]),
+                     num(e["default"]["test"]), num(e["tuned"]["test"]), f"{num(-100 * e['test_improvement'], '.3g')} %",
+                     str(e["flattened_at"]), f"{num(100 * e['last_third_gain'], '.2g')} %"])
+    chapters = [Chapter("summary", "Default against tuned gains, every study", [Table(head, rows)])]
+    figures = {}
     js = True
     for e in data["studies"]:
-        parts = [f"<p class=\"small\">{e['n_params']} tuned parameters (ranges: "
-                 + _esc(", ".join(f"{k} {v}" for k, v in e["params"].items())) + f"); {e['trials']} trials of "
-                 f"{e['flights_per_trial']} flights ({e['drone_steps']} drone-steps, {fmt(e['wall_time'], 3)} s of "
-                 f"wall time); best so far last improved at trial {e['last_improvement']}, within "
-                 f"{FLAT_SHARE:.0%} of the final best from trial {e['flattened_at']}; over the last third of the "
-                 f"trials it fell by {fmt(100 * e['last_third_gain'], 2)} %.</p>"]
-        parts.append(_history_figure(e, js))
+        sid = re.sub(r"[^A-Za-z0-9._-]+", "_", e["study"])
+        blocks = [Markdown(f"{e['n_params']} tuned parameters (ranges: "
+                           + ", ".join(f"`{k}` {v}" for k, v in e["params"].items()) + f"); {e['trials']} trials of "
+                           f"{e['flights_per_trial']} flights ({e['drone_steps']} drone-steps, "
+                           f"{num(e['wall_time'], '.3g')} s of wall time); best so far last improved at trial "
+                           f"{e['last_improvement']}, within {FLAT_SHARE:.0%} of the final best from trial "
+                           f"{e['flattened_at']}; over the last third of the trials it fell by "
+                           f"{num(100 * e['last_third_gain'], '.2g')} %.", css="small")]
+        stems = [f"history-{sid}"]
+        figures[stems[0]] = Figure(stems[0], "optimisation history (cost of every trial, best so far)",
+                                   html=_history_figure(e, js))
         js = False
         if e["complete"]:
-            t = [["default", fmt(e["default"]["train"]), e["default"]["train_flights"]["failed"],
-                  e["default"]["train_flights"]["violated"], fmt(e["default"]["test"]),
-                  e["default"]["test_flights"]["failed"], e["default"]["test_flights"]["violated"]],
-                 [f"tuned (trial {e['best_trial']})", fmt(e["tuned"]["train"]), e["tuned"]["train_flights"]["failed"],
-                  e["tuned"]["train_flights"]["violated"], fmt(e["tuned"]["test"]),
-                  e["tuned"]["test_flights"]["failed"], e["tuned"]["test_flights"]["violated"]]]
-            parts.append(_table(["gains", "train cost", "failed", "constraint broken", "test cost", "failed",
-                                 "constraint broken"], t))
-            g = [[k, fmt(e["default_gains"][k], 5), fmt(v, 5)] for k, v in e["tuned_params"].items()]
-            parts.append(_table(["parameter", "default", "tuned"], g))
-            parts.append(_importance_figure(e))
-        sections.append((f"study-{e['study']}", e["study"], "".join(parts)))
-    toc = "".join(f'<li><a href="#{_esc(sid)}">{_esc(title)}</a></li>' for sid, title, _ in sections)
-    body = "".join(f'<section id="{_esc(sid)}"><h2>{_esc(title)}</h2>{c}</section>' for sid, title, c in sections)
-    cons = ", ".join(f"{k} <= {v:g}" for k, v in obj["constraints"].items()) or "none"
-    intro = (f"<h1>fxtquad tune: objective {_esc(obj['name'])}</h1><p class=\"small\">{_esc(obj['description'])}. "
-             f"Cost: {_esc(obj['cost'])} ({_esc(obj['aggregate'])} over the flights); failed flight "
-             f"{fmt(obj['failure_cost'])} or more; constraints: {_esc(cons)}. Budget {data['budget']} trials per study "
-             f"(trial 0: the default gains), seed {data['seed']}, objective hash {_esc(obj['hash'][:12])}, fxtquad "
-             f"{_esc(data['fxtquad_version'])}. Command: <code>{_esc(data['command'])}</code>.</p>")
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<title>fxtquad tune {_esc(obj['name'])}</title><style>{_CSS}</style></head><body>"
-            f'<nav id="toc"><strong>Contents</strong><ul>{toc}</ul></nav><main>{intro}{body}</main></body></html>\n')
+            d, t = e["default"], e["tuned"]
+            blocks.append(Table(["gains", "train cost", "failed", "constraint broken", "test cost", "failed",
+                                 "constraint broken"],
+                                [[lab, num(x["train"]), str(x["train_flights"]["failed"]),
+                                  str(x["train_flights"]["violated"]), num(x["test"]), str(x["test_flights"]["failed"]),
+                                  str(x["test_flights"]["violated"])]
+                                 for lab, x in (("default", d), (f"tuned (trial {e['best_trial']})", t))]))
+            blocks.append(Table(["parameter", "default", "tuned"],
+                                [[f"`{k}`", num(e["default_gains"][k], ".5g"), num(v, ".5g")]
+                                 for k, v in e["tuned_params"].items()]))
+            stems.append(f"importance-{sid}")
+            figures[stems[1]] = Figure(stems[1], "parameter importances (PED-ANOVA)", html=_importance_figure(e))
+        chapters.append(Chapter(f"study-{sid}", e["study"], blocks, stems))
+    cons = ", ".join(f"`{k}` <= {v:g}" for k, v in obj["constraints"].items()) or "none"
+    intro = [Markdown(f"{obj['description']}. Cost: `{obj['cost']}` ({obj['aggregate']} over the flights); failed "
+                      f"flight {num(obj['failure_cost'])} or more; constraints: {cons}. Budget {data['budget']} trials "
+                      f"per study (trial 0: the default gains), seed {data['seed']}, objective hash "
+                      f"`{obj['hash'][:12]}`, fxtquad {data['fxtquad_version']}. Command: `{data['command']}`.",
+                      css="small")]
+    doc = Document(f"fxtquad tune: objective {obj['name']}", intro, chapters, page_title=f"fxtquad tune {obj['name']}")
+    return doc, figures
 
 
-__all__ = ["FLAT_SHARE", "LAST_THIRD_SHARE", "convergence", "gains_toml", "importances", "report_html", "study_summary", "summary",
+def report_html(data: dict) -> str:
+    """The report page (offline: plotly.js inlined once), through the package's one renderer."""
+    from ..reporting.document import render_html
+
+    doc, figures = report_document(data)
+    return render_html(doc, figures)
+
+
+__all__ = ["FLAT_SHARE", "LAST_THIRD_SHARE", "convergence", "gains_toml", "importances", "report_document", "report_html", "study_summary", "summary",
            "write_outputs"]

@@ -8,7 +8,8 @@ A gains class declares a field's search range in its pydantic metadata::
 (:func:`fxtquad.params.tunable` writes the first form). ``"limit": True`` marks a limit (a
 tilt bound, an integrator clamp): it has a range but is tuned only when an objective names
 it (``[objective] tune_limits``). A field without ``"tune"`` (a flag such as ``integral``) is
-never tuned. A controller's space is its gains class's minus the fields the law never reads
+never tuned; a numeric field that is no tuning knob says so with ``{"tune": False}`` (the
+observer's ``fxo_period``: the flight sets it to its controller period). A controller's space is its gains class's minus the fields the law never reads
 (:attr:`fxtquad.control.Controller.unused_gains`).
 
 :func:`declared` reads a class's declarations, :func:`check_declarations` holds them to the
@@ -78,6 +79,8 @@ def _spec(gains_cls, name, info):
     if not isinstance(extra, dict) or TUNE_KEY not in extra:
         return None
     spec = extra[TUNE_KEY]
+    if spec is False:  # declared never tuned (a period the law is built for: the flight sets it)
+        return None
     where = f"{gains_cls.__name__}.{name}"
     if not isinstance(spec, dict):
         raise ValueError(f"{where}: {TUNE_KEY!r} metadata must be a table")
@@ -238,7 +241,9 @@ def gains_table_md() -> str:
         for field, info in gc.model_fields.items():
             p = params.get(field)
             if p is None:
-                tuned, rng = "no", "-"
+                fixed = (info.json_schema_extra or {}).get(TUNE_KEY) is False if isinstance(
+                    info.json_schema_extra, dict) else False
+                tuned, rng = ("no (the flight's period)" if fixed else "no"), "-"
             else:
                 tuned, rng = ("limit" if p.limit else "yes"), p.range_text()
                 if unused[field]:
