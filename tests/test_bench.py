@@ -311,8 +311,8 @@ def test_gains_file_and_tuned(mini_file, tmp_path):
     got = resolve_gains(su, "pid", g)
     assert got["source"] == "file" and got["given"]["crazyflie"] == {"kp_xy": 1.5}
     assert got["values"]["crazyflie"]["kp_xy"] == 1.5 and len(got["sha256"]) == 64
-    with pytest.raises(InputError, match="no tuned gain set"):
-        resolve_gains(su, "pid", "tuned")
+    with pytest.raises(InputError, match="no tuned gains of 'paper-literal'"):  # the paper's laws have none
+        resolve_gains(su, "paper-literal", "tuned")
     g.write_text("nope = 1\n")
     with pytest.raises(InputError):
         resolve_gains(su, "pid", g)
@@ -348,6 +348,30 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path):
         assert not (tmp_path / "b").exists()
 
 
+def test_tuned_gains_are_each_vehicles_shipped_track_real_set(mini_file):
+    """--gains tuned flies, per vehicle, the shipped set tuned on the suite's train split, and the
+    scorecard says where it comes from; the leaderboard adds a tuned row where every vehicle has one."""
+    from fxtquad.bench.run import TUNED_OBJECTIVE, has_tuned, resolve_gains
+    from fxtquad.bench.tools import leaderboard_entries
+    from fxtquad.tuning.shipped import tuned_set
+
+    su = load_suite(str(mini_file))
+    assert TUNED_OBJECTIVE == "track-real"
+    if not has_tuned("pid", su.vehicles):
+        pytest.skip("no shipped track-real sets in this tree (benchmarks/regenerate_tuned.py)")
+    got = resolve_gains(su, "pid", "tuned")
+    assert got["source"] == "tuned" and got["objective"] == "track-real"
+    for v in su.vehicles:
+        t = tuned_set("pid", v, "track-real")
+        assert got["given"][v] == t.gains and got["provenance"][v]["budget"] == t.provenance["budget"]
+        assert all(got["values"][v][k] == x for k, x in t.gains.items())
+    rows = leaderboard_entries(["pid", "paper-literal"], "both", su.vehicles)
+    assert rows == [("pid", None, "pid"), ("pid", "tuned", "pid@tuned"), ("paper-literal", None, "paper-literal")]
+    assert leaderboard_entries(["pid"], "default", su.vehicles) == [("pid", None, "pid")]
+    with pytest.raises(InputError, match="--gains"):
+        leaderboard_entries(["pid"], "best", su.vehicles)
+
+
 def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
     import shutil
 
@@ -356,7 +380,7 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
     for d in (mini_bench[0], smc_bench):
         shutil.copytree(d, tmp_path / "lb" / d.name)  # benched already: the leaderboard resumes them
     md, times = leaderboard(["pid", "smc"], tmp_path / "lb", tmp_path / "leaderboard.md", suite=str(mini_file),
-                            workers=1, command="fxtquad bench leaderboard --suite mini")
+                            workers=1, gains="default", command="fxtquad bench leaderboard --suite mini")
     text = md.read_text()
     cards = [read_scorecard(tmp_path / "lb" / c) for c in ("pid", "smc")]
     first = max(cards, key=lambda c: (c["score"]["value"], c["controller"] == "pid"))["controller"]

@@ -514,17 +514,19 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                       out: Path = typer.Option(Path("docs/leaderboard.md"), "--out", "-o", help="The Markdown file."),
                       controllers: Optional[list[str]] = typer.Option(None, "--controller", "-c", help="Only these "
                                                                        "(default: every built-in controller)."),
-                      gains: Optional[str] = typer.Option(None, "--gains", help="'tuned' (the tuner's sets)."),
+                      gains: str = typer.Option("both", "--gains", help="Rows: both (default gains, and the "
+                                                "shipped tuned sets where they exist), default, or tuned."),
                       suite: str = _BENCH_SUITE, quick: bool = typer.Option(False, "--quick", help="The quick subset."),
                       workers: Optional[int] = _BENCH_WORKERS, dask: Optional[str] = _BENCH_DASK,
                       quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
-    """Bench every built-in controller and write the ranking (docs/leaderboard.md)."""
+    """Bench every built-in controller, with its default gains and its shipped tuned sets, and write the
+    ranking (docs/leaderboard.md)."""
     from .bench.tools import leaderboard
     from .control import builtin_names
 
     names = list(controllers) if controllers else list(builtin_names())
     cmd = "fxtquad bench leaderboard" + "".join(f" -c {c}" for c in (controllers or [])) + (
-        " --quick" if quick else "") + (f" --gains {gains}" if gains else "") + f" --root {root} --out {out}"
+        " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + f" --root {root} --out {out}"
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         stages: dict = {}
 

@@ -70,6 +70,10 @@ def scorecard_markdown(card: dict) -> str:
     """``scorecard.md``: head, summary score, then every table behind it."""
     su, g = card["suite"], card["gains"]
     src = g["source"] + (f" ({g['file']}, sha256 {g['sha256'][:12]})" if g.get("file") else "")
+    if g.get("objective"):
+        prov = next(iter(g.get("provenance", {}).values()), {})
+        src += (f" (the shipped `{g['objective']}` set of each vehicle, budget {prov.get('budget')} trials, "
+                f"seed {prov.get('seed')}; docs/tuning.md)")
     lines = [f"# Scorecard: {card['controller']} on {su['name']}{' (quick)' if su['quick'] else ''}", "",
              f"Suite {su['name']} (version {su['version']}, hash `{su['hash'][:16]}`), split {su['split']}; "
              f"fxtquad {card['fxtquad_version']}; {card['flights']} flights; gains: {src}.", "",

@@ -77,13 +77,15 @@ def resolve_gains(suite, controller: str, gains=None) -> dict:
     ----------
     gains : None, path or "tuned"
         None: the controller's defaults; a path: a flat gains TOML (as ``fxtquad run
-        --gains``); ``"tuned"``: the tuner's gain set per vehicle.
+        --gains``); ``"tuned"``: the shipped tuned set of each vehicle (objective
+        :data:`TUNED_OBJECTIVE`, trained on the suite's train split).
 
     Returns
     -------
     dict
         ``{"source": "default"|"file"|"tuned", "file": ..., "sha256": ..., "given": {vehicle:
-        gains given}, "values": {vehicle: every gain's value}}``.
+        gains given}, "values": {vehicle: every gain's value}}``; a tuned source adds
+        ``"objective"`` and ``"provenance"`` (per vehicle: command, seed, budget, version).
 
     Raises
     ------
@@ -97,8 +99,12 @@ def resolve_gains(suite, controller: str, gains=None) -> dict:
     if gains is None:
         given = {v: {} for v in vehicles}
     elif str(gains) == "tuned":
-        out["source"] = "tuned"
-        given = {v: _tuned(controller, v) for v in vehicles}
+        sets = {v: _tuned(controller, v) for v in vehicles}
+        out.update(source="tuned", objective=TUNED_OBJECTIVE,
+                   provenance={v: {k: t.provenance.get(k) for k in ("command", "seed", "budget", "fxtquad_version",
+                                                                   "objective_hash", "best_trial")}
+                               for v, t in sets.items()})
+        given = {v: dict(t.gains) for v, t in sets.items()}
     else:
         from ..scenario.config import parse_scenario, with_gains_file
 
@@ -115,17 +121,27 @@ def resolve_gains(suite, controller: str, gains=None) -> dict:
     return out
 
 
-def _tuned(controller: str, vehicle: str) -> dict:
-    """The tuner's gain set for ``controller`` on ``vehicle`` (one-line error while there is none)."""
+#: The tuning objective whose shipped sets ``--gains tuned`` flies: the one trained on the suite's train split.
+TUNED_OBJECTIVE = "track-real"
+
+
+def _tuned(controller: str, vehicle: str):
+    """The shipped ``track-real`` set of ``controller`` for ``vehicle`` (:mod:`fxtquad.tuning.shipped`)."""
+    from ..tuning.shipped import tuned_set
+
     try:
-        from ..tune import tuned_gains  # the tuner (fxtquad tune) provides it once it exists
-    except ImportError:
-        tuned_gains = None
-    found = tuned_gains(controller, vehicle) if tuned_gains is not None else None
-    if not found:
-        raise InputError(f"--gains tuned: no tuned gain set for {controller!r} on {vehicle!r} "
-                         "(run `fxtquad tune` first, or pass --gains FILE)")
-    return dict(found)
+        return tuned_set(controller, vehicle, TUNED_OBJECTIVE)
+    except InputError as err:
+        raise InputError(f"--gains tuned: {str(err).removeprefix('gains: ')} (tune it with `fxtquad tune "
+                         f"--objective {TUNED_OBJECTIVE}`, or pass --gains FILE)") from None
+
+
+def has_tuned(controller: str, vehicles) -> bool:
+    """Whether a shipped ``track-real`` set exists for ``controller`` on every one of ``vehicles``."""
+    from ..tuning.shipped import tuned_sets
+
+    have = {t.vehicle for t in tuned_sets() if t.controller == controller and t.objective == TUNED_OBJECTIVE}
+    return set(vehicles) <= have
 
 
 def _write(path: Path, text: str) -> None:
@@ -308,7 +324,7 @@ def scorecard(su, controller, gains: dict, quick: bool, vehicles, cells, found, 
         "suite": {"name": su.name, "version": su.version, "hash": su.hash, "split": SPLIT, "quick": bool(quick)},
         "fxtquad_version": __version__,
         "controller": controller,
-        "gains": {k: gains[k] for k in ("source", "file", "sha256", "values") if k in gains},
+        "gains": {k: gains[k] for k in ("source", "file", "sha256", "objective", "provenance", "values") if k in gains},
         "vehicles": list(vehicles),
         "tasks": [t for t in su.tasks if any(c["task"] == t for c in summaries)],
         "conditions": [c for c in su.conditions if any(x["condition"] == c for x in summaries)],

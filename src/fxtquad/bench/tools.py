@@ -127,19 +127,54 @@ def leaderboard_markdown(cards: list, command: str) -> str:
              "are what it summarises (success per condition: the mean over tasks and vehicles), then each stress "
              "test's margin (the median over the vehicles). Definitions: docs/benchmark.md; each controller's full "
              "scorecard is in its bench directory.", "",
+             "Gains: `default` -- each controller's hand-picked defaults (how each was chosen: docs/controllers.md); "
+             "`tuned` -- its shipped `track-real` set for each vehicle, every controller tuned by the same procedure "
+             "at the same budget on the suite's train split (docs/tuning.md), so this test-split ranking is on "
+             "flights none was tuned on.", "",
              _table(head, rows), "", f"Regenerate with: `{command}`"]
     return "\n".join(lines) + "\n"
 
 
+#: What ``leaderboard(gains=...)`` accepts: the rows it benches.
+LEADERBOARD_GAINS = ("both", "default", "tuned")
+
+
+def leaderboard_entries(controllers, gains: str, vehicles) -> list[tuple[str, str | None, str]]:
+    """``(controller, gains, directory name)`` of every leaderboard row.
+
+    ``gains``: ``default`` (every controller's defaults, in ``<controller>``), ``tuned`` (its
+    shipped tuned sets, in ``<controller>@tuned``; a controller without one is an error) or
+    ``both`` (a default row for every controller, a tuned row for each that has a set for every
+    vehicle of the suite: the paper's laws keep the paper's gains and have none).
+    """
+    from .run import has_tuned
+
+    if gains not in LEADERBOARD_GAINS:
+        raise InputError(f"--gains: expected one of {', '.join(LEADERBOARD_GAINS)} (got {gains!r})")
+    out = []
+    for c in controllers:
+        if gains in ("both", "default"):
+            out.append((c, None, c))
+        if gains == "tuned" or (gains == "both" and has_tuned(c, vehicles)):
+            out.append((c, "tuned", f"{c}@tuned"))
+    return out
+
+
 def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: bool = False,
-                workers: int | None = None, dask: str | None = None, gains=None, progress=None,
+                workers: int | None = None, dask: str | None = None, gains: str | None = "both", progress=None,
                 command: str = "fxtquad bench leaderboard") -> tuple[Path, list]:
-    """Bench every controller into ``root/<controller>`` (resuming), then write the ranking to ``md_path``.
+    """Bench every controller into ``root/<controller>`` and ``root/<controller>@tuned`` (resuming), then
+    write the ranking to ``md_path``.
+
+    Parameters
+    ----------
+    gains : {"both", "default", "tuned"}
+        Which rows (:func:`leaderboard_entries`); None means ``both``.
 
     Returns
     -------
     (Path, list)
-        The Markdown file and ``(controller, seconds)`` per bench.
+        The Markdown file and ``(row label, seconds)`` per bench.
 
     Raises
     ------
@@ -147,18 +182,20 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
         Bad input; a controller's bench that was interrupted stops the whole (``KeyboardInterrupt``).
     """
     from .run import run_bench
-    from .suite import DEFAULT_SUITE
+    from .suite import DEFAULT_SUITE, load_suite
 
+    su = load_suite(suite or DEFAULT_SUITE)
+    entries = leaderboard_entries(controllers, gains or "both", su.vehicles)
     cards, times = [], []
-    for c in controllers:
+    for c, g, name in entries:
         t0 = time.perf_counter()
-        cb = None if progress is None else (lambda s, d, t, _c=c: progress(_c, s, d, t))
-        o = run_bench(c, Path(root) / c, suite=suite or DEFAULT_SUITE, gains=gains, quick=quick, workers=workers,
+        cb = None if progress is None else (lambda s, d, t, _c=name: progress(_c, s, d, t))
+        o = run_bench(c, Path(root) / name, suite=suite or DEFAULT_SUITE, gains=g, quick=quick, workers=workers,
                       dask=dask, progress=cb)
         if o.interrupted:
             raise KeyboardInterrupt(o.reason)
         cards.append(o.scorecard)
-        times.append((c, time.perf_counter() - t0))
+        times.append((name, time.perf_counter() - t0))
     md = Path(md_path)
     from .run import _write
 
@@ -167,4 +204,4 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
     return md, times
 
 
-__all__ = ["replay", "BenchReplay", "compare", "leaderboard", "leaderboard_markdown"]
+__all__ = ["replay", "BenchReplay", "LEADERBOARD_GAINS", "compare", "leaderboard", "leaderboard_entries", "leaderboard_markdown"]
