@@ -9,8 +9,9 @@
 3. Kill and rerun -- ``fxtquad tune`` in a subprocess, SIGKILLed at a random moment (seeded),
    run again: the trial count equals the budget, each trial number once.
 4. The observer on real motors -- a 0.26 N step force in x at 5 s in hover on ``paper-limited``:
-   the time after the step until the position error stays within 0.01 m, for ``fxt-ibs-sat``
-   and ``fxt-ibs-sat-do``, with the default and with the tuned (``track-real``) gains.
+   the time after the step until the position error stays within 0.01 m, for ``fxt-ibs-sat``,
+   ``fxt-ibs-sat-do`` (and the fixed-time observer's ``fxt-ibs-sat-fxo``), with the default and
+   with the tuned (``track-real``) gains.
 
 Prints the load average: on a shared machine timings under a load above ~1.5 (2 cores) are not
 the machine's own.
@@ -90,7 +91,7 @@ def target_test(args) -> None:
 def target_kill(args) -> None:
     print("3. kill at a random moment and rerun: the budget's trials, none twice")
     rng = random.Random(args.seed)
-    budget = 30
+    budget = 80  # about 15 s of trials: the kill (2-12 s after the store appears) lands mid-run
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "k"
         cmd = [sys.executable, "-m", "fxtquad.cli", "tune", "--controller", "pid", "--objective", "track-real",
@@ -145,7 +146,7 @@ def target_observer(args) -> None:
     from fxtquad.tuning.shipped import tuned_sets
 
     have = {t.controller for t in tuned_sets() if t.objective == "track-real" and t.vehicle == "paper-limited"}
-    for name in ("fxt-ibs-sat", "fxt-ibs-sat-do"):
+    for name in ("fxt-ibs-sat", "fxt-ibs-sat-do", "fxt-ibs-sat-fxo"):
         for label, gains in (("default", None), ("tuned", "tuned")):
             if gains and name not in have:
                 print(f"   {name:15s} {label}: no tuned set")

@@ -386,6 +386,14 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
     first = max(cards, key=lambda c: (c["score"]["value"], c["controller"] == "pid"))["controller"]
     row1 = next(line for line in text.splitlines() if line.startswith("| 1 |"))
     assert f"`{first}`" in row1 and "fxtquad bench leaderboard --suite mini" in text
+    # the command, quiet (no progress bars to draw): the same ranking from the resumed benches
+    from typer.testing import CliRunner
+
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "-c", "smc", "--suite", str(mini_file),
+                                 "--gains", "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"),
+                                 "--out", str(tmp_path / "again.md")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "again.md").read_text().split("Regenerate with")[0] == text.split("Regenerate with")[0]
 
 
 CHROMIUM = Path("/usr/bin/chromium")

@@ -435,7 +435,7 @@ app.add_typer(bench_app, name="bench")
 _BENCH_WORKERS = typer.Option(None, "--workers", "-j", min=1, help="Local processes (default: all cores).")
 _BENCH_DASK = typer.Option(None, "--dask", help="Address of a dask.distributed scheduler.")
 _BENCH_SUITE = typer.Option("fxtquad-1", "--suite", help="Shipped suite name or TOML file.")
-_BENCH_GAINS = typer.Option(None, "--gains", help="A flat gains TOML file, or 'tuned' (the tuner's sets).")
+_BENCH_GAINS = typer.Option(None, "--gains", help="A flat gains TOML file, or 'tuned' (each vehicle's shipped track-real set).")
 
 
 @bench_app.command("run")
@@ -534,7 +534,7 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
             stages.setdefault(c, _stage_progress(bar, c))(stage, done, total)
 
         md, times = leaderboard(names, root, out, suite=suite, quick=quick, workers=workers, dask=dask, gains=gains,
-                                progress=progress, command=cmd)
+                                progress=None if bar.progress is None else progress, command=cmd)  # -q: no bars
     for c, t in times:
         typer.echo(f"{c}: {t:.1f} s")
     typer.echo(f"leaderboard: {md}")
