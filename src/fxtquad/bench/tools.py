@@ -131,6 +131,9 @@ def leaderboard_markdown(cards: list, command: str) -> str:
              "`tuned` -- its shipped `track-real` set for each vehicle, every controller tuned by the same procedure "
              "at the same budget on the suite's train split (docs/tuning.md), so this test-split ranking is on "
              "flights none was tuned on.", "",
+             *(["This is the suite's **quick** subset (`--quick`: the hover and medium figure-eight tasks under "
+                "four conditions, coarser stress tests; docs/benchmark.md, \"Quick\"), a first look: the full "
+                "suite is the same command without `--quick`.", ""] if su["quick"] else []),
              _table(head, rows), "", f"Regenerate with: `{command}`"]
     return "\n".join(lines) + "\n"
 
