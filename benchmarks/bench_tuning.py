@@ -91,7 +91,7 @@ def target_test(args) -> None:
 def target_kill(args) -> None:
     print("3. kill at a random moment and rerun: the budget's trials, none twice")
     rng = random.Random(args.seed)
-    budget = 80  # about 15 s of trials: the kill (2-12 s after the store appears) lands mid-run
+    budget = 300  # ~40 s of trials at ~8 per second: the kill (2-12 s after the store appears) lands mid-run
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "k"
         cmd = [sys.executable, "-m", "fxtquad.cli", "tune", "--controller", "pid", "--objective", "track-real",
