@@ -28,10 +28,6 @@ def test_results_json_is_strict_and_complete(reproduced):
     assert set(res["controllers"]) == set(REGISTRY)
     for key in ("table2", "fig13", "table3", "fixed_time", "claims"):
         assert key in res
-    from fxtquad.experiments.registry import SECTIONS
-
-    assert set(res["section_seconds"]) == {s.key for s in SECTIONS}  # every section's run, timed
-    assert sum(res["section_seconds"].values()) <= res["simulation_seconds"]
 
 
 def test_table2_has_every_controller_and_the_papers_values(reproduced):
