@@ -1,7 +1,7 @@
 """The disturbance observers: per-step cost, what sensor noise costs the estimate, how fast they settle.
 
-Run: ``python benchmarks/bench_observer.py [cost] [noise] [settling] [steps] [gusts] [conditions]``
-(all by default). Prints
+Run: ``python benchmarks/bench_observer.py [cost] [noise] [settling] [steps] [gusts] [conditions] [hover]
+[sines] [delay] [hummingbird]`` (all by default). Prints
 
 1. per-step cost in the compiled engine: the 100-s spiral (100 000 steps) flown with
    ``fxt-ibs`` and its ``-do`` (smooth ESO) and ``-fxo`` (fixed-time) variants (and the
@@ -19,7 +19,13 @@ Run: ``python benchmarks/bench_observer.py [cost] [noise] [settling] [steps] [gu
 4. the wind ratio outside the gusts as a curve over the window left out after each gust,
    on ``wind-limited``, seeds 0-2 (fxtquad.experiments.observer.gust_window_curve);
 5. (``conditions``) the "Beyond the paper" conditions flown by the observer laws and their base
-   laws: median position RMS after 10 s of the 100-s spiral over the seeds the report uses.
+   laws: median position RMS after 10 s of the 100-s spiral over the seeds the report uses;
+6. (``hover``) a 0.3 N step force at 5 s while hovering: peak error, recovery to 10 mm and 1 mm,
+   steady error, on ``paper`` (fxt-ibs and its observer laws) and ``paper-limited`` (the -sat ones);
+7. (``sines``) the ESO's largest error on sine disturbances of 0.1-1 Hz at w0 = 30 and 150 rad/s,
+   measured and its residual bound, as shares of the amplitude;
+8. (``delay``) fxt-ibs-fxo on the ``sensors`` condition, seeds 0-10, at three attitude bounds;
+9. (``hummingbird``) the spirals on which fxt-ibs-do once flipped: fxt-ibs-do and fxt-ibs-fxo beside fxt-ibs.
 """
 
 from __future__ import annotations
@@ -36,8 +42,14 @@ from fxtquad.control import make_controller
 from kernel_cost import main as kernel_cost
 from fxtquad.scenario import load_scenario
 
+def _md(blocks) -> str:
+    from fxtquad.reporting.document import _block_md
+
+    return "\n\n".join(_block_md(b) for b in blocks)
+
+
 SIGMAS = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.01)
-BANDWIDTHS = (10.0, 30.0, 100.0)
+BANDWIDTHS = (10.0, 30.0, 100.0, 150.0)
 FORCE = 0.3  # N, along x
 
 
@@ -119,13 +131,12 @@ def _divergence_threshold(channel: str, dt: float = 1e-3) -> float:
 
 def settling() -> None:
     from fxtquad.control.fxo import settling_time
-    from fxtquad.experiments.observer import SETTLING_TOL, open_loop_errors, settled_after, settling_md, \
+    from fxtquad.experiments.observer import SETTLING_TOL, open_loop_errors, settled_after, settling_blocks, \
         settling_table
-    from fxtquad.experiments.report import _table
 
     print("\n3. settling time of the estimate against the initial estimation error (x channel, exact rate)")
     st = settling_table()
-    print(settling_md(st, _table))
+    print(_md(settling_blocks(st)))
     print("\n   continuous-time references: fixed-time observer (exact time-change formula, to zero error) and "
           f"ESO at a 100x finer step (dt = 1e-5 s), to {SETTLING_TOL:g} m/s^2")
     print(f"   {'kind':<12}{'e0':>8}{'fxo exact [s]':>16}{'ESO fine [s]':>14}")
@@ -162,41 +173,119 @@ def steps() -> None:
 
 def gusts() -> None:
     from fxtquad.experiments.beyond import condition_scenario
-    from fxtquad.experiments.observer import BASE_LAW, DO_LAW, WIND_CONDITION, gust_md, gust_window_curve, \
+    from fxtquad.control.fxt_sat import FxtSatGains, derived_gains
+    from fxtquad.experiments.observer import BASE_LAW, DO_LAW, WIND_CONDITION, gust_blocks, gust_window_curve, \
         horizontal_authority
-    from fxtquad.experiments.report import _table
+    from fxtquad.plant.vehicle import PRESETS
 
     print(f"\n4. {WIND_CONDITION}: position RMS outside the W s after each gust, {DO_LAW} against {BASE_LAW}")
     for seed in (0, 1, 2):
         sc = condition_scenario(WIND_CONDITION, seed)
         curve = gust_window_curve(fxtquad.simulate(sc, DO_LAW), fxtquad.simulate(sc, BASE_LAW), horizontal_authority())
         curve["seed"] = seed
-        print(gust_md(curve, _table))
+        print(_md(gust_blocks(curve)))
+    tilt = derived_gains(FxtSatGains(), PRESETS["paper-limited"])["tilt_max"]
+    print(f"   {BASE_LAW}'s tilt bound on paper-limited: {math.degrees(tilt):.1f} deg, a horizontal force of "
+          f"{horizontal_authority():.3f} N")
 
 
 def conditions() -> None:
     from fxtquad.experiments.beyond import CONDITIONS, SEEDS, condition_scenario
 
     names = ("fxt-ibs", "fxt-ibs-do", "fxt-ibs-fxo", "fxt-ibs-sat", "fxt-ibs-sat-do", "fxt-ibs-sat-fxo")
-    print("\n5. position RMS after 10 s of the 100-s spiral [m], median over seeds (failed flights: count)")
-    print(f"   {'condition':<14}" + "".join(f"{n:>17}" for n in names))
+    print("\n5. position RMS after 10 s of the 100-s spiral [m], median over seeds; (k of n): k of the n seeds "
+          "failed by the report's rule (the `failed` metric: did not complete, or more than 2 m off), and the median "
+          "then includes them, as the report's observer table does; a flip (tilt >= 60 deg) is marked 'flip'")
+    print(f"   {'condition':<14}" + "".join(f"{n:>24}" for n in names))
     for cond, (_, _, random) in CONDITIONS.items():
         cells = []
         for n in names:
-            vals, fails = [], 0
-            for seed in (SEEDS if random else SEEDS[:1]):
+            vals, fails, flips = [], 0, 0
+            seeds = SEEDS if random else SEEDS[:1]
+            for seed in seeds:
                 r = fxtquad.simulate(condition_scenario(cond, seed), n)
-                ok = r.status.value == "completed" and r.metrics["max_tilt"] < math.radians(60.0)
-                fails += not ok
-                vals.append(r.metrics["position_rms_after"] if ok else math.nan)
-            med = statistics.median(vals) if fails == 0 else math.nan
-            cells.append(f"{med:>13.3g}" + (f" ({fails})" if fails else "    "))
-        print(f"   {cond:<14}" + "".join(cells))
+                fails += bool(r.metrics["failed"])
+                flips += not (r.status.value == "completed" and r.metrics["max_tilt"] < math.radians(60.0))
+                vals.append(r.metrics["position_rms_after"])
+            med = statistics.median(vals)
+            note = (f" ({fails} of {len(seeds)}{', flip' if flips else ''})" if fails else "")
+            cells.append(f"{med:.3g}{note}")
+        print(f"   {cond:<14}" + "".join(f"{c:>24}" for c in cells))
+
+
+def _step_flight(name, preset, duration):
+    sc = load_scenario("hover").with_changes(
+        vehicle={"preset": preset}, scenario={"duration": duration},
+        disturbance={"force": {"kind": "step", "start": 5.0, "value": [FORCE, 0.0, 0.0]}})
+    return fxtquad.simulate(sc, name)
+
+
+def hover() -> None:
+    from fxtquad.metrics import recovery_time
+
+    print(f"\n6. hover, {FORCE} N step along x at t = 5 s: peak position error, time back within 10 mm and 1 mm "
+          "for good (recovery_time), largest error over the last 2 s")
+    print(f"   {'preset':<14}{'controller':<17}{'status':>10}{'peak [m]':>11}{'to 10 mm [s]':>14}"
+          f"{'to 1 mm [s]':>13}{'steady [m]':>12}")
+    for preset, names, duration in (("paper", ("fxt-ibs", "fxt-ibs-do", "fxt-ibs-fxo"), 15.0),
+                                    ("paper-limited", ("fxt-ibs-sat", "fxt-ibs-sat-do", "fxt-ibs-sat-fxo"), 30.0)):
+        for n in names:
+            r = _step_flight(n, preset, duration)
+            e = np.linalg.norm(r.position - r.references[:, :3], axis=1)
+            print(f"   {preset:<14}{n:<17}{r.status.value:>10}{e.max():>11.3g}"
+                  f"{recovery_time(r.t, r.position - r.references[:, :3], [5.0], 0.01):>14.3g}"
+                  f"{recovery_time(r.t, r.position - r.references[:, :3], [5.0], 1e-3):>13.3g}"
+                  f"{e[r.t >= r.t[-1] - 2.0].max():>12.2g}")
+
+
+def sines() -> None:
+    from fxtquad.control.observer import ObserverGains, residual_bound
+    from fxtquad.experiments.observer import open_loop_errors
+
+    print("\n7. the ESO on a sine disturbance d = A sin(2 pi f t) (x channel, exact rate, 1-ms Euler steps): largest "
+          "|d - d_hat| over t >= 2 s as a share of A, and residual_bound (2 sqrt(30) (2 pi f)^2 A / w0^2) as a share of A")
+    print(f"   {'f [Hz]':>7}" + "".join(f"{'w0=' + format(b, 'g') + ' measured':>20}{'bound':>9}" for b in (30.0, 150.0)))
+    for f in (0.1, 0.2, 0.3, 0.35, 0.4, 0.5, 1.0):
+        om = 2.0 * math.pi * f
+        cells = []
+        for bw in (30.0, 150.0):
+            gn = ObserverGains(obs_bw_pos=bw)
+            ts, err = open_loop_errors("eso", lambda t: (math.sin(om * t), (1.0 - math.cos(om * t)) / om),
+                                       dt=1e-3, duration=2.0 + 2.0 / f, gains=gn)
+            cells.append(f"{100 * np.abs(err[ts >= 2.0]).max():>19.2f}%{100 * residual_bound(gn, accel_max=om * om):>8.2f}%")
+        print(f"   {f:>7g}" + "".join(cells))
+
+
+def delay() -> None:
+    from fxtquad.experiments.beyond import condition_scenario
+
+    print("\n8. fxt-ibs-fxo on the 'sensors' condition (200 Hz, 5 ms delay, noise), 100-s spiral, seeds 0-10, "
+          "against the attitude bound fxo_time_att")
+    for t_att in (0.2, 0.25, 0.3):
+        ctrl = make_controller("fxt-ibs-fxo", {"fxo_time_att": t_att})
+        flown = [fxtquad.simulate(condition_scenario("sensors", seed), ctrl) for seed in range(11)]
+        ok = [r.status.value == "completed" and r.metrics["max_tilt"] < math.radians(60.0) for r in flown]
+        print(f"   fxo_time_att = {t_att:g} s: {sum(ok)} of {len(ok)} seeds fly (failed seeds: "
+              f"{[s for s, o in enumerate(ok) if not o]})")
+
+
+def hummingbird() -> None:
+    print("\n9. where fxt-ibs-do once flipped: the spiral on real-motor presets, fxt-ibs-do / fxt-ibs-fxo beside fxt-ibs")
+    print(f"   {'flight':<34}{'controller':<14}{'status':>12}{'max tilt [deg]':>16}{'position RMS [m]':>18}")
+    for preset, duration in (("hummingbird", 100.0), ("hummingbird", 20.0), ("crazyflie", 20.0),
+                             ("paper-limited", 20.0)):
+        sc = load_scenario("spiral").with_changes(vehicle={"preset": preset}, scenario={"duration": duration})
+        for n in ("fxt-ibs", "fxt-ibs-do", "fxt-ibs-fxo"):
+            r = fxtquad.simulate(sc, n)
+            print(f"   {preset + f', {duration:g}-s spiral':<34}{n:<14}{r.status.value:>12}"
+                  f"{math.degrees(r.metrics['max_tilt']):>16.1f}{r.metrics['position_rms']:>18.3g}")
 
 
 if __name__ == "__main__":
-    parts = sys.argv[1:] or ["cost", "noise", "settling", "steps", "gusts", "conditions"]
-    for part, fn in (("cost", per_step), ("noise", noise_curve), ("settling", settling), ("steps", steps),
-                     ("gusts", gusts), ("conditions", conditions)):
+    table = (("cost", per_step), ("noise", noise_curve), ("settling", settling), ("steps", steps),
+             ("gusts", gusts), ("conditions", conditions), ("hover", hover), ("sines", sines), ("delay", delay),
+             ("hummingbird", hummingbird))
+    parts = sys.argv[1:] or [name for name, _ in table]
+    for part, fn in table:
         if part in parts:
             fn()

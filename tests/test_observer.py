@@ -319,12 +319,12 @@ def test_gust_window_curve_leaves_out_the_window_after_each_gust():
     gust = (t >= 12.0) & (t < 13.0)
     force[gust, 0] = 1.0
 
-    def run(err_in, err_out, until):
+    def run(err_in, err_out, until, failed=False):
         e = np.where((t >= 12.0) & (t < until), err_in, err_out)
         pos = np.zeros((len(t), 3))
         pos[:, 0] = e
         return SimpleNamespace(t=t, position=pos, references=np.zeros((len(t), 18)), states=np.zeros((len(t), 12)),
-                               wind=np.zeros((len(t), 3)), external_force=force,
+                               wind=np.zeros((len(t), 3)), external_force=force, metrics={"failed": failed},
                                scenario=SimpleNamespace(aero=SimpleNamespace(active=False, drag=(0.0, 0.0, 0.0))))
 
     do, base = run(1.0, 0.1, 14.0), run(2.0, 0.2, 16.0)
@@ -338,3 +338,11 @@ def test_gust_window_curve_leaves_out_the_window_after_each_gust():
         assert curve["kept"][k] == pytest.approx(np.mean(keep[after]))
     assert curve["ratio"][1] == pytest.approx(2.0)  # 3 s after the gust both are back to their floor
     assert curve["ratio"][0] > 2.0  # counting [13, 16) weighs base's longer recovery
+    assert (curve["failed_do"], curve["failed_base"]) == (False, False)
+    # a flight that failed is named in the report's text beside the curve
+    from fxtquad.experiments.observer import BASE_LAW, gust_blocks
+
+    failed = gust_window_curve(do, run(2.0, 0.2, 16.0, failed=True), authority=0.5, skip=10.0, windows=(0.0, 3.0))
+    assert failed["failed_base"] and not failed["failed_do"]
+    assert f"In this seed {BASE_LAW} fails" in gust_blocks(failed)[0].text
+    assert "fails" not in gust_blocks(curve)[0].text

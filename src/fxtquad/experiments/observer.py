@@ -178,7 +178,9 @@ def gust_window_curve(do_run, base_run, authority: float, skip: float = TRANSIEN
     A gust sample is one where the horizontal force the plant felt (drag + external,
     :func:`true_force`) exceeds ``authority`` [N] in either flight; both flights are
     measured on the same samples (after ``skip`` s). Returns ``windows`` [s], the share of
-    the samples kept, each flight's RMS [m] and their ratio ``base / do``.
+    the samples kept, each flight's RMS [m], their ratio ``base / do``, and whether each
+    flight failed (its ``failed`` metric: did not complete, or the position error exceeded
+    ``FAIL_DISTANCE``).
     """
     t = do_run.t
     gust = np.zeros(len(t), dtype=bool)
@@ -193,7 +195,8 @@ def gust_window_curve(do_run, base_run, authority: float, skip: float = TRANSIEN
         last_gust = np.maximum.accumulate(marks)
     after = t >= skip
     out = {"windows": list(windows), "kept": [], "rms_do": [], "rms_base": [], "ratio": [], "authority": authority,
-           "gust_share": float(np.mean(gust[after])) if after.any() else math.nan}
+           "gust_share": float(np.mean(gust[after])) if after.any() else math.nan,
+           "failed_do": bool(do_run.metrics["failed"]), "failed_base": bool(base_run.metrics["failed"])}
     e_do = np.linalg.norm(do_run.position - do_run.references[:, :3], axis=1)
     e_base = np.linalg.norm(base_run.position - base_run.references[:, :3], axis=1)
     for w in windows:
@@ -336,6 +339,13 @@ def gust_blocks(gw: dict) -> list:
             f"N, the tilt authority of {BASE_LAW}; {num(gw['gust_share'], '.0f', 100.0)} % of the samples after the "
             f"transient), seed {gw.get('seed', 0)}, {WIND_CONDITION}: the ratio depends on W, so no single window "
             "is quoted as the result.")
+    dead = [n for n, k in ((DO_LAW, "failed_do"), (BASE_LAW, "failed_base")) if gw.get(k)]
+    if dead:
+        from ..metrics import FAIL_DISTANCE
+
+        head += (f" In this seed {' and '.join(dead)} {'fail' if len(dead) > 1 else 'fails'} (position error above "
+                 f"{FAIL_DISTANCE:g} m): the curve compares {'two failed flights' if len(dead) > 1 else 'a failed flight with one that flies'}"
+                 " away from the gusts.")
     rows = [[num(w, "g"), f"{num(k, '.0f', 100.0)} %", num(a, ".3g"), num(b, ".3g"),
              num(b / a, ".2f") if a > 0 else num(None)]
             for w, k, a, b in zip(gw["windows"], gw["kept"], gw["rms_do"], gw["rms_base"])]
