@@ -121,7 +121,8 @@ def breakdown(n=100_000, repeat=5):
 
     sc = load_scenario("spiral").resolved()
     f = wire(sc, make_controller("fxt-ibs"))
-    plant, _, _, _, _, _, ctrl, ref = f.kernels()
+    ks = f.kernels()  # block_kernels() order: plant first, controller and reference last
+    plant, ctrl, ref = ks[0], ks[-2], ks[-1]
     res = simulate(sc, "fxt-ibs")
     T, Y, R, U = (np.ascontiguousarray(a) for a in (res.t, res.states, res.references, res.inputs))
     AUX, F, XC = (np.ascontiguousarray(a) for a in (res.desired_attitude, res.motor_forces, res.controller_states))
