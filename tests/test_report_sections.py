@@ -160,3 +160,21 @@ def test_plain_cells_skip_the_parser_and_come_out_as_the_parser_would_write_them
     for t in texts:
         assert inline_html(t) == markdown_parser().renderInline(t), t
     assert inline_html("**b** & <i>") == "<strong>b</strong> &amp; &lt;i&gt;"  # markup still goes through it
+
+
+def test_the_real_motors_claim_names_the_other_laws_that_fly_where_fxt_ibs_flips():
+    """The claim compares fxt-ibs and fxt-ibs-sat with pid and smc; its "only" must not read as "only law"."""
+    from fxtquad.experiments.saturation import audit_motors
+
+    def row(vehicle, controller, ok, x=0.01):
+        return {"vehicle": vehicle, "controller": controller, "ok": ok, "flip": not ok, "status": "completed",
+                "max_tilt_deg": 10.0 if ok else 150.0, "x_rms": x, "y_rms": x}
+
+    rows = [row("paper", n, True) for n in ("fxt-ibs", "fxt-ibs-sat", "pid", "smc", "indi")]
+    rows += [row("weak", "fxt-ibs", False), row("weak", "fxt-ibs-sat", True), row("weak", "pid", False),
+             row("weak", "smc", False), row("weak", "indi", True), row("weak", "se3", False)]
+    rows += [row("strong", "fxt-ibs", True, 0.001), row("strong", "fxt-ibs-sat", True, 0.1),
+             row("strong", "pid", True, 0.05), row("strong", "smc", True, 0.2), row("strong", "indi", True)]
+    claim = audit_motors({"rows": rows, "presets": ["paper", "weak", "strong"], "ideal": "paper"})
+    assert claim["verdict"] == "holds" and "of fxt-ibs and fxt-ibs-sat only fxt-ibs-sat flies" in claim["reason"]
+    assert "Other laws that fly there (not part of this claim): weak: indi" in claim["reason"]

@@ -182,15 +182,21 @@ def audit_motors(table: dict) -> dict:
                   "real preset and beats both baselines on each")
     elif family:
         verdict, scope = Verdict.HOLDS, "only with the saturation-aware law where the motors bind"
-        reason = ("On the presets where the motors bind only fxt-ibs-sat flies and beats both baselines; where "
-                  "they are strong the unbounded fxt-ibs flies and is the more precise (the bounded law trades "
-                  "precision for its bandwidth caps)")
+        reason = ("On the presets where the motors bind, of fxt-ibs and fxt-ibs-sat only fxt-ibs-sat flies and beats "
+                  "both baselines; where they are strong the unbounded fxt-ibs flies and is the more precise (the "
+                  "bounded law trades precision for its bandwidth caps)")
     else:
         verdict, scope = Verdict.DOES_NOT_HOLD, ""
         reason = "On some real preset no fixed-time integral backstepping law beats both baselines"
     if flips:
         reason = (f"fxt-ibs, designed for ideal motors, demands far more angular acceleration than the motors give "
                   f"and flips on {', '.join(flips)}: the ranking of Table 2 does not carry over. " + reason)
+        # the claim compares two laws with two baselines; say which other laws fly where fxt-ibs flips
+        compared = ("fxt-ibs", "fxt-ibs-sat") + tuple(BASELINES)
+        also = {p: [r["controller"] for r in rows if r["vehicle"] == p and r["ok"] and r["controller"] not in compared]
+                for p in flips}
+        reason += ". Other laws that fly there (not part of this claim): " + "; ".join(
+            f"{p}: {', '.join(v) if v else 'none'}" for p, v in also.items())
     return Claim("fixed-time integral backstepping beats PID and SMC (abstract), on real motors",
                  "whole-run RMS of the 100-s spiral; " + measured, verdict, reason, scope,
                  extra={"per_vehicle": per}).as_dict()
