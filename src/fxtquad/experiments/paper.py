@@ -320,7 +320,10 @@ def audit_claims(res) -> list[Claim]:
          "divides the integral terms by e. fxt-ibs: finite output at e = 0 exactly (contract "
          "tests, 10,000 random states)"),
         Verdict.DOES_NOT_HOLD,
-        "singular and discontinuous as printed; a smooth fixed-time law needs the changes of fxt-ibs"))
+        ("singular and discontinuous as printed; a law free of its singularities needs the changes of fxt-ibs, "
+         "whose fixed-time terms are smooth (no division by an error, no sgn) but whose conditional-integration "
+         "switch is discontinuous and whose tilt and thrust clamps are not differentiable where they bind "
+         "(docs/fxt-ibs.md)")))
     f13 = {r["controller"]: r for r in res["fig13"]["rows"]}
     if "fxt-ibs" in f13 and "fxt-bs" in f13:
         own = {k: v for k, v in f13.items() if k.startswith("paper")}
