@@ -31,7 +31,10 @@ def test_the_pattern_finds_what_it_must_and_nothing_else():
     assert not tracker_references("the resource tracker; a known issue; tissue 3 is not one")
 
 
-@pytest.mark.parametrize("page", sorted(p.relative_to(ROOT) for p in (ROOT / "docs").rglob("*.md")), ids=str)
+PAGES = sorted(p.relative_to(ROOT) for p in (ROOT / "docs").rglob("*.md")) + [Path(n) for n in ("README.md", "CHANGELOG.md")]
+
+
+@pytest.mark.parametrize("page", PAGES, ids=str)
 def test_no_docs_page_names_a_tracker_issue(page):
     assert not tracker_references((ROOT / page).read_text(encoding="utf-8")), page
 

@@ -233,3 +233,15 @@ def test_the_report_names_no_tracker_issue(reproduced):
     html = render_html(document(load_results(out / "results.json")))  # --no-figures writes no report.html
     assert not tracker_references((out / "report.md").read_text()), "report.md"
     assert not tracker_references(html), "report.html"
+
+
+def test_the_readme_headline_is_what_this_reproduction_computes(reproduced):
+    """README.md's result tables are rendered from docs/data/headline.json (tests/test_readme.py);
+    this holds that file to a fresh reproduction, so the README cannot drift from the code."""
+    from fxtquad.reporting import readme
+
+    _, res = reproduced
+    stored = readme.load_headline(Path(__file__).resolve().parents[1] / readme.HEADLINE)
+    fresh = readme.headline(readme.revive(res))
+    assert readme.headline_differences(stored, fresh) == [], \
+        "refresh with: fxtquad reproduce --out DIR && python -m fxtquad.reporting.readme --results DIR/results.json"

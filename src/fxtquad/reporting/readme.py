@@ -1,0 +1,253 @@
+"""The README's result tables, generated, so that the README cannot drift from a reproduction.
+
+The README's tables live between markers ``<!-- generated:NAME -->`` and
+``<!-- /generated:NAME -->``; everything between them is written by this module from
+
+* ``docs/data/headline.json``: the numbers of a reproduction that the README quotes,
+  extracted from its ``results.json`` by :func:`headline` (deterministic numbers only: no
+  timings, so the same code gives the same file on every machine), and
+* ``docs/leaderboard.md``: the benchmark's leaderboard (``fxtquad bench leaderboard``), whose
+  first table is copied.
+
+Commands (from the repository root)::
+
+    python -m fxtquad.reporting.readme --results out/reproduce/results.json   # refresh headline.json and README.md
+    python -m fxtquad.reporting.readme --check                                 # exit 1 if README.md is stale
+
+``tests/test_readme.py`` fails when README.md's generated blocks differ from what
+headline.json and the leaderboard give, and ``tests/test_reproduce.py`` when a fresh
+reproduction's headline differs from headline.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from pathlib import Path
+
+from .format import MISSING, Table, num
+
+#: The repository's files this module reads and writes (relative to the repository root).
+HEADLINE = Path("docs/data/headline.json")
+LEADERBOARD = Path("docs/leaderboard.md")
+README = Path("README.md")
+
+_MARK = re.compile(r"(<!-- generated:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
+                   re.S)
+
+def revive(obj):
+    """Undo :func:`fxtquad.jsonsafe.json_safe`'s strings for infinities (``"inf"``, ``"-inf"``)."""
+    if obj == "inf":
+        return math.inf
+    if obj == "-inf":
+        return -math.inf
+    if isinstance(obj, dict):
+        return {k: revive(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [revive(v) for v in obj]
+    return obj
+
+
+def load_headline(path) -> dict:
+    """A stored headline (:data:`HEADLINE`), infinities revived."""
+    return revive(json.loads(Path(path).read_text()))
+
+
+def headline(results: dict) -> dict:
+    """The numbers the README quotes, from a reproduction's ``results.json`` (no timings).
+
+    Returns
+    -------
+    dict
+        ``table2`` (per controller: status, fail time [s], x/y/z RMS [m], yaw RMS [rad]) and the
+        paper's rows, ``fig13`` settling times [s], ``claims`` (claim, verdict, scope),
+        ``fixed_time`` (attitude verdicts), ``real_motors`` (RMS after 10 s [m] or the flip, per
+        preset and controller), the fxtquad version.
+    """
+    t2 = results["table2"]
+    table2 = []
+    for r in t2["rows"]:
+        m = r["metrics"]
+        table2.append({"controller": r["controller"], "status": r["status"], "fail_time": r.get("fail_time"),
+                       **{k: m.get(k) for k in ("x_rms", "y_rms", "z_rms", "yaw_rms")}})
+    fig13 = [{"controller": r["controller"], "status": r["status"], "settling_time": r["settling_time"],
+              "paper_settling_time": r["paper_settling_time"]} for r in results["fig13"]["rows"]]
+    claims = [{"claim": c["claim"], "verdict": c["verdict"], "scope": c.get("scope", "")} for c in results["claims"]]
+    att = results.get("fixed_time_attitude", {})
+    fixed = {n: {"verdict": v["verdict"], "worst": v["worst"], "last_decade": v["last_decade"],
+                 "settles_up_to": v.get("settles_up_to")} for n, v in att.get("verdicts", {}).items()}
+    mt = results.get("beyond_the_paper_motors", {}).get("motor_table", {})
+    motors = [{"vehicle": r["vehicle"], "controller": r["controller"], "ok": r["ok"], "flip": r["flip"],
+               "max_tilt_deg": r["max_tilt_deg"], "status": r["status"],
+               **{k: r.get(k) for k in ("x_rms_after", "y_rms_after", "z_rms_after")}} for r in mt.get("rows", [])]
+    return {"fxtquad_version": results.get("fxtquad_version"), "table2": table2, "paper_table2": t2.get("paper"),
+            "paper_row_for": t2.get("paper_row_for"), "fig13": fig13, "claims": claims, "fixed_time": fixed,
+            "real_motors": {"presets": mt.get("presets", []), "rows": motors}}
+
+
+def headline_differences(a, b, rtol: float = 1e-9, path: str = "") -> list[str]:
+    """Where two headlines differ: paths such as ``table2[0].x_rms``.
+
+    Numbers agree within ``rtol`` (relative; a reproduction on another CPU may round the last
+    bits differently), NaN agrees with NaN, everything else must be equal.
+    """
+    if isinstance(a, dict) and isinstance(b, dict):
+        keys = list(dict.fromkeys([*a, *b]))
+        return [d for k in keys for d in headline_differences(a.get(k), b.get(k), rtol, f"{path}.{k}" if path else k)]
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [path]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in headline_differences(x, y, rtol, f"{path}[{i}]")]
+    num_types = (int, float)
+    if isinstance(a, num_types) and isinstance(b, num_types) and not isinstance(a, bool) and not isinstance(b, bool):
+        if math.isnan(a) and math.isnan(b):
+            return []
+        return [] if a == b or math.isclose(a, b, rel_tol=rtol, abs_tol=0.0) else [path]
+    return [] if a == b else [path]
+
+
+def _status(r) -> str:
+    if r["status"] == "completed":
+        return "completed"
+    t = r.get("fail_time")
+    if t is None:
+        return r["status"]
+    return f"{r['status']} at {num(t * 1e3, '.0f')} ms" if t < 1 else f"{r['status']} at {num(t, '.3g')} s"
+
+
+#: How the paper names the rows of its Table 2.
+PAPER_ROWS = {"pid": "PID method", "smc": "Sliding mode method", "fxt-ibs": "Proposed method"}
+
+
+def table2_block(h: dict) -> str:
+    """Table 2 (spiral, 100 s, whole-run RMS): the paper's rows, then every controller's."""
+    paper, row_for = h.get("paper_table2") or {}, h.get("paper_row_for") or {}
+    rows = []
+    for name, p in paper.items():
+        rows.append([f"paper: {PAPER_ROWS.get(name, name)}", "Table 2 as printed", num(p.get("x"), ".3g"), num(p.get("y"), ".3g"),
+                     num(p.get("z"), ".3g"), num(p.get("yaw"), ".3g")])
+    for r in h["table2"]:
+        name = r["controller"]
+        ok = r["status"] == "completed"
+        cells = [num(r[k], ".3g") if ok else MISSING for k in ("x_rms", "y_rms", "z_rms")]
+        yaw = num(r["yaw_rms"], ".2g", 180.0 / math.pi) if ok else MISSING
+        rows.append([f"`{name}`", _status(r), *cells, yaw])
+    return Table(["controller", "run", "x RMS [m]", "y RMS [m]", "z RMS [m]", "yaw RMS [deg]"], rows).markdown()
+
+
+def fig13_block(h: dict) -> str:
+    """Fig. 13: settling time of the 1 m step against the paper's."""
+    rows = [[f"`{r['controller']}`", _status(r) if r["status"] != "completed" else num(r["settling_time"], ".3g"),
+             num(r["paper_settling_time"], "g")] for r in h["fig13"]]
+    return Table(["controller", "settling to 2 cm [s]", "paper [s]"], rows).markdown()
+
+
+def claims_block(h: dict) -> str:
+    """The claims audit: each claim and its verdict."""
+    rows = [[c["claim"], f"**{c['verdict']}**" + (f" {c['scope']}" if c["scope"] else "")] for c in h["claims"]]
+    return Table(["claim of the paper", "verdict"], rows).markdown()
+
+
+def fixed_time_block(h: dict) -> str:
+    """The attitude loop's fixed-time verdicts."""
+    rows = [[f"`{n}`", v["verdict"], num(v.get("settles_up_to"), "g"), num(v["worst"], ".3g"),
+             num(v["last_decade"], ".3f")] for n, v in h["fixed_time"].items()]
+    return Table(["controller", "verdict", "settles up to [rad/s]", "worst [s]", "last decade adds [s]"],
+                 rows).markdown()
+
+
+def real_motors_block(h: dict) -> str:
+    """The spiral on real motors: x RMS after 10 s [m], or the flip, per preset."""
+    rm = h["real_motors"]
+    presets = rm["presets"]
+    names = list(dict.fromkeys(r["controller"] for r in rm["rows"]))
+    rows = []
+    for n in names:
+        cells = [f"`{n}`"]
+        for p in presets:
+            r = next((r for r in rm["rows"] if r["controller"] == n and r["vehicle"] == p), None)
+            if r is None:
+                cells.append(MISSING)
+            elif r["ok"]:
+                cells.append(num(r["x_rms_after"], ".2g"))
+            else:
+                cells.append(f"flips ({num(r['max_tilt_deg'], '.0f')}°)" if r["flip"] else _status(r))
+        rows.append(cells)
+    return Table(["controller", *[f"`{p}`" for p in presets]], rows).markdown()
+
+
+def leaderboard_block(text: str) -> str:
+    """The first table of ``docs/leaderboard.md``."""
+    lines = text.splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith("|")), None)
+    if start is None:
+        return "(no leaderboard yet)"
+    end = start
+    while end < len(lines) and lines[end].startswith("|"):
+        end += 1
+    return "\n".join(lines[start:end])
+
+
+#: Block name -> how it is made from (headline, leaderboard text).
+BLOCKS = {
+    "table2": lambda h, lb: table2_block(h),
+    "fig13": lambda h, lb: fig13_block(h),
+    "claims": lambda h, lb: claims_block(h),
+    "fixed-time": lambda h, lb: fixed_time_block(h),
+    "real-motors": lambda h, lb: real_motors_block(h),
+    "leaderboard": lambda h, lb: leaderboard_block(lb),
+}
+
+
+def render(readme: str, h: dict, leaderboard: str = "") -> str:
+    """``readme`` with every generated block rewritten from the headline and the leaderboard.
+
+    Raises
+    ------
+    KeyError
+        A marker names a block this module does not make.
+    """
+    def repl(m):
+        return m.group(1) + BLOCKS[m.group("name")](h, leaderboard).rstrip("\n") + "\n" + m.group(4)
+
+    return _MARK.sub(repl, readme)
+
+
+def stale_blocks(readme: str, h: dict, leaderboard: str = "") -> list[str]:
+    """Names of the generated blocks whose text differs from what they would be now."""
+    fresh = {m.group("name"): m.group("body") for m in _MARK.finditer(render(readme, h, leaderboard))}
+    return [m.group("name") for m in _MARK.finditer(readme) if m.group("body") != fresh[m.group("name")]]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m fxtquad.reporting.readme", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--results", help="results.json of a reproduction: refresh docs/data/headline.json from it")
+    ap.add_argument("--root", default=".", help="repository root (default: the current directory)")
+    ap.add_argument("--check", action="store_true", help="only check; exit 1 if README.md is stale")
+    args = ap.parse_args(argv)
+    root = Path(args.root)
+    if args.results:
+        from ..jsonsafe import json_safe
+
+        h = headline(revive(json.loads(Path(args.results).read_text())))
+        (root / HEADLINE).parent.mkdir(parents=True, exist_ok=True)
+        (root / HEADLINE).write_text(json.dumps(json_safe(h), indent=1, allow_nan=False) + "\n")
+    h = load_headline(root / HEADLINE)
+    lb = (root / LEADERBOARD).read_text() if (root / LEADERBOARD).exists() else ""
+    text = (root / README).read_text()
+    if args.check:
+        stale = stale_blocks(text, h, lb)
+        if stale:
+            print(f"README.md: stale generated blocks: {', '.join(stale)} "
+                  "(python -m fxtquad.reporting.readme to refresh)", file=sys.stderr)
+            return 1
+        return 0
+    (root / README).write_text(render(text, h, lb))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,138 @@
+"""The README: its two set-up commands, and result tables that cannot drift from a reproduction.
+
+The tables between ``<!-- generated:NAME -->`` markers are written by
+:mod:`fxtquad.reporting.readme` from ``docs/data/headline.json`` and ``docs/leaderboard.md``;
+``tests/test_reproduce.py`` holds headline.json to what a fresh reproduction computes.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fxtquad.reporting import readme
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _readme() -> str:
+    return (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def test_readme_starts_with_exactly_two_set_up_commands_and_ci_runs_the_second():
+    text = _readme()
+    m = re.match(r"# fxtquad\n\n```bash\n(?P<body>.*?)\n```\n", text, re.S)
+    assert m, "README.md must open with its title and one bash block"
+    lines = m.group("body").splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("pip install . && fxtquad reproduce ")
+    assert lines[1].startswith("pip install '.[test") and "python -m pytest" in lines[1]
+    ci = (ROOT / ".ci" / "run").read_text()
+    ran = [line.replace("pip install -q ", "pip install ") for line in ci.splitlines()]
+    assert lines[1] in ran, ".ci/run must run the README's test command as written (pip's -q aside)"
+
+
+def test_every_generated_block_is_what_headline_json_and_the_leaderboard_give():
+    h = readme.load_headline(ROOT / readme.HEADLINE)
+    lb = (ROOT / readme.LEADERBOARD).read_text(encoding="utf-8")
+    text = _readme()
+    names = [m.group("name") for m in readme._MARK.finditer(text)]
+    assert set(names) == set(readme.BLOCKS), "every block the module makes appears once in the README"
+    assert len(names) == len(set(names))
+    assert readme.stale_blocks(text, h, lb) == [], "run: python -m fxtquad.reporting.readme"
+
+
+def test_the_check_command_fails_on_a_stale_readme(tmp_path):
+    for rel in (readme.HEADLINE, readme.LEADERBOARD, readme.README):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    assert readme.main(["--root", str(tmp_path), "--check"]) == 0
+    text = (tmp_path / "README.md").read_text()
+    # one changed digit in the first table makes it stale
+    m = re.search(r"(<!-- generated:table2 -->\n.*?)(\d)(\.\d+)", text, re.S)
+    broken = text[:m.start(2)] + str((int(m.group(2)) + 1) % 10) + text[m.end(2):]
+    (tmp_path / "README.md").write_text(broken)
+    assert readme.stale_blocks(broken, readme.load_headline(tmp_path / readme.HEADLINE),
+                               (tmp_path / readme.LEADERBOARD).read_text()) == ["table2"]
+    assert readme.main(["--root", str(tmp_path), "--check"]) == 1
+    # and the refresh writes it back
+    assert readme.main(["--root", str(tmp_path)]) == 0
+    assert (tmp_path / "README.md").read_text() == text
+
+
+def test_the_command_line_reports_a_stale_readme_in_one_line(tmp_path):
+    for rel in (readme.HEADLINE, readme.LEADERBOARD):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    (tmp_path / "README.md").write_text("# x\n<!-- generated:fig13 -->\nold\n<!-- /generated:fig13 -->\n")
+    res = subprocess.run([sys.executable, "-m", "fxtquad.reporting.readme", "--root", str(tmp_path), "--check"],
+                         capture_output=True, text=True)
+    assert res.returncode == 1 and res.stderr.count("\n") == 1 and "fig13" in res.stderr
+
+
+def _results():
+    """A small results.json of the shape reproduce writes (two controllers)."""
+    row = lambda name, status, x, fail=None: {  # noqa: E731
+        "controller": name, "status": status, "fail_time": fail,
+        "metrics": {"x_rms": x, "y_rms": x * 0.1, "z_rms": x * 0.01, "yaw_rms": 1e-3}}
+    return {
+        "fxtquad_version": "9.9",
+        "table2": {"rows": [row("fxt-ibs", "completed", 0.0198), row("paper-literal", "diverged", math.nan, 0.003)],
+                   "paper": {"fxt-ibs": {"x": 0.032, "y": 0.035, "z": 0.002, "yaw": 1e-4}},
+                   "paper_row_for": {"fxt-ibs": "fxt-ibs"}},
+        "fig13": {"rows": [{"controller": "fxt-ibs", "status": "completed", "settling_time": 2.6,
+                            "paper_settling_time": 7.4}]},
+        "claims": [{"claim": "beats PID", "verdict": "holds", "scope": "(spiral)"}],
+        "fixed_time_attitude": {"verdicts": {"fxt-ibs": {"verdict": "fixed-time", "worst": 0.5, "last_decade": 0.01,
+                                                         "settles_up_to": 1e5}}},
+        "beyond_the_paper_motors": {"motor_table": {"presets": ["paper-limited"], "rows": [
+            {"vehicle": "paper-limited", "controller": "fxt-ibs", "ok": False, "flip": True, "max_tilt_deg": 156.0,
+             "status": "diverged", "x_rms_after": math.nan}]}},
+    }
+
+
+def test_headline_takes_the_readmes_numbers_and_nothing_else():
+    h = readme.headline(_results())
+    assert h["fxtquad_version"] == "9.9"
+    assert h["table2"][0] == {"controller": "fxt-ibs", "status": "completed", "fail_time": None, "x_rms": 0.0198,
+                              "y_rms": 0.0198 * 0.1, "z_rms": 0.0198 * 0.01, "yaw_rms": 1e-3}
+    assert h["fig13"][0]["settling_time"] == 2.6 and h["claims"][0]["verdict"] == "holds"
+    assert h["fixed_time"]["fxt-ibs"]["settles_up_to"] == 1e5
+    assert h["real_motors"]["rows"][0]["flip"] is True
+    # a timing anywhere in the results does not reach the headline (it must not differ between machines)
+    r = _results()
+    r["table3"] = {"rows": [{"controller": "fxt-ibs", "step_us": 0.21}]}
+    r["figure_seconds"] = 12.0
+    assert readme.headline_differences(readme.headline(r), h) == []
+
+
+def test_the_blocks_show_statuses_paper_rows_and_flips():
+    h = readme.headline(_results())
+    t2 = readme.table2_block(h)
+    assert "| paper: Proposed method | Table 2 as printed | 0.032 |" in t2
+    assert "| `paper-literal` | diverged at 3 ms |" in t2
+    assert "| `fxt-ibs` | completed | 0.0198 | 0.00198 | 0.000198 | 0.057 |" in t2  # 1e-3 rad in degrees
+    assert "flips (156°)" in readme.real_motors_block(h)
+    assert "**holds** (spiral)" in readme.claims_block(h)
+
+
+def test_a_block_the_module_does_not_make_is_an_error():
+    with pytest.raises(KeyError):
+        readme.render("<!-- generated:nope -->\n<!-- /generated:nope -->", readme.headline(_results()))
+
+
+def test_headlines_agree_within_rounding_only_when_their_numbers_do():
+    h = readme.headline(_results())
+    assert readme.headline_differences(h, copy.deepcopy(h)) == []
+    other = copy.deepcopy(h)
+    other["table2"][0]["x_rms"] *= 1 + 1e-6
+    assert readme.headline_differences(h, other) == ["table2[0].x_rms"]
+    other = copy.deepcopy(h)
+    other["claims"][0]["verdict"] = "does not hold"
+    assert readme.headline_differences(h, other) == ["claims[0].verdict"]
