@@ -44,7 +44,23 @@ def prepare(scenario, controller=None, model=None, python: bool | None = None):
     if model is not None and not isinstance(model, Vehicle):
         raise InputError(f"model: expected a fxtquad.plant.Vehicle, got {type(model).__name__}")
     use_python = bool(python)  # a Python law flies in the compiled loop too, called back (simulation/pycall.py)
+    if not use_python:
+        _warm_early(sc, ctrl)
     return sc, ctrl, wire(sc, ctrl, model, python=use_python), use_python
+
+
+def _warm_early(sc, ctrl) -> None:
+    """Compile, on every core at once, what wiring calls (the law, the reference) and the engine's loop.
+
+    Wiring calls the controller and the reference at the first step (the first command, the
+    reference's start), which would compile them one after the other before the flight's other
+    kernels and the loop (the longest compilation) start compiling in parallel. Cheap when all
+    are compiled or cached.
+    """
+    from .._jit import warm_missing
+    from .engine import run_loop
+
+    warm_missing((getattr(ctrl, "kernel", None), getattr(sc.build_reference(), "kernel", None), run_loop))
 
 
 def simulate(scenario: str | Scenario, controller: str | Controller | None = None, *,
