@@ -223,6 +223,13 @@ def stale_blocks(readme: str, h: dict, leaderboard: str = "") -> list[str]:
 
 
 def main(argv=None) -> int:
+    """``python -m fxtquad.reporting.readme``: refresh headline.json (``--results``) and README.md, or ``--check``.
+
+    Returns
+    -------
+    int
+        0, or 1 when ``--check`` finds a stale block (named in one line on stderr).
+    """
     ap = argparse.ArgumentParser(prog="python -m fxtquad.reporting.readme", description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", help="results.json of a reproduction: refresh docs/data/headline.json from it")
     ap.add_argument("--root", default=".", help="repository root (default: the current directory)")
