@@ -85,7 +85,35 @@ def headline(results: dict) -> dict:
                **{k: r.get(k) for k in ("x_rms_after", "y_rms_after", "z_rms_after")}} for r in mt.get("rows", [])]
     return {"fxtquad_version": results.get("fxtquad_version"), "table2": table2, "paper_table2": t2.get("paper"),
             "paper_row_for": t2.get("paper_row_for"), "fig13": fig13, "claims": claims, "fixed_time": fixed,
-            "real_motors": {"presets": mt.get("presets", []), "rows": motors}}
+            "real_motors": {"presets": mt.get("presets", []), "rows": motors},
+            "tuning": _tuning_headline(results.get("equal_budget_tuning"))}
+
+
+def _tuning_headline(tu) -> dict:
+    """The equal-budget tuning section's numbers: Table 2 and real-motor test costs with both gain sets."""
+    if not tu:
+        return {"ideal": [], "real": {"presets": [], "rows": []}, "claims": [], "constraint": None}
+
+    def cost(c, k):
+        return (c or {}).get(k)
+
+    ideal = []
+    for r in tu["ideal"]["rows"]:
+        d, t, c = r["default"], r["tuned"], r["costs"]
+        ideal.append({"controller": r["controller"], "default_status": d["status"], "default_x_rms": d.get("x_rms"),
+                      "tuned_status": (t or {}).get("status"), "tuned_x_rms": (t or {}).get("x_rms"),
+                      "tuned_meets_constraint": (t or {}).get("meets_constraint"),
+                      "n_params": cost(c, "n_params"), "budget": cost(c, "budget"),
+                      **{k: cost(c, k) for k in ("train_default", "train_tuned", "test_default", "test_tuned")}})
+    real = [{"vehicle": r["vehicle"], "controller": r["controller"],
+             "tuned_ok": (r["tuned"] or {}).get("ok"), "tuned_flip": (r["tuned"] or {}).get("flip"),
+             **{k: cost(r["costs"], k) for k in ("test_default", "test_tuned")}} for r in tu["real"]["rows"]]
+    claims = [{"claim": c["claim"], "verdict_default": c.get("verdict_default"),
+               "verdict_tuned": c.get("verdict_tuned", c["verdict"]), "scope": c.get("scope", "")}
+              for c in tu["claims"]]
+    return {"ideal": ideal, "real": {"presets": tu["real"].get("presets", []), "rows": real}, "claims": claims,
+            "constraint": tu["ideal"].get("constraint"), "real_objective": tu["real"].get("objective"),
+            "ideal_objective": tu["ideal"].get("objective")}
 
 
 def headline_differences(a, b, rtol: float = 1e-9, path: str = "") -> list[str]:
@@ -191,6 +219,57 @@ def leaderboard_block(text: str) -> str:
     return "\n".join(lines[start:end])
 
 
+def _arrow(a, b, fmt=".3g") -> str:
+    return f"{num(a, fmt)} → {num(b, fmt)}" if a is not None else MISSING
+
+
+def tuning_block(h: dict) -> str:
+    """Table 2's spiral with default and tuned gains, and the tuning costs on train and test."""
+    tu = h.get("tuning") or {}
+    rows = []
+    for r in tu.get("ideal", []):
+        if r["tuned_status"] is None:
+            continue
+        x_d = num(r["default_x_rms"], ".3g") if r["default_status"] == "completed" else r["default_status"]
+        x_t = num(r["tuned_x_rms"], ".3g") if r["tuned_status"] == "completed" else r["tuned_status"]
+        rows.append([f"`{r['controller']}`", num(r["n_params"], ".0f"), x_d, x_t,
+                     "yes" if r["tuned_meets_constraint"] else "**no**",
+                     _arrow(r["train_default"], r["train_tuned"]), _arrow(r["test_default"], r["test_tuned"])])
+    if not rows:
+        return "(no tuned gain sets yet)"
+    name, limit = tu.get("constraint") or ("constraint", None)
+    return Table(["controller", "tuned parameters", "spiral x RMS, default [m]", "tuned [m]",
+                  f"tuned set keeps `{name}` <= {num(limit, 'g')}", "train cost: default → tuned",
+                  "test cost: default → tuned"], rows).markdown()
+
+
+def tuning_real_block(h: dict) -> str:
+    """Real motors: each vehicle's ``track-real`` test cost with default and with tuned gains."""
+    rm = (h.get("tuning") or {}).get("real") or {}
+    presets, rows = rm.get("presets", []), rm.get("rows", [])
+    names = list(dict.fromkeys(r["controller"] for r in rows if r["test_tuned"] is not None))
+    if not names:
+        return "(no tuned gain sets yet)"
+    out = []
+    for n in names:
+        cells = [f"`{n}`"]
+        for p in presets:
+            r = next((r for r in rows if r["controller"] == n and r["vehicle"] == p), None)
+            cells.append(MISSING if r is None or r["test_tuned"] is None else _arrow(r["test_default"], r["test_tuned"]))
+        out.append(cells)
+    return Table(["controller", *[f"`{p}`: default → tuned" for p in presets]], out).markdown()
+
+
+def claims_tuned_block(h: dict) -> str:
+    """The claims judged with both gain sets."""
+    rows = [[c["claim"], f"**{c['verdict_default']}**", f"**{c['verdict_tuned']}**" + (f" ({c['scope']})" if c["scope"]
+                                                                                      else "")]
+            for c in (h.get("tuning") or {}).get("claims", [])]
+    if not rows:
+        return "(no tuned gain sets yet)"
+    return Table(["claim of the paper", "default gains", "tuned gains"], rows).markdown()
+
+
 #: Block name -> how it is made from (headline, leaderboard text).
 BLOCKS = {
     "table2": lambda h, lb: table2_block(h),
@@ -199,6 +278,9 @@ BLOCKS = {
     "fixed-time": lambda h, lb: fixed_time_block(h),
     "real-motors": lambda h, lb: real_motors_block(h),
     "leaderboard": lambda h, lb: leaderboard_block(lb),
+    "tuning": lambda h, lb: tuning_block(h),
+    "tuning-real": lambda h, lb: tuning_real_block(h),
+    "claims-tuned": lambda h, lb: claims_tuned_block(h),
 }
 
 
