@@ -28,6 +28,11 @@ def test_results_json_is_strict_and_complete(reproduced):
     assert set(res["controllers"]) == set(REGISTRY)
     for key in ("table2", "fig13", "table3", "fixed_time", "claims"):
         assert key in res
+    from fxtquad.experiments.registry import SECTIONS
+
+    # where the time went: the warm-up and every section, and they add up to the simulations' time
+    assert set(res["section_seconds"]) == {"compile", *(s.key for s in SECTIONS)}
+    assert sum(res["section_seconds"].values()) <= res["simulation_seconds"]
 
 
 def test_table2_has_every_controller_and_the_papers_values(reproduced):

@@ -61,9 +61,12 @@ def run_all(progress=None, sections=SECTIONS) -> Reproduction:
     progress = progress or SilentProgress()
     t0 = time.perf_counter()
     warm(progress=progress)  # every kernel, on every core, before the first flight (nothing when cached)
+    seconds = {"compile": time.perf_counter() - t0}
     done, flights, extra = {}, {}, {}
     for s in run_order(sections):
+        t1 = time.perf_counter()
         out = s.run(Inputs(s, done, flights, progress))
+        seconds[s.key] = time.perf_counter() - t1
         done[s.key], flights[s.key] = out.result, out.flights
         extra.update(out.extra)
     res = {"fxtquad_version": __version__, "generated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -71,6 +74,7 @@ def run_all(progress=None, sections=SECTIONS) -> Reproduction:
     for s in sections:
         _place(res, s, done[s.key])
     res["simulation_seconds"] = time.perf_counter() - t0
+    res["section_seconds"] = seconds  # wall time of the kernels' warm-up and of each section's run
     return Reproduction(res, flights)
 
 
