@@ -28,6 +28,11 @@ def test_results_json_is_strict_and_complete(reproduced):
     assert set(res["controllers"]) == set(REGISTRY)
     for key in ("table2", "fig13", "table3", "fixed_time", "claims"):
         assert key in res
+    from fxtquad.experiments.registry import SECTIONS
+
+    # where the time went: the warm-up and every section, and they add up to the simulations' time
+    assert set(res["section_seconds"]) == {"compile", *(s.key for s in SECTIONS)}
+    assert sum(res["section_seconds"].values()) <= res["simulation_seconds"]
 
 
 def test_table2_has_every_controller_and_the_papers_values(reproduced):
@@ -269,3 +274,15 @@ def test_the_report_names_no_tracker_issue(reproduced):
     html = render_html(document(load_results(out / "results.json")))  # --no-figures writes no report.html
     assert not tracker_references((out / "report.md").read_text()), "report.md"
     assert not tracker_references(html), "report.html"
+
+
+def test_the_readme_headline_is_what_this_reproduction_computes(reproduced):
+    """README.md's result tables are rendered from docs/data/headline.json (tests/test_readme.py);
+    this holds that file to a fresh reproduction, so the README cannot drift from the code."""
+    from fxtquad.reporting import readme
+
+    _, res = reproduced
+    stored = readme.load_headline(Path(__file__).resolve().parents[1] / readme.HEADLINE)
+    fresh = readme.headline(readme.revive(res))
+    assert readme.headline_differences(stored, fresh) == [], \
+        "refresh with: fxtquad reproduce --out DIR && python -m fxtquad.reporting.readme --results DIR/results.json"
