@@ -225,10 +225,11 @@ def test_equal_budget_tuning_puts_default_and_tuned_gains_side_by_side(reproduce
         assert row["costs"]["test_tuned"] == shipped["pid"].provenance["test_tuned"]
     md = (out / "report.md").read_text()
     assert "## Equal-budget tuning" in md
-    judged = [c for c in res["claims"] if "verdict_tuned" in c]
-    assert judged == sec["claims"]  # the claims audit carries them
+    judged = sec["claims"]  # the chapter's own audit, on both gain sets (the claims audit keeps the defaults')
+    assert judged and not any("verdict_tuned" in c for c in res["claims"])
     assert all(c["verdict"] == c["verdict_tuned"] and "default gains: " + c["verdict_default"] in c["scope"]
                for c in judged)
+    assert "### Claims audit, default and tuned gains" in md
 
 
 def load_scenario_with_gains(name, gains):

@@ -342,16 +342,16 @@ def sensitivity_content(ps: dict, results: dict) -> list:
 # --------------------------------------------------------------------- claims
 #: The sections whose results the claims audit reads.
 CLAIMS_NEED = ("table2", "fig13", "table3", "fixed_time", "fixed_time_attitude", "paper_sensitivity",
-               "beyond_the_paper_motors", "beyond_the_paper_baselines", "equal_budget_tuning")
+               "beyond_the_paper_motors", "beyond_the_paper_baselines")
 
 
 def run_claims(inputs) -> Outcome:
-    """The claims audit of :func:`.paper.audit_claims`, then the claims on real motors (:mod:`.saturation`),
-    against the strongest baselines (:mod:`.baselines`) and with equal-budget tuned gains (:mod:`.tuning`)."""
+    """The claims audit of :func:`.paper.audit_claims`, then the claims on real motors (:mod:`.saturation`)
+    and against the strongest baselines (:mod:`.baselines`); the claims judged with equal-budget tuned
+    gains are the tuning chapter's own audit (:mod:`.tuning`)."""
     res = {k: inputs.result(k) for k in CLAIMS_NEED}
     claims = [c.as_dict() for c in paper.audit_claims(res)]
     claims += [res["beyond_the_paper_motors"]["claim"], res["beyond_the_paper_baselines"]["claim"]]
-    claims += res["equal_budget_tuning"]["claims"]
     return Outcome(claims)
 
 
