@@ -341,7 +341,7 @@ def test_compare_puts_scorecards_side_by_side_and_refuses_other_suites(mini_benc
 def test_cli_bad_input_is_one_line_exit_2(tmp_path):
     from typer.testing import CliRunner
 
-    for args, what in ((["--controller", "nope"], "nope"), (["--controller", "pid", "--gains", "tuned"], "tuned"),
+    for args, what in ((["--controller", "nope"], "nope"), (["--controller", "paper-literal", "--gains", "tuned"], "tuned"),
                        (["--controller", "pid", "--suite", "nope-9"], "suite")):
         r = CliRunner().invoke(app, ["bench", "run", *args, "--out", str(tmp_path / "b")])
         assert r.exit_code == 2 and what in r.output and len(r.output.strip().splitlines()) == 1, r.output
