@@ -359,7 +359,7 @@ def test_every_tunable_gain_declares_a_range_around_its_default(cls, skip):
         info = cls.model_fields[name]
         tune = (info.json_schema_extra or {}).get("tune")
         assert tune is not None, name
-        assert set(tune) == {"low", "high", "log"} and tune["low"] < tune["high"], name
+        assert set(tune) - {"limit"} == {"low", "high", "log"} and tune["low"] < tune["high"], name  # limit: a bound
         assert tune["low"] <= info.default <= tune["high"], name
         assert not tune["log"] or tune["low"] > 0, name
 

@@ -132,7 +132,11 @@ def test_the_driver_runs_places_and_renders_any_list_of_sections(tmp_path, monke
 def test_the_registry_has_unique_keys_and_anchors_and_needs_it_can_meet():
     keys = [s.key for s in SECTIONS]
     assert len(set(keys)) == len(keys) and len({s.anchor for s in SECTIONS}) == len(SECTIONS)
-    assert [s.key for s in run_order(SECTIONS)][-1] == "claims"  # it needs the real-motor claim
+    order = [s.key for s in run_order(SECTIONS)]
+    from fxtquad.experiments.report import CLAIMS_NEED
+
+    assert "beyond_the_paper_motors" in CLAIMS_NEED  # it needs the real-motor claim
+    assert all(order.index(k) < order.index("claims") for k in CLAIMS_NEED)
     for s in SECTIONS:
         if s.stored_at:  # a section stored inside another comes after it in the list
             assert keys.index(s.stored_at[0]) < keys.index(s.key)
