@@ -537,6 +537,27 @@ def test_gains_tuned_takes_the_set_for_the_vehicle():
         make_controller("paper-literal", "tuned")
 
 
+@pytest.mark.parametrize("study", [("track-real", "hummingbird", "pid"), ("track-ideal", "paper", "l1-se3")])
+def test_a_shipped_sets_recorded_costs_are_what_this_code_computes(study):
+    """The provenance's default and tuned test costs, flown again now, bit for bit: a change that
+    moves a flight's numbers makes the shipped sets stale, and this fails
+    (python benchmarks/regenerate_tuned.py regenerates them)."""
+    from fxtquad.tuning.evaluate import Evaluator
+    from fxtquad.tuning.runner import evaluate
+    from fxtquad.tuning.shipped import tuned_set, tuned_sets
+
+    objective, vehicle, name = study
+    if not any(t.objective == objective and t.vehicle == vehicle and t.controller == name for t in tuned_sets()):
+        pytest.skip("no such tuned gain set shipped in this tree")
+    t = tuned_set(name, vehicle, objective)
+    obj = load_objective(objective)
+    assert t.provenance["objective_hash"] == obj.hash()
+    flights = obj.test.flights(vehicle)
+    with Evaluator(workers=1) as ev:
+        assert evaluate(obj, ev, name, t.gains, flights).cost == t.provenance["test_tuned"]
+        assert evaluate(obj, ev, name, {}, flights).cost == t.provenance["test_default"]
+
+
 def test_run_gains_tuned_and_list(tmp_path):
     from fxtquad.tuning.shipped import tuned_sets
 
