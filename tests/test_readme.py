@@ -136,3 +136,29 @@ def test_headlines_agree_within_rounding_only_when_their_numbers_do():
     other = copy.deepcopy(h)
     other["claims"][0]["verdict"] = "does not hold"
     assert readme.headline_differences(h, other) == ["claims[0].verdict"]
+
+
+def test_the_tuning_blocks_show_both_gain_sets_and_say_where_a_tuned_verdict_holds():
+    r = _results()
+    d = {"status": "completed", "x_rms": 0.1, "meets_constraint": True}
+    t = {"status": "completed", "x_rms": 0.02, "meets_constraint": False, "ok": True, "flip": False}
+    costs = {"train_default": 8.0, "train_tuned": 0.1, "test_default": 9.0, "test_tuned": 2.0, "n_params": 12,
+             "budget": 300}
+    r["equal_budget_tuning"] = {
+        "ideal": {"objective": "track-ideal", "constraint": ["infeasible_command_share", 0.01],
+                  "rows": [{"controller": "pid", "default": d, "tuned": t, "costs": costs},
+                           {"controller": "paper-literal", "default": {"status": "diverged"}, "tuned": None,
+                            "costs": None}]},
+        "real": {"objective": "track-real", "presets": ["crazyflie"],
+                 "rows": [{"vehicle": "crazyflie", "controller": "pid", "default": {}, "tuned": t, "costs": costs}]},
+        "claims": [{"claim": "beats PID", "verdict": "holds", "verdict_default": "does not hold",
+                    "verdict_tuned": "holds", "scope": "with tuned gains on the spiral only; default gains: does not hold"}],
+    }
+    h = readme.headline(r)
+    ideal = readme.tuning_block(h)
+    assert "paper-literal" not in ideal  # no tuned set: not a row
+    assert "| `pid` | 12 | 0.1 | 0.02 | **no** | 8 → 0.1 | 9 → 2 |" in ideal
+    assert "| `pid` | 9 → 2 |" in readme.tuning_real_block(h)
+    assert "| beats PID | **does not hold** | **holds** (on the spiral only) |" in readme.claims_tuned_block(h)
+    # before any set is shipped, the blocks say so instead of printing empty tables
+    assert readme.tuning_block(readme.headline(_results())) == "(no tuned gain sets yet)"

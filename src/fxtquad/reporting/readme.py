@@ -108,8 +108,11 @@ def _tuning_headline(tu) -> dict:
     real = [{"vehicle": r["vehicle"], "controller": r["controller"],
              "tuned_ok": (r["tuned"] or {}).get("ok"), "tuned_flip": (r["tuned"] or {}).get("flip"),
              **{k: cost(r["costs"], k) for k in ("test_default", "test_tuned")}} for r in tu["real"]["rows"]]
+    # the scope says where the tuned verdict holds ("with tuned gains" and its "; default gains: ..." tail
+    # are the table's two columns)
     claims = [{"claim": c["claim"], "verdict_default": c.get("verdict_default"),
-               "verdict_tuned": c.get("verdict_tuned", c["verdict"]), "scope": c.get("scope", "")}
+               "verdict_tuned": c.get("verdict_tuned", c["verdict"]),
+               "scope": c.get("scope", "").split("; default gains:")[0].removeprefix("with tuned gains").strip()}
               for c in tu["claims"]]
     return {"ideal": ideal, "real": {"presets": tu["real"].get("presets", []), "rows": real}, "claims": claims,
             "constraint": tu["ideal"].get("constraint"), "real_objective": tu["real"].get("objective"),
