@@ -175,6 +175,22 @@ def tables(args) -> None:
                   f"{e['flattened_at']} | {100 * e['last_third_gain']:.1f} % |")
 
 
+def windy(args) -> None:
+    """The shipped ``track-ideal`` sets off their objective: the windy spiral (wind, drag, noisy delayed sensors)."""
+    import fxtquad
+    from fxtquad.control import make_controller
+    from fxtquad.tuning.shipped import tuned_sets
+
+    names = sorted({t.controller for t in tuned_sets() if t.objective == "track-ideal"})
+    print("\nwindy-spiral (preset paper), default vs track-ideal tuned gains: status, x RMS [m]")
+    for n in names:
+        cells = []
+        for gains in (None, "tuned"):
+            r = fxtquad.simulate("windy-spiral", make_controller(n, gains, vehicle="paper") if gains else n)
+            cells.append(f"{r.status.value} {r.metrics['x_rms']:.3g}")
+        print(f"   {n:16s} default: {cells[0]:22s} tuned: {cells[1]}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--from", dest="src", help="a regeneration directory (benchmarks/regenerate_tuned.py --out)")
@@ -182,11 +198,11 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=int, default=None)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--seed", type=int, default=0, help="seed of the kill moment")
-    ap.add_argument("--only", default="1,2,3,4", help="comma-separated: 1, 2, 3, 4, tables")
+    ap.add_argument("--only", default="1,2,3,4", help="comma-separated: 1, 2, 3, 4, tables, windy")
     args = ap.parse_args(argv)
     print(f"load average {os.getloadavg()[0]:.2f} at the start")
     for key, fn in (("1", target_time), ("2", target_test), ("3", target_kill), ("4", target_observer),
-                    ("tables", tables)):
+                    ("tables", tables), ("windy", windy)):
         if key in args.only.split(","):
             fn(args)
     print(f"load average {os.getloadavg()[0]:.2f} at the end")

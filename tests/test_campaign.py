@@ -484,10 +484,11 @@ def test_unreachable_dask_scheduler_is_one_line(small_file, tmp_path, monkeypatc
 
 def test_ctrl_c_stops_after_committing_and_says_how_to_resume(tmp_path):
     path = tmp_path / "longer.toml"
-    # flights four times longer than SMALL's, so that the run outlasts the watch for its first
-    # stored flights on a loaded machine (at 0.5 s a run of 160 once ended before it was seen)
+    # flights 40 times longer than SMALL's, so that the run outlasts the watch for its first stored
+    # flights and the interrupt (160 flights of 0.5 s or 2 s were all flown within 0.7 s of the
+    # first commit, before the Ctrl-C landed)
     path.write_text(SMALL.replace("samples = 3", "samples = 20").replace('"scenario.duration" = 0.5',
-                                                                         '"scenario.duration" = 2.0'))
+                                                                         '"scenario.duration" = 20.0'))
     out = tmp_path / "c"
     cmd = [str(FXTQUAD), "campaign", "run", str(path), "--out", str(out), "--quiet", "--no-report",
            "--workers", "2", "--chunk", "2"]
