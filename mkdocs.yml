@@ -54,6 +54,7 @@ nav:
       - Leaderboard: leaderboard.md
       - Export to C: export-c.md
       - Gymnasium environments: gym.md
+      - Performance: performance.md
   - Controllers:
       - Writing and using controllers: controllers.md
       - Fixed-time integral backstepping: fxt-ibs.md
