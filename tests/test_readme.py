@@ -162,3 +162,10 @@ def test_the_tuning_blocks_show_both_gain_sets_and_say_where_a_tuned_verdict_hol
     assert "| beats PID | **does not hold** | **holds** (on the spiral only) |" in readme.claims_tuned_block(h)
     # before any set is shipped, the blocks say so instead of printing empty tables
     assert readme.tuning_block(readme.headline(_results())) == "(no tuned gain sets yet)"
+
+
+def test_the_python_quick_start_runs_and_prints_what_its_comment_says(capsys):
+    block = re.search(r"## Quick start\n.*?```python\n(?P<code>.*?)```", _readme(), re.S).group("code")
+    exec(compile(block, "README.md", "exec"), {})
+    first = capsys.readouterr().out.splitlines()[0].split()
+    assert first[0] == "completed" and f"{float(first[1]):.3g}" == "0.0198"
