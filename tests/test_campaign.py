@@ -482,6 +482,28 @@ def test_unreachable_dask_scheduler_is_one_line(small_file, tmp_path, monkeypatc
     assert not (tmp_path / "o").exists()
 
 
+def _terminal_signals():
+    """In the child before exec: SIGINT handled by default and no signal blocked."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_SETMASK, [])
+
+
+def _stored(db) -> int:
+    """Flights in a campaign store being written, read without waiting (0 while it is created)."""
+    import sqlite3
+
+    if not db.is_file():
+        return 0
+    try:
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=0.05)
+        try:
+            return con.execute("SELECT COUNT(*) FROM flights").fetchone()[0]
+        finally:
+            con.close()
+    except sqlite3.Error:  # not created yet, or locked this instant
+        return 0
+
+
 def test_ctrl_c_stops_after_committing_and_says_how_to_resume(tmp_path):
     path = tmp_path / "longer.toml"
     # 1600 flights, so that the run outlasts the watch for its first stored flights and the
@@ -491,19 +513,21 @@ def test_ctrl_c_stops_after_committing_and_says_how_to_resume(tmp_path):
     out = tmp_path / "c"
     cmd = [str(FXTQUAD), "campaign", "run", str(path), "--out", str(out), "--quiet", "--no-report",
            "--workers", "2", "--chunk", "2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # started as from a terminal: Ctrl-C delivered and handled, whatever an earlier test in this
+    # worker left in its signal disposition or mask (both pass through exec to the child)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_terminal_signals)
     db = out / "campaign.sqlite"
     deadline = time.monotonic() + 300
+    seen = 0
     while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            if db.exists() and Store.open(out).count() >= 4:
-                break
-        except InputError:  # the store is being created
-            pass
-        time.sleep(0.05)
+        seen = _stored(db)
+        if seen >= 4:
+            break
+        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=300)
-    assert proc.returncode == 130, (stdout, stderr)
+    assert proc.returncode == 130, (stdout, stderr, f"the watch saw {seen} stored flights")
     n = Store.open(out).count()
     assert 4 <= n < 1600
     assert stderr.strip() == f"interrupted (Ctrl-C): {n} of 1600 flights stored in {out}; resume with: " \
