@@ -506,10 +506,10 @@ def _stored(db) -> int:
 
 def test_ctrl_c_stops_after_committing_and_says_how_to_resume(tmp_path):
     path = tmp_path / "longer.toml"
-    # 1600 flights, so that the run outlasts the watch for its first stored flights and the
+    # 480 flights, so that the run outlasts the watch for its first stored flights and the
     # interrupt whatever the machine's load (160 flights were all flown within 0.7 s of the first
     # commit, before the Ctrl-C landed, even at 20 s each: most flights on paper-limited end early)
-    path.write_text(SMALL.replace("samples = 3", "samples = 200"))
+    path.write_text(SMALL.replace("samples = 3", "samples = 60"))
     out = tmp_path / "c"
     cmd = [str(FXTQUAD), "campaign", "run", str(path), "--out", str(out), "--quiet", "--no-report",
            "--workers", "2", "--chunk", "2"]
@@ -529,12 +529,12 @@ def test_ctrl_c_stops_after_committing_and_says_how_to_resume(tmp_path):
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 130, (stdout, stderr, f"the watch saw {seen} stored flights")
     n = Store.open(out).count()
-    assert 4 <= n < 1600
-    assert stderr.strip() == f"interrupted (Ctrl-C): {n} of 1600 flights stored in {out}; resume with: " \
+    assert 4 <= n < 480
+    assert stderr.strip() == f"interrupted (Ctrl-C): {n} of 480 flights stored in {out}; resume with: " \
                              f"fxtquad campaign run {path} --out {out}"
     # what was committed is whole flights, and the rest follows on the next run
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0 and f"{1600 - n} flights flown" in done.stdout, done.stdout + done.stderr
+    assert done.returncode == 0 and f"{480 - n} flights flown" in done.stdout, done.stdout + done.stderr
 
 
 def test_documented_example_and_shipped_campaign_parse():
