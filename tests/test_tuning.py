@@ -32,7 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from fxtquad.control import REGISTRY, make_controller
 from fxtquad.errors import InputError
-from fxtquad.tuning import controller_space, load_objective, objective_from_data, tune
+from fxtquad.tuning import controller_space, load_objective, objective_from_data, select_controllers, tune
 from fxtquad.tuning.objective import aggregate
 from fxtquad.tuning.space import check_declarations, declared, default_point
 from test_campaign import dask_cluster  # noqa: F401  (the campaign tests' real scheduler and workers)
@@ -669,3 +669,20 @@ def test_gains_a_law_refuses_for_a_vehicle_cost_a_failed_flight():
     obj = objective_from_data(TINY)
     assert obj.flight_cost(out[0].status, out[0].metrics, 0.0).cost == 20.0
     assert obj.flight_cost(out[1].status, out[1].metrics).cost == out[1].metrics["position_rms"]
+
+
+def test_a_module_attr_controller_is_tuned_like_a_registered_one(reference, tmp_path, monkeypatch):
+    # a controller the registry does not know, named as module:attr, as `fxtquad run` takes it
+    (tmp_path / "mylaws.py").write_text("from fxtquad.control.pid import PID\n\n\nclass MyPID(PID):\n"
+                                        "    \"\"\"The built-in PID under another name.\"\"\"\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    obj = objective_from_data(TINY)
+    assert select_controllers(obj, "mylaws:MyPID") == ("mylaws:MyPID",)
+    assert controller_space("mylaws:MyPID") == controller_space("pid")
+    res = tune(obj, ["mylaws:MyPID"], tmp_path / "out", budget=6, seed=5, workers=1, command="test")
+    (mine,), ref = res.studies, reference[1].studies[0]
+    assert res.complete and len(mine.trials) == 6
+    assert mine.trials[0].value == ref.trials[0].value  # the same defaults on the same flights, bit for bit
+    assert (tmp_path / "out" / "mylaws:MyPID" / "gains.toml").is_file()
+    with pytest.raises(InputError, match="empty search space"):
+        select_controllers(obj, "fxtquad.control.paper:PaperLiteral")

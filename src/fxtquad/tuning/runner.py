@@ -317,13 +317,14 @@ def check_budget(budget) -> int:
 
 
 def select_controllers(objective: Objective, controller: str) -> tuple:
-    """``--controller NAME|all``: the objective's controllers, or one registered name (its space checked)."""
+    """``--controller NAME|module:attr|all``: the objective's controllers, or one controller (its space checked)."""
     from ..control import REGISTRY
+    from ..control.plugins import is_reference
 
     if controller == "all":
         names = objective.controllers
     else:
-        if controller not in REGISTRY:
+        if controller not in REGISTRY and not is_reference(controller):
             raise InputError(f"--controller: unknown controller {controller!r}; choose from {', '.join(REGISTRY)} "
                              "or all")
         names = (controller,)

@@ -159,7 +159,7 @@ def check_declarations(gains_cls) -> list[str]:
 
 
 def controller_space(name: str, tune_limits=()) -> dict[str, Param]:
-    """The search space of registered controller ``name``: its gains class's declared fields,
+    """The search space of controller ``name`` (registered, or ``module:attr``): its gains class's declared fields,
     without the fields the law never reads and without limits unless named in ``tune_limits``
     (names that are not limits of this law are ignored: an objective names them for all laws).
 
@@ -169,9 +169,9 @@ def controller_space(name: str, tune_limits=()) -> dict[str, Param]:
         Unknown controller, or an empty space (no declared ranges: ``paper-literal`` and
         ``paper-intended`` keep the paper's constants).
     """
-    from ..control import REGISTRY
+    from ..control.plugins import resolve
 
-    cls = REGISTRY.get(name)
+    cls = resolve(name)  # a registered name or a module:attr reference
     gc = getattr(cls, "gains_class", None)
     params = declared(gc) if gc is not None else {}
     unused = set(getattr(cls, "unused_gains", ()))
