@@ -280,10 +280,11 @@ def test_the_report_names_no_tracker_issue(reproduced):
 def test_the_readme_headline_is_what_this_reproduction_computes(reproduced):
     """README.md's result tables are rendered from docs/data/headline.json (tests/test_readme.py);
     this holds that file to a fresh reproduction, so the README cannot drift from the code."""
+    from fxtquad.jsonsafe import revive
     from fxtquad.reporting import readme
 
     _, res = reproduced
     stored = readme.load_headline(Path(__file__).resolve().parents[1] / readme.HEADLINE)
-    fresh = readme.headline(readme.revive(res))
+    fresh = readme.headline(revive(res))
     assert readme.headline_differences(stored, fresh) == [], \
         "refresh with: fxtquad reproduce --out DIR && python -m fxtquad.reporting.readme --results DIR/results.json"

@@ -1,4 +1,4 @@
-"""Strict-JSON conversion: NaN becomes null, +-inf the strings "inf"/"-inf", numpy scalars floats."""
+"""Strict-JSON conversion: NaN becomes null, +-inf the strings "inf"/"-inf", numpy scalars floats; and back."""
 
 from __future__ import annotations
 
@@ -17,4 +17,18 @@ def json_safe(obj):
         return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
+    return obj
+
+
+def revive(obj):
+    """Undo :func:`json_safe`'s strings for infinities (``"inf"``, ``"-inf"`` become floats again).
+
+    NaN stays ``None``: strict JSON cannot tell it from a missing value.
+    """
+    if obj in ("inf", "-inf"):
+        return float(obj)
+    if isinstance(obj, dict):
+        return {k: revive(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [revive(v) for v in obj]
     return obj

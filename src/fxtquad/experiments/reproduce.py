@@ -190,13 +190,6 @@ def write_reports(rep: Reproduction, out_dir, figures: bool = True, sections=SEC
 def load_results(path: str | Path) -> dict:
     """A results.json read back as :func:`run_all` returned it: ``"inf"``/``"-inf"`` as floats again
     (NaN stays null, which the report shows as NaN: ``n/a``)."""
-    def restore(v):
-        if v in ("inf", "-inf"):
-            return float(v)
-        if isinstance(v, dict):
-            return {k: restore(x) for k, x in v.items()}
-        if isinstance(v, list):
-            return [restore(x) for x in v]
-        return v
+    from ..jsonsafe import revive
 
-    return restore(json.loads(Path(path).read_text()))
+    return revive(json.loads(Path(path).read_text()))

@@ -28,6 +28,7 @@ import re
 import sys
 from pathlib import Path
 
+from ..jsonsafe import json_safe, revive
 from .format import MISSING, Table, num
 
 #: The repository's files this module reads and writes (relative to the repository root).
@@ -37,19 +38,6 @@ README = Path("README.md")
 
 _MARK = re.compile(r"(<!-- generated:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
                    re.S)
-
-def revive(obj):
-    """Undo :func:`fxtquad.jsonsafe.json_safe`'s strings for infinities (``"inf"``, ``"-inf"``)."""
-    if obj == "inf":
-        return math.inf
-    if obj == "-inf":
-        return -math.inf
-    if isinstance(obj, dict):
-        return {k: revive(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [revive(v) for v in obj]
-    return obj
-
 
 def load_headline(path) -> dict:
     """A stored headline (:data:`HEADLINE`), infinities revived."""
@@ -322,8 +310,6 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     root = Path(args.root)
     if args.results:
-        from ..jsonsafe import json_safe
-
         h = headline(revive(json.loads(Path(args.results).read_text())))
         (root / HEADLINE).parent.mkdir(parents=True, exist_ok=True)
         (root / HEADLINE).write_text(json.dumps(json_safe(h), indent=1, allow_nan=False) + "\n")
