@@ -38,6 +38,7 @@ from fxtquad.campaign import spec as campaign_spec
 from fxtquad.campaign.store import Store
 from fxtquad.cli import app
 from fxtquad.errors import InputError
+from test_campaign_hardening import refused  # exit 2, one printable line, no traceback
 
 runner = CliRunner()
 BASE_OK = '[scenario]\nduration = 0.05\n[reference]\nkind = "hover"\n'
@@ -181,11 +182,8 @@ def check_contract(doc: dict, ranges: bool, monkeypatch) -> str:
             assert f"{n} of {n} stored" in res.stdout, res.stdout
             outcome = "ok"
         else:
-            assert res.exit_code == 2, (res.exit_code, res.output, repr(res.exception), text)
-            assert isinstance(res.exception, SystemExit)
-            lines = res.stderr.splitlines()
-            assert len(lines) == 1 and lines[0].startswith("error: ") and lines[0].isprintable(), (res.stderr, text)
-            assert res.stdout == "" and not out.exists(), (res.output, text)
+            refused(res)
+            assert not out.exists(), (res.output, text)
             assert sorted(p.name for p in d.iterdir()) == before
             outcome = "refused"
         # the Python API agrees with the CLI

@@ -31,6 +31,7 @@ from fxtquad.errors import InputError
 from fxtquad.outputs import verify_output
 from fxtquad.scenario import parse_scenario
 from fxtquad.scenario.config import Scenario
+from test_campaign_hardening import refused  # exit 2, one printable line, no traceback
 
 runner = CliRunner()
 SCHEMA = Scenario.model_json_schema()
@@ -177,11 +178,8 @@ def check_contract(doc: dict, controller: str) -> str:
             assert verify_output(out)["complete"] is True
             outcome = "ok"
         else:
-            assert res.exit_code == 2, (res.exit_code, res.output, repr(res.exception), text)
-            assert isinstance(res.exception, SystemExit)
-            lines = res.stderr.splitlines()
-            assert len(lines) == 1 and lines[0].startswith("error: ") and lines[0].isprintable(), (res.stderr, text)
-            assert res.stdout == "" and not out.exists()
+            refused(res)
+            assert not out.exists()
             outcome = "refused"
         assert sorted(p.name for p in d.iterdir()) == sorted(["s.toml", "w.csv"] + (["out"] if out.exists() else []))
         # the Python API agrees with the CLI
