@@ -550,15 +550,27 @@ def export_c(ctx: typer.Context,
              name: Optional[str] = typer.Option(None, "--name", help="C prefix (default from the controller)."),
              check: bool = typer.Option(False, "--check", help="Compile both builds with the system C compiler "
                                         "and compare them with the simulator's kernel on 100,000 random states."),
+             target: str = typer.Option("c99", "--target", help="c99 (the files), or cortex-m4f: also build "
+                                        "float/double -O2/-Os test images, run them under QEMU and write "
+                                        "embedded.json (instructions per step, flash, RAM, stack, float error)."),
+             closed_loop: bool = typer.Option(True, "--closed-loop/--no-closed-loop",
+                                              help="With --target cortex-m4f: fly the float build against the "
+                                              "double kernel (spiral and benchmark hover)."),
              force: bool = _FORCE):
     """Export a controller with its gains as dependency-free C99 (double and float builds)."""
     from .codegen import check_export, export_c as run_export
 
     with _bad_input("--out"):
         done = run_export(controller, out, gains=gains, vehicle=vehicle, name=name, force=force,
-                          command=_command(ctx))
+                          command=_command(ctx), target=target, closed_loop=closed_loop)
     exp = done["export"]
     typer.echo(f"{exp.controller} (NC = {exp.nc}) written to {out}: {', '.join(exp.files)}")
+    if done["embedded"] is not None:
+        from .codegen.cortex_m4 import summary_lines
+
+        for line in summary_lines(done["embedded"]):
+            typer.echo(line)
+        typer.echo(f"embedded.json written to {out}")
     if not check:
         return
     with _bad_input("--check"):

@@ -152,8 +152,13 @@ def check_export(ctrl, vehicle, export: CExport, n: int = 100_000, seed: int = 1
     return CheckReport(d, s, d.within(DOUBLE_RTOL, DOUBLE_ATOL), single_ok)
 
 
+#: ``--target`` values: the C files only, or also built, run and measured for a Cortex-M4F (:mod:`.cortex_m4`).
+TARGETS = ("c99", "cortex-m4f")
+
+
 def export_c(controller: str, out_dir, *, gains=None, vehicle: str = "paper", name: str | None = None,
-             force: bool = False, command: str = "fxtquad.codegen.export_c") -> dict:
+             force: bool = False, command: str = "fxtquad.codegen.export_c", target: str = "c99",
+             closed_loop: bool = True) -> dict:
     """Export a compiled controller as C99 files in ``out_dir``.
 
     A law of one's own (:func:`fxtquad.control.kernel`) exports as a built-in does when it
@@ -181,12 +186,20 @@ def export_c(controller: str, out_dir, *, gains=None, vehicle: str = "paper", na
         Replace a non-empty directory that is not a complete fxtquad output.
     command : str
         Recorded in the manifest.
+    target : str
+        ``"c99"``: the files only. ``"cortex-m4f"``: also the Cortex-M4F test images (float and
+        double, ``-O2`` and ``-Os``, in ``cortex-m4f/``), run under QEMU and measured into
+        ``embedded.json`` (:func:`.cortex_m4.report`; needs ``arm-none-eabi-gcc``, newlib and
+        ``qemu-system-arm``).
+    closed_loop : bool
+        With ``target="cortex-m4f"``: also fly the float build against the double kernel
+        (:func:`.cortex_m4.closed_loop`).
 
     Returns
     -------
     dict
-        ``export`` (:class:`CExport`), ``controller``, ``vehicle`` (the objects used) and
-        ``files`` (file name -> path).
+        ``export`` (:class:`CExport`), ``controller``, ``vehicle`` (the objects used),
+        ``files`` (file name -> path) and, for ``cortex-m4f``, ``embedded`` (the report).
 
     Raises
     ------
@@ -198,7 +211,13 @@ def export_c(controller: str, out_dir, *, gains=None, vehicle: str = "paper", na
     from .native import write_export
 
     protect = (gains,) if gains is not None else ()
+    if target not in TARGETS:
+        raise InputError(f"--target: {target!r} is not one of {', '.join(TARGETS)}")
     check_target(out_dir, force=force, protect=protect)  # before any work
+    if target == "cortex-m4f":
+        from .cortex_m4 import tools
+
+        tools()  # the cross tools and QEMU, before any work
     ctrl = load_gains(controller, gains)
     veh = get_vehicle(vehicle)
     if name is not None:
@@ -208,11 +227,23 @@ def export_c(controller: str, out_dir, *, gains=None, vehicle: str = "paper", na
                        gains_label=f"from {Path(gains).name}" if gains else "defaults")
     except UnsupportedError as err:  # a kernel outside the subset: a defect, said in one line
         raise InputError(f"--controller: {controller!r} cannot be translated: {err}") from None
+    embedded = None
     with staged_output(out_dir, command=command, force=force, protect=protect) as tmp:
         write_export(exp, tmp)
+        if target == "cortex-m4f":
+            import json
+
+            from ..jsonsafe import json_safe
+            from .cortex_m4 import report
+
+            embedded = report(ctrl, vehicle, loop=closed_loop, work=Path(tmp) / "cortex-m4f")
+            (Path(tmp) / "embedded.json").write_text(json.dumps(json_safe(embedded), indent=1, allow_nan=False)
+                                                     + "\n")
     files = {fname: Path(out_dir) / fname for fname in exp.files}
-    return {"export": exp, "controller": ctrl, "vehicle": veh, "files": files}
+    if embedded is not None:
+        files["embedded.json"] = Path(out_dir) / "embedded.json"
+    return {"export": exp, "controller": ctrl, "vehicle": veh, "files": files, "embedded": embedded}
 
 
-__all__ = ["CExport", "CheckReport", "DOUBLE_ATOL", "DOUBLE_RTOL", "FLOAT_RTOL", "FLOAT_UNSUPPORTED",
+__all__ = ["CExport", "CheckReport", "DOUBLE_ATOL", "TARGETS", "DOUBLE_RTOL", "FLOAT_RTOL", "FLOAT_UNSUPPORTED",
            "UnsupportedError", "c_identifier", "check_export", "check_name", "export_c", "generate", "load_gains"]

@@ -393,11 +393,10 @@ class NativeController(PythonController):
         self.name = law.export.controller + ("[c-float]" if law.single else "[c]")
         self.state_names = law.export.state_names
         self.measured = law.export.measured
-        self._t = np.zeros(1)
-        self._u = np.zeros((1, 4))
-        self._dxc = np.zeros((1, max(law.export.nc, 1)))
-        self._aux = np.zeros((1, 2))
-        self._xc1 = np.zeros(1)
+        nx, nc = law.export.nx, max(law.export.nc, 1)
+        # persistent buffers with their ctypes pointers made once: a step is copies and one call
+        self._bufs = [np.zeros(1), np.zeros(nx), np.zeros(nc), np.zeros(18), np.zeros(4), np.zeros(nc), np.zeros(2)]
+        self._ptrs = [law._ptr(b) for b in self._bufs]
 
     def initial_state(self, x0, r0, vehicle):
         """``<name>_initial_state`` in C (the vehicle is baked in)."""
@@ -405,10 +404,11 @@ class NativeController(PythonController):
 
     def law(self, t, x, xc, r, vehicle):
         """One C step; the vehicle argument is ignored (baked in at export)."""
-        lib, p = self.native._lib, self.native._ptr
-        self._t[0] = t
-        xcp = xc if len(xc) else self._xc1
-        lib.fq_batch(1, p(self._t), p(np.ascontiguousarray(x)), p(np.ascontiguousarray(xcp)),
-                     p(np.ascontiguousarray(r)), p(self._u), p(self._dxc), p(self._aux))
+        tb, xb, xcb, rb, ub, dxcb, auxb = self._bufs
         nc = self.native.export.nc
-        return self._u[0].copy(), self._dxc[0, :nc].copy(), self._aux[0].copy()
+        tb[0] = t
+        xb[:] = x
+        xcb[:nc] = xc
+        rb[:] = r
+        self.native._lib.fq_batch(1, *self._ptrs)
+        return ub.copy(), dxcb[:nc].copy(), auxb.copy()
