@@ -57,7 +57,7 @@ PACKAGES = "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
 #: Recorded steps per flight (evenly spaced, first and last included); the double builds (soft
 #: floating point, ~100,000 instructions a step) run every DOUBLE_EVERY-th of them.
 STEPS = 250
-DOUBLE_EVERY = 10
+DOUBLE_EVERY = 25
 #: Harness file names (the linker script places them before the law: ``link.ld``).
 _MAIN, _STARTUP = "fq_m4f_main", "startup"
 _TOOLS = {"gcc": "arm-none-eabi-gcc", "nm": "arm-none-eabi-nm", "objdump": "arm-none-eabi-objdump",
@@ -572,7 +572,7 @@ def measure(ctrl, vehicle, export, rec: Recording, labels=BUILDS, work=None, tl:
         img = build(export, sub, label, work / label, tl)
         run = run_image(img, export, len(sub.t), tl)
         secs = _section_sizes(tl["size"], img.law_object)
-        calls = sorted(_run([tl["nm"], "-u", img.law_object]).stdout.split())
+        calls = sorted(ln.split()[-1] for ln in _run([tl["nm"], "-u", img.law_object]).stdout.splitlines() if ln.strip())
         harness = set(_symbols(tl["nm"], img.dir / f"{_MAIN}.o")) | set(_symbols(tl["nm"], img.dir / f"{_STARTUP}.o"))
         doubles = sorted(s for s, (_, _, typ) in _symbols(tl["nm"], img.elf).items()
                          if typ in "Tt" and s not in harness and is_double_routine(s))
@@ -618,9 +618,10 @@ def host_float_outputs(export, rec: Recording, work) -> np.ndarray:
 
 
 # --- closed loop ---------------------------------------------------------------------------------
-#: Conditions of the benchmark's hover task flown in the closed-loop check (sample 0 of each):
-#: still air (the vehicle starts on the set-point: a tracking RMS of 0) and a wrong nominal model.
-LOOP_CONDITIONS = ("nominal", "model-error")
+#: Conditions of the benchmark's hover task flown in the closed-loop check (sample 0 of each): a
+#: wrong nominal model (in still air the vehicle starts on the set-point and never leaves it: a
+#: tracking RMS of exactly 0 in double, ~1e-7 m of float rounding, which says nothing of the law).
+LOOP_CONDITIONS = ("model-error",)
 #: A closed-loop flight is judged relatively when the double flight's tracking RMS is above this [m].
 LOOP_RMS_FLOOR = 1e-6
 #: Targets: the float flight's tracking RMS within 1 % of the double one's (else within LOOP_RMS_FLOOR).
@@ -641,13 +642,15 @@ def closed_loop_scenarios(vehicle: str = "paper") -> list:
     return out
 
 
-def closed_loop(ctrl, vehicle: str = "paper", work=None) -> list[dict]:
+def closed_loop(ctrl, vehicle: str = "paper", work=None, flights: int | None = None) -> list[dict]:
     """The float build flying each :func:`closed_loop_scenarios` flight against the double kernel.
 
     The float C is the export compiled for the host (:class:`~fxtquad.codegen.native.NativeController`
     on the engine's Python path), each flight with its own vehicle's constants baked in: the
     same source and precision as the target image (:func:`measure` reports how far the host's
     float build is from the emulated one, step by step: ``max_rel_error_host_float``).
+
+    ``flights``: only the first that many (the spiral first; default all).
 
     Returns
     -------
@@ -663,7 +666,7 @@ def closed_loop(ctrl, vehicle: str = "paper", work=None) -> list[dict]:
 
     work = Path(work or tempfile.mkdtemp(prefix="fxtquad-m4f-loop-"))
     rows = []
-    for k, (label, sc) in enumerate(closed_loop_scenarios(vehicle)):
+    for k, (label, sc) in enumerate(closed_loop_scenarios(vehicle)[:flights]):
         ref = simulate(sc, ctrl)
         exp = generate(ctrl, nominal_model(sc, ctrl))  # the model the kernel flew with (not the plant's vehicle)
         law = compile_shared(exp, single=True, work_dir=work / f"loop{k}")
@@ -680,8 +683,8 @@ def closed_loop(ctrl, vehicle: str = "paper", work=None) -> list[dict]:
     return rows
 
 
-def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, loop: bool = True,
-           work=None) -> dict:
+def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, loop: bool | int = True,
+           work=None, flight=None) -> dict:
     """Everything ``embedded.json`` holds for one law (module docstring).
 
     Parameters
@@ -693,10 +696,12 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
         Recorded steps (:data:`STEPS`).
     labels : sequence of str
         Builds (:data:`BUILDS`).
-    loop : bool
-        Also fly the closed-loop check (:func:`closed_loop`).
+    loop : bool or int
+        Also fly the closed-loop check (:func:`closed_loop`); an int: its first that many flights.
     work : path, optional
         Build directory (default: a temporary one).
+    flight : tuple, optional
+        :func:`flight_for`'s result, if the caller has flown it already.
 
     Raises
     ------
@@ -707,7 +712,7 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
 
     tl = tools()
     work = Path(work or tempfile.mkdtemp(prefix="fxtquad-m4f-"))
-    res, source, model = flight_for(ctrl, vehicle)
+    res, source, model = flight or flight_for(ctrl, vehicle)
     rec = record(ctrl, res, model, steps, source)
     exp = generate(ctrl, model, vehicle_label=f"preset {vehicle!r}")
     version = _run([tl["gcc"], "--version"]).stdout.splitlines()[0]
@@ -726,7 +731,7 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
     try:
         out["builds"] = measure(ctrl, model, exp, rec, labels, work, tl, scratch)
         if loop:
-            out["closed_loop"] = closed_loop(ctrl, vehicle, scratch)
+            out["closed_loop"] = closed_loop(ctrl, vehicle, scratch, None if loop is True else int(loop))
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return out

@@ -43,12 +43,10 @@ def noop_kernel(t, x, xc, r, g, u, dxc, aux):
 
 def _samples(result, n, measured=()):
     """n logged rows of a flight: what the law read (the eq. 7 state, then its ``measured`` signals), xc, r, t."""
-    idx = np.linspace(0, len(result.t) - 1, n).astype(int)
-    X = np.ascontiguousarray(np.column_stack([result.states[idx]] + [result.signals[m][idx] for m in measured]))
-    XC = np.ascontiguousarray(result.controller_states[idx])
-    R = np.ascontiguousarray(result.references[idx])
-    T = np.ascontiguousarray(result.t[idx])
-    return X, XC, R, T
+    from ..codegen.cortex_m4 import law_inputs
+
+    t, x, xc, r = law_inputs(result, n, measured)
+    return x, xc, r, t
 
 
 def time_controller(controller, result, vehicle, n_states: int = 1000, reps: int = 50, repeats: int = 7,
