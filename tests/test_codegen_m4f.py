@@ -207,3 +207,21 @@ def test_cli_writes_embedded_json_with_every_build(tmp_path):
     for row in loops:
         assert row["status_float"] == row["status_double"] == "completed"
         assert row["ok"], row
+
+
+@needs_arm
+def test_section_content_and_targets_from_a_real_result(fxt_ibs):
+    from fxtquad.jsonsafe import json_safe
+    from fxtquad.reporting.format import Table
+
+    rep = json_safe(fxt_ibs[2])
+    blocks = embedded.content(rep, {})
+    tables = [b for b in blocks if isinstance(b, Table)]
+    assert len(tables) == 2
+    row = tables[0].rows[0]
+    ips = rep["builds"]["float-O2"]["instructions_per_step"]
+    assert row[0] == "`fxt-ibs`" and f"{ips['median']:.0f} ({ips['max']})" == row[1].text
+    verdicts = {t: ok for t, ok, _ in embedded.targets([rep])}
+    assert verdicts["every law builds with no warning and no double call in the float image"] is True
+    assert verdicts["fxt-ibs float -O2 <= 1500 instructions/step and <= 4096 B flash"] is True
+    assert "instructions" in blocks[0].text and "estimate" in blocks[0].text

@@ -8,11 +8,12 @@
   ``mps2-an386`` (a Cortex-M4 with FPU): start-up code, vector table and linker script in
   ``codegen/templates/m4f``, and a harness that steps the law over inputs recorded from a
   real flight and writes its outputs back to the host over Arm semihosting;
-* :func:`run_image` runs it under ``qemu-system-arm -singlestep -d exec,nochain`` with the
-  log filtered (``-dfilter``) to the law and the library code it calls, so that every
-  executed instruction is one log line: a step's count is the number of lines from one
-  entry of ``NAME_step`` to the next. These are *instructions*, counted; a time on a real
-  Cortex-M4 is an estimate from them (:func:`cycle_estimate`), never a measurement;
+* :func:`run_image` runs it under ``qemu-system-arm -d in_asm,exec,nochain`` with the log
+  filtered (``-dfilter``) to the law and the library code it calls: every execution of a
+  translation block is one log line, counted by the instructions QEMU disassembled for it (or,
+  in mode ``insn``, ``-singlestep``: one instruction per block; the same counts). A step's count
+  runs from one entry of ``NAME_step`` to the next. These are *instructions*, counted; a time on
+  a real Cortex-M4 is an estimate from them (:func:`cycle_estimate`), never a measurement;
 * :func:`measure` adds the sizes (``.text`` of the law's object, its static RAM and the
   caller's state struct), the worst stack (painted and read back on the target, beside the
   ``-fstack-usage`` bound), every double-precision routine in the image, and the outputs'
@@ -29,7 +30,6 @@ from __future__ import annotations
 import math
 import re
 import shutil
-import statistics
 import subprocess
 import tempfile
 from dataclasses import dataclass

@@ -66,12 +66,22 @@ def run_law(name: str, *, loop: bool | int = True, labels=None, work=None) -> di
 
 
 def run_all(names=None, *, loop: bool = True, workers: int | None = None, on_result=None) -> list[dict]:
-    """:func:`run_law` for every exportable controller (default: all of the registry), on every core."""
+    """:func:`run_law` for every exportable controller (default: all of the registry), on every core.
+
+    A law that fails to build or run (a warning in its float build is an error) gives
+    ``{"controller": name, "error": message}`` instead of stopping the others.
+    """
     from .._parallel import fork_map
     from ..codegen.cortex_m4 import exportable_controllers
+    from ..errors import InputError, one_line
 
-    return fork_map(lambda n: run_law(n, loop=loop), names or exportable_controllers(), workers=workers,
-                    on_result=on_result)
+    def one(name):
+        try:
+            return run_law(name, loop=loop)
+        except InputError as err:
+            return {"controller": name, "error": one_line(str(err))}
+
+    return fork_map(one, names or exportable_controllers(), workers=workers, on_result=on_result)
 
 
 def _worst_loop(rep: dict):
@@ -88,6 +98,9 @@ def table(reports: list[dict]) -> Table:
               "float error, float inputs", "closed loop", "host ns/step", "paper Table 3 [µs]"]
     rows = []
     for rep in reports:
+        if "error" in rep:
+            rows.append([f"`{rep['controller']}`", Cell(rep["error"], "bad")] + [""] * (len(header) - 2))
+            continue
         b = rep["builds"]
         f2, fs, d2 = b.get("float-O2"), b.get("float-Os"), b.get("double-O2")
         ips = f2["instructions_per_step"]
@@ -95,7 +108,7 @@ def table(reports: list[dict]) -> Table:
         worst = _worst_loop(rep)
         rows.append([
             f"`{rep['controller']}`",
-            Cell(f"{ips['median']:.0f} ({ips['max']})", "bad" if over else ""),
+            Cell(f"{ips['median']:.0f} ({ips['max']})", "bad" if over else "ok"),
             f"{fs['instructions_per_step']['median']:.0f}" if fs else "n/a",
             f"{d2['instructions_per_step']['median']:.0f}" if d2 else "n/a",
             f"{f2['us_at_168mhz_estimate']:.1f}",
@@ -111,13 +124,15 @@ def table(reports: list[dict]) -> Table:
 
 def targets(reports: list[dict]) -> list[tuple]:
     """The targets of docs/export-c.md as (target, met, what was measured)."""
+    failed = [r["controller"] for r in reports if "error" in r]
+    reports = [r for r in reports if "error" not in r]
     by = {r["controller"]: r for r in reports}
     out = []
-    warn = [r["controller"] for r in reports if any(b["warnings"] for b in r["builds"].values())]
+    warn = failed + [r["controller"] for r in reports if any(b["warnings"] for b in r["builds"].values())]
     dbl = [r["controller"] for r in reports
            if any(b["double_calls"] for k, b in r["builds"].items() if k.startswith("float"))]
     out.append(("every law builds with no warning and no double call in the float image", not warn and not dbl,
-                f"{len(reports)} laws; warnings: {', '.join(warn) or 'none'}; double calls: {', '.join(dbl) or 'none'}"))
+                f"{len(reports) + len(failed)} laws; failed or warned: {', '.join(warn) or 'none'}; double calls: {', '.join(dbl) or 'none'}"))
     f = by.get("fxt-ibs")
     if f:
         b = f["builds"]["float-O2"]
