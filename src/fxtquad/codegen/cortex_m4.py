@@ -699,7 +699,7 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
     loop : bool or int
         Also fly the closed-loop check (:func:`closed_loop`); an int: its first that many flights.
     work : path, optional
-        Build directory (default: a temporary one).
+        Build directory, kept (default: a temporary one, removed).
     flight : tuple, optional
         :func:`flight_for`'s result, if the caller has flown it already.
 
@@ -710,8 +710,11 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
     """
     from .emit import generate
 
+    if work is None:  # nothing to keep: build in a temporary directory, removed afterwards
+        with tempfile.TemporaryDirectory(prefix="fxtquad-m4f-") as tmp:
+            return report(ctrl, vehicle, steps=steps, labels=labels, loop=loop, work=tmp, flight=flight)
     tl = tools()
-    work = Path(work or tempfile.mkdtemp(prefix="fxtquad-m4f-"))
+    work = Path(work)
     res, source, model = flight or flight_for(ctrl, vehicle)
     rec = record(ctrl, res, model, steps, source)
     exp = generate(ctrl, model, vehicle_label=f"preset {vehicle!r}")
