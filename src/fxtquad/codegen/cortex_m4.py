@@ -725,8 +725,8 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
         "recorded_steps": steps, "double_builds_run_every": DOUBLE_EVERY,
         "compiler": version, "flags": " ".join(M4_FLAGS), "libc": "newlib-nano (--specs=nano.specs), newlib libm",
         "emulator": f"{qemu}, machine {MACHINE}",
-        "counting": "instructions: QEMU TCG, every executed translation block in the law's address range "
-                    "logged (-d in_asm,exec,nochain -dfilter), each counted by its instructions",
+        "counting": "QEMU TCG logs every executed translation block in the law's address range "
+                    "(-d in_asm,exec,nochain -dfilter), each counted by its instructions",
         "cycle_basis": f"estimate, not a measurement: 1 cycle per instruction, {DIV_SQRT_CYCLES} per VDIV/VSQRT.F32 "
                        f"(Cortex-M4 TRM), at {CLOCK_HZ / 1e6:.0f} MHz (STM32F405); a lower bound",
     }

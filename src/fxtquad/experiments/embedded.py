@@ -132,7 +132,7 @@ def targets(reports: list[dict]) -> list[tuple]:
     dbl = [r["controller"] for r in reports
            if any(b["double_calls"] for k, b in r["builds"].items() if k.startswith("float"))]
     out.append(("every law builds with no warning and no double call in the float image", not warn and not dbl,
-                f"{len(reports) + len(failed)} laws; failed or warned: {', '.join(warn) or 'none'}; double calls: {', '.join(dbl) or 'none'}"))
+                f"{len(reports) + len(failed)} law(s); failed or warned: {', '.join(warn) or 'none'}; double calls: {', '.join(dbl) or 'none'}"))
     f = by.get("fxt-ibs")
     if f:
         b = f["builds"]["float-O2"]
@@ -151,8 +151,9 @@ def targets(reports: list[dict]) -> list[tuple]:
     errs = {r["controller"]: r["builds"]["float-O2"] for r in reports}
     bad = {k: b for k, b in errs.items() if b["max_rel_error"] > TARGET_FLOAT_REL_ERROR}
     out.append((f"float outputs within {TARGET_FLOAT_REL_ERROR:g} relative of the host double law on every step",
-                not bad, "; ".join(f"{k}: {b['max_rel_error']:.2g} ({b['max_rel_error_float_inputs']:.2g} on the "
-                                   "float-rounded inputs)" for k, b in bad.items()) or "all within"))
+                not bad, "; ".join(f"{k}: {b['max_rel_error']:.2g} ({b['max_rel_error_float_inputs']:.2g} against the "
+                                   "double law on the float-rounded inputs)" for k, b in bad.items())
+                + ("; the rest is the rounding of the inputs (docs/export-c.md)" if bad else "all within")))
     loops = {r["controller"]: _worst_loop(r) for r in reports if "closed_loop" in r}
     if loops:
         bad_loop = {k: v for k, v in loops.items() if v is not None and v > 0.01}
