@@ -218,9 +218,9 @@ def _template(name: str) -> str:
     return resources.files("fxtquad.codegen").joinpath("templates", "m4f", name).read_text()
 
 
-def _c_array(a: np.ndarray, single: bool) -> str:
-    """Rows of C initialisers holding exactly the values of ``a`` rounded to the build's precision (hex floats)."""
-    a = np.atleast_2d(np.asarray(a, float))
+def _c_values(a, single: bool) -> str:
+    """The values of a 1-D array as C literals, exactly the values rounded to the build's precision (hex floats)."""
+    a = np.asarray(a, float)
     if single:
         with np.errstate(over="ignore"):
             a = a.astype(np.float32).astype(float)
@@ -233,7 +233,12 @@ def _c_array(a: np.ndarray, single: bool) -> str:
             return ("-" if v < 0 else "") + "(1.0" + suffix + "/0.0" + suffix + ")"
         return v.hex() + suffix
 
-    return ",\n".join("    {" + ", ".join(lit(float(v)) for v in row) + "}" for row in a)
+    return ", ".join(lit(float(v)) for v in a)
+
+
+def _c_array(a: np.ndarray, single: bool) -> str:
+    """Rows of C initialisers (``{...},`` per row) of a 2-D array (:func:`_c_values`)."""
+    return ",\n".join("    {" + _c_values(row, single) + "}" for row in np.atleast_2d(a))
 
 
 @dataclass(frozen=True)
@@ -316,7 +321,7 @@ def build(export, rec: Recording, label: str, work, tl: dict | None = None) -> I
     name, nc = export.name, export.nc
     main = Template(_template("main.c.j2"), keep_trailing_newline=True).render(
         name=name, n=len(rec.t), nc=nc, nca=max(nc, 1), nx=export.nx, out_file="fq_out.bin",
-        precision="float" if single else "double", t=_c_array(rec.t[None, :], single)[5:-1],
+        precision="float" if single else "double", t="    " + _c_values(rec.t, single),
         x=_c_array(rec.x, single), xc=_c_array(rec.xc if nc else np.zeros((len(rec.t), 1)), single),
         r=_c_array(rec.r, single))
     (d / f"{_MAIN}.c").write_text(main)
