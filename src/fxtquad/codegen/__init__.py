@@ -236,7 +236,7 @@ def export_c(controller: str, out_dir, *, gains=None, vehicle: str = "paper", na
             from ..jsonsafe import json_safe
             from .cortex_m4 import report
 
-            embedded = report(ctrl, vehicle, loop=closed_loop, work=Path(tmp) / "cortex-m4f")
+            embedded = report(ctrl, vehicle, loop=closed_loop, work=Path(tmp) / "cortex-m4f", name=name)
             (Path(tmp) / "embedded.json").write_text(json.dumps(json_safe(embedded), indent=1, allow_nan=False)
                                                      + "\n")
     files = {fname: Path(out_dir) / fname for fname in exp.files}

@@ -689,7 +689,7 @@ def closed_loop(ctrl, vehicle: str = "paper", work=None, flights: int | None = N
 
 
 def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, loop: bool | int = True,
-           work=None, flight=None) -> dict:
+           work=None, flight=None, name: str | None = None) -> dict:
     """Everything ``embedded.json`` holds for one law (module docstring).
 
     Parameters
@@ -707,6 +707,8 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
         Build directory, kept (default: a temporary one, removed).
     flight : tuple, optional
         :func:`flight_for`'s result, if the caller has flown it already.
+    name : str, optional
+        C prefix of the export (``export-c --name``; default from the controller).
 
     Raises
     ------
@@ -717,12 +719,12 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
 
     if work is None:  # nothing to keep: build in a temporary directory, removed afterwards
         with tempfile.TemporaryDirectory(prefix="fxtquad-m4f-") as tmp:
-            return report(ctrl, vehicle, steps=steps, labels=labels, loop=loop, work=tmp, flight=flight)
+            return report(ctrl, vehicle, steps=steps, labels=labels, loop=loop, work=tmp, flight=flight, name=name)
     tl = tools()
     work = Path(work)
     res, source, model = flight or flight_for(ctrl, vehicle)
     rec = record(ctrl, res, model, steps, source)
-    exp = generate(ctrl, model, vehicle_label=f"preset {vehicle!r}")
+    exp = generate(ctrl, model, name=name, vehicle_label=f"preset {vehicle!r}")
     version = _run([tl["gcc"], "--version"]).stdout.splitlines()[0]
     qemu = _run([tl["qemu"], "--version"]).stdout.splitlines()[0]
     out = {
