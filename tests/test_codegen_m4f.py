@@ -225,3 +225,14 @@ def test_section_content_and_targets_from_a_real_result(fxt_ibs):
     assert verdicts["every law builds with no warning and no double call in the float image"] is True
     assert verdicts["fxt-ibs float -O2 <= 1500 instructions/step and <= 4096 B flash"] is True
     assert "instructions" in blocks[0].text and "estimate" in blocks[0].text
+
+
+@needs_arm
+@pytest.mark.slow
+def test_the_spiral_flown_through_the_emulator_in_lock_step(tmp_path):
+    emu = m4.lockstep_spiral(make_controller("fxt-ibs"), work=tmp_path)
+    assert emu["status"] == "completed"
+    # the emulated float law flies what the same C flies on the host, and within 1e-6 of the double law
+    assert emu["position_rms_emulated"] == pytest.approx(emu["position_rms_host_float"], rel=1e-6)
+    assert emu["position_rms_emulated"] == pytest.approx(emu["position_rms_double"], rel=1e-6)
+    assert emu["max_state_diff"] < 1e-3

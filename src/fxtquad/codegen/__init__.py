@@ -193,7 +193,8 @@ def export_c(controller: str, out_dir, *, gains=None, vehicle: str = "paper", na
         ``qemu-system-arm``).
     closed_loop : bool
         With ``target="cortex-m4f"``: also fly the float build against the double kernel
-        (:func:`.cortex_m4.closed_loop`).
+        (:func:`.cortex_m4.closed_loop`), and the spiral through the emulator in lock-step
+        (:func:`.cortex_m4.lockstep_spiral`).
 
     Returns
     -------
@@ -236,7 +237,8 @@ def export_c(controller: str, out_dir, *, gains=None, vehicle: str = "paper", na
             from ..jsonsafe import json_safe
             from .cortex_m4 import report
 
-            embedded = report(ctrl, vehicle, loop=closed_loop, work=Path(tmp) / "cortex-m4f", name=name)
+            embedded = report(ctrl, vehicle, loop=closed_loop, work=Path(tmp) / "cortex-m4f", name=name,
+                              lockstep=closed_loop)
             (Path(tmp) / "embedded.json").write_text(json.dumps(json_safe(embedded), indent=1, allow_nan=False)
                                                      + "\n")
     files = {fname: Path(out_dir) / fname for fname in exp.files}

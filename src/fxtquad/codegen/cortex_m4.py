@@ -19,7 +19,8 @@
   ``-fstack-usage`` bound), every double-precision routine in the image, and the outputs'
   error against the host's compiled law on the same inputs;
 * :func:`closed_loop` flies the float build (the same C, compiled for the host) against the
-  double kernel on the 100-s spiral and the benchmark's hover task.
+  double kernel on the 100-s spiral and the benchmark's hover task; :func:`lockstep_spiral`
+  flies the spiral through the emulator in lock-step (:class:`EmulatedController`).
 
 Nothing here runs at import; without the tools every entry raises
 :class:`~fxtquad.errors.InputError` naming what is missing (:func:`missing_tools`).
@@ -38,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.base import PythonController
 from ..errors import InputError
 
 #: The target: Crazyflie's STM32F405 is this core (Cortex-M4, single-precision FPU, 168 MHz).
@@ -287,14 +289,15 @@ def law_flags(label: str, name: str) -> list[str]:
     return flags
 
 
-def build(export, rec: Recording, label: str, work, tl: dict | None = None) -> Image:
+def build(export, rec: Recording | None, label: str, work, tl: dict | None = None) -> Image:
     """Compile the law and the harness for one build and link the test image.
 
     Parameters
     ----------
     export : CExport
-    rec : Recording
-        The inputs baked into the image (rounded to the build's precision).
+    rec : Recording or None
+        The inputs baked into the image (rounded to the build's precision); None: the lock-step
+        image (``lockstep.c.j2``: its inputs come from the host, :class:`EmulatedController`).
     label : str
         One of :data:`BUILDS`.
     work : path
@@ -319,11 +322,15 @@ def build(export, rec: Recording, label: str, work, tl: dict | None = None) -> I
     d.mkdir(parents=True, exist_ok=True)
     write_export(export, d)
     name, nc = export.name, export.nc
-    main = Template(_template("main.c.j2"), keep_trailing_newline=True).render(
-        name=name, n=len(rec.t), nc=nc, nca=max(nc, 1), nx=export.nx, out_file="fq_out.bin",
-        precision="float" if single else "double", t="    " + _c_values(rec.t, single),
-        x=_c_array(rec.x, single), xc=_c_array(rec.xc if nc else np.zeros((len(rec.t), 1)), single),
-        r=_c_array(rec.r, single))
+    if rec is None:
+        main = Template(_template("lockstep.c.j2"), keep_trailing_newline=True).render(
+            name=name, nc=nc, nca=max(nc, 1), nx=export.nx)
+    else:
+        main = Template(_template("main.c.j2"), keep_trailing_newline=True).render(
+            name=name, n=len(rec.t), nc=nc, nca=max(nc, 1), nx=export.nx, out_file="fq_out.bin",
+            precision="float" if single else "double", t="    " + _c_values(rec.t, single),
+            x=_c_array(rec.x, single), xc=_c_array(rec.xc if nc else np.zeros((len(rec.t), 1)), single),
+            r=_c_array(rec.r, single))
     (d / f"{_MAIN}.c").write_text(main)
     (d / f"{_STARTUP}.s").write_text(_template("startup.s"))
     (d / "link.ld").write_text(_template("link.ld"))
@@ -622,6 +629,121 @@ def host_float_outputs(export, rec: Recording, work) -> np.ndarray:
     return np.column_stack([u, dxc, aux])
 
 
+class EmulatedController(PythonController):
+    """The float build flown by the simulator through the emulator, in lock-step (a Python controller).
+
+    A :func:`build` of the lock-step image (``rec=None``) runs under QEMU (no tracing); each
+    control step sends ``t, x, xc, r`` rounded to float through a FIFO, the image steps the law
+    and sends ``u, dxc, aux`` back. The initial controller state comes from the same C compiled
+    for the host (``NAME_initial_state``). Use as a context manager (QEMU is stopped on exit).
+
+    Parameters
+    ----------
+    image : Image
+        The lock-step image (a float build).
+    export : CExport
+    host_law : NativeLaw
+        The host build of the same export (for the initial state).
+    tl : dict, optional
+        :func:`tools`.
+    """
+
+    def __init__(self, image: Image, export, host_law, tl: dict | None = None):
+        self.image, self.export, self.host_law = image, export, host_law
+        self.name = export.controller + "[m4f-emulated]"
+        self.state_names = export.state_names
+        self.measured = export.measured
+        self._tl = tl or tools()
+        self._proc = None
+        self._nout = 6 + export.nc
+
+    def __enter__(self):
+        import os
+
+        for f in ("fq_in", "fq_out"):
+            p = self.image.dir / f
+            p.unlink(missing_ok=True)
+            os.mkfifo(p)
+        cmd = [self._tl["qemu"], "-machine", MACHINE, "-cpu", "cortex-m4", "-nographic", "-monitor", "none",
+               "-serial", "none", "-semihosting-config", "enable=on,target=native", "-kernel", self.image.elf]
+        self._proc = subprocess.Popen([str(c) for c in cmd], cwd=self.image.dir, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.PIPE)
+        self._in = os.open(self.image.dir / "fq_in", os.O_WRONLY)  # the image opens fq_in first, then fq_out
+        self._out = os.open(self.image.dir / "fq_out", os.O_RDONLY)
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        os.close(self._in)  # end of input: the image returns
+        try:
+            self._proc.wait(timeout=30)
+        finally:
+            if self._proc.poll() is None:
+                self._proc.kill()
+                self._proc.wait()
+            os.close(self._out)
+        return False
+
+    def initial_state(self, x0, r0, vehicle):
+        """``NAME_initial_state`` of the host build (the vehicle is baked in)."""
+        return self.host_law.initial_state(x0, r0)
+
+    def law(self, t, x, xc, r, vehicle):
+        """One step on the emulated Cortex-M4F; the vehicle argument is ignored (baked in at export)."""
+        import os
+
+        msg = np.concatenate([[t], x, xc, r]).astype(np.float32).tobytes()
+        os.write(self._in, msg)
+        need = 4 * self._nout
+        buf = b""
+        while len(buf) < need:
+            chunk = os.read(self._out, need - len(buf))
+            if not chunk:
+                raise RuntimeError("the emulated image stopped")
+            buf += chunk
+        y = np.frombuffer(buf, np.float32).astype(float)
+        nc = self.export.nc
+        return y[:4].copy(), y[4:4 + nc].copy(), y[4 + nc:].copy()
+
+
+def lockstep_spiral(ctrl, vehicle: str = "paper", work=None, tl: dict | None = None) -> dict:
+    """The float build flying the 100-s spiral through the emulator in lock-step, against the host's float C.
+
+    Returns
+    -------
+    dict
+        ``flight``, ``status``, ``position_rms`` [m] of the emulated flight, of the host float C
+        flight and of the double kernel, ``max_state_diff`` (largest difference of any state at
+        any logged step between the emulated and the host float C flights) and ``seconds``.
+    """
+    import time
+
+    from ..scenario import load_scenario
+    from ..simulation import simulate
+    from .emit import generate
+    from .native import NativeController, compile_shared
+
+    tl = tl or tools()
+    work = Path(work or tempfile.mkdtemp(prefix="fxtquad-m4f-lockstep-"))
+    sc = load_scenario("spiral").with_changes(vehicle={"preset": vehicle})
+    exp = generate(ctrl, nominal_model(sc, ctrl))
+    host = compile_shared(exp, single=True, work_dir=work / "host-f32")
+    img = build(exp, None, "float-O2", work / "lockstep", tl)
+    ref = simulate(sc, ctrl)
+    hf = simulate(sc, NativeController(host))
+    t0 = time.perf_counter()
+    with EmulatedController(img, exp, host, tl) as emu:
+        em = simulate(sc, emu)
+    secs = time.perf_counter() - t0
+    n = min(len(em.t), len(hf.t))
+    return {"flight": "spiral 100 s (" + vehicle + "), emulator in lock-step",
+            "status": getattr(em.status, "value", str(em.status)),
+            "position_rms_emulated": em.metrics["position_rms"], "position_rms_host_float": hf.metrics["position_rms"],
+            "position_rms_double": ref.metrics["position_rms"],
+            "max_state_diff": float(np.max(np.abs(em.states[:n] - hf.states[:n]))), "seconds": secs}
+
+
 # --- closed loop ---------------------------------------------------------------------------------
 #: Conditions of the benchmark's hover task flown in the closed-loop check (sample 0 of each): a
 #: wrong nominal model (in still air the vehicle starts on the set-point and never leaves it: a
@@ -689,7 +811,7 @@ def closed_loop(ctrl, vehicle: str = "paper", work=None, flights: int | None = N
 
 
 def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, loop: bool | int = True,
-           work=None, flight=None, name: str | None = None) -> dict:
+           work=None, flight=None, name: str | None = None, lockstep: bool = False) -> dict:
     """Everything ``embedded.json`` holds for one law (module docstring).
 
     Parameters
@@ -709,6 +831,9 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
         :func:`flight_for`'s result, if the caller has flown it already.
     name : str, optional
         C prefix of the export (``export-c --name``; default from the controller).
+    lockstep : bool
+        Also fly the 100-s spiral through the emulator in lock-step (:func:`lockstep_spiral`,
+        key ``closed_loop_emulated``).
 
     Raises
     ------
@@ -719,7 +844,8 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
 
     if work is None:  # nothing to keep: build in a temporary directory, removed afterwards
         with tempfile.TemporaryDirectory(prefix="fxtquad-m4f-") as tmp:
-            return report(ctrl, vehicle, steps=steps, labels=labels, loop=loop, work=tmp, flight=flight, name=name)
+            return report(ctrl, vehicle, steps=steps, labels=labels, loop=loop, work=tmp, flight=flight, name=name,
+                          lockstep=lockstep)
     tl = tools()
     work = Path(work)
     res, source, model = flight or flight_for(ctrl, vehicle)
@@ -742,6 +868,8 @@ def report(ctrl, vehicle: str = "paper", *, steps: int = STEPS, labels=BUILDS, l
         out["builds"] = measure(ctrl, model, exp, rec, labels, work, tl, scratch)
         if loop:
             out["closed_loop"] = closed_loop(ctrl, vehicle, scratch, None if loop is True else int(loop))
+        if lockstep:
+            out["closed_loop_emulated"] = lockstep_spiral(ctrl, vehicle, scratch, tl)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return out
@@ -766,4 +894,10 @@ def summary_lines(rep: dict) -> list[str]:
         out.append(f"closed loop, {row['flight']}: position RMS {row['position_rms_double']:.6g} m (double) vs "
                    f"{row['position_rms_float']:.6g} m (float C): {diff}"
                    + ("" if row["judged"] else " (the double flight fails this task: not judged)"))
+    emu = rep.get("closed_loop_emulated")
+    if emu:
+        out.append(f"closed loop, {emu['flight']} ({emu['seconds']:.0f} s): position RMS "
+                   f"{emu['position_rms_emulated']:.9g} m, same C on the host {emu['position_rms_host_float']:.9g} m, "
+                   f"double {emu['position_rms_double']:.9g} m; largest state difference from the host flight "
+                   f"{emu['max_state_diff']:.2g}")
     return out

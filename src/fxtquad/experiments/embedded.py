@@ -50,7 +50,7 @@ def host_ns(ctrl, result, model, rounds: int = 5, passes: int = 20) -> float:
     return statistics.median(times)
 
 
-def run_law(name: str, *, loop: bool | int = True, labels=None, work=None) -> dict:
+def run_law(name: str, *, loop: bool | int = True, labels=None, work=None, lockstep: bool = False) -> dict:
     """:func:`~fxtquad.codegen.cortex_m4.report` of one controller (default gains, preset ``paper``),
     with ``host_ns_per_step`` (:func:`host_ns`) and ``seconds`` (wall time of the measurement)."""
     from ..codegen import cortex_m4
@@ -59,7 +59,8 @@ def run_law(name: str, *, loop: bool | int = True, labels=None, work=None) -> di
     t0 = time.perf_counter()
     ctrl = make_controller(name)
     flight = cortex_m4.flight_for(ctrl)
-    rep = cortex_m4.report(ctrl, loop=loop, labels=labels or cortex_m4.BUILDS, work=work, flight=flight)
+    rep = cortex_m4.report(ctrl, loop=loop, labels=labels or cortex_m4.BUILDS, work=work, flight=flight,
+                           lockstep=lockstep)
     rep["host_ns_per_step"] = host_ns(ctrl, flight[0], flight[2])
     rep["seconds"] = time.perf_counter() - t0
     return rep
@@ -172,7 +173,8 @@ def section_run(inputs) -> Outcome:
     why = missing_tools()
     if why:
         return Outcome({"skipped": why})
-    return Outcome(json_safe(run_law(SECTION_CONTROLLER, loop=1)))  # the closed loop: the 100-s spiral only
+    # the closed loop: the 100-s spiral only, with the float C on the host and through the emulator
+    return Outcome(json_safe(run_law(SECTION_CONTROLLER, loop=1, lockstep=True)))
 
 
 def content(result: dict, results: dict) -> list:
@@ -186,7 +188,15 @@ def content(result: dict, results: dict) -> list:
              f"*instructions* ({result['counting']}); the µs column is an {result['cycle_basis']}. The paper's "
              "Table 3 figure is its desktop MATLAB time per step.")
     rows = [[t, Cell("met" if ok else "not met", "ok" if ok else "bad"), what] for t, ok, what in targets([result])]
-    return [Markdown(intro), table([result]), Table(["target", "verdict", "measured"], rows, css="claims")]
+    blocks = [Markdown(intro), table([result]), Table(["target", "verdict", "measured"], rows, css="claims")]
+    emu = result.get("closed_loop_emulated")
+    if emu:
+        blocks.append(Markdown(f"The float build flying the {emu['flight']} ({emu['seconds']:.0f} s): position RMS "
+                               f"{num(emu['position_rms_emulated'], '.9g')} m, against "
+                               f"{num(emu['position_rms_host_float'], '.9g')} m for the same C on the host and "
+                               f"{num(emu['position_rms_double'], '.9g')} m for the double kernel; the largest "
+                               f"difference of a state from the host float flight, {num(emu['max_state_diff'], '.2g')}."))
+    return blocks
 
 
 #: The report's section (``experiments/registry.py`` lists it).
