@@ -376,3 +376,36 @@ def test_laws_with_gains_from_the_vehicle_export_for_a_weak_vehicle(name):
     labels = describe_params(ctrl, PRESETS["crazyflie"])
     assert any(lab.startswith("vehicle.m ") for lab in labels)
     assert f"#define {exp.name.upper()}_NX {ctrl.input_size}" in exp.header
+
+
+class _HeldAt1ms(L1SE3):
+    """l1-se3 as it flew before it followed the flight's period: adaptation built for 1 ms at any rate."""
+
+    def with_period(self, period):
+        return self
+
+
+@pytest.mark.parametrize("rate", [200.0, 250.0, 500.0, 1000.0])
+def test_l1_adapts_at_the_flights_controller_period_and_flies_a_force_step_at_every_rate(rate):
+    """The docs say adapt_period follows the controller period: the law a flight gets is built for
+    1/rate, and it holds a 0.3 N force step at every rate, where the 1-ms design diverges below 500 Hz."""
+    sc = fxtquad.load_scenario("hover").with_changes(
+        scenario={"duration": 6.0}, controller={"rate": rate},
+        disturbance={"force": {"kind": "step", "start": 2.0, "value": [0.3, 0.0, 0.0]}})
+    assert L1SE3().with_period(1.0 / rate).gains.adapt_period == 1.0 / rate
+    flown = fxtquad.simulate(sc, "l1-se3")
+    assert flown.status.value == "completed" and flown.metrics["x_rms"] < 0.02
+    held = fxtquad.simulate(sc, _HeldAt1ms())
+    if rate < 500.0:  # T/Ts >= 4 > 2: the 1-ms adaptation is unstable (module docstring of l1se3)
+        assert held.status.value != "completed"
+    else:
+        assert held.status.value == "completed"
+    if rate == 1000.0:  # at the default period the copy is the same law: the same flight, bit for bit
+        assert held.metrics["x_rms"] == flown.metrics["x_rms"]
+
+
+def test_l1_refuses_a_given_adapt_period_that_is_not_the_flights():
+    with pytest.raises(InputError, match="adapt_period = 0.001 s, but this flight updates the controller every 0.004 s"):
+        L1SE3(L1SE3Gains(adapt_period=1e-3)).with_period(0.004)
+    same = L1SE3(L1SE3Gains(adapt_period=4e-3))
+    assert same.with_period(0.004) is same

@@ -171,6 +171,29 @@ class Controller(ABC):
         """The controller to fly with an update every ``period`` [s] (contract rule 6): itself here."""
         return self
 
+    def _with_period_gain(self, field: str, period: float) -> "Controller":
+        """A copy whose gain ``field`` [s] is ``period``, unless the gains give it (rule 6's copy).
+
+        For a law whose discretisation is built for its update period. A given value that
+        differs from the flight's is refused: the law would not be the one the flight runs.
+
+        Raises
+        ------
+        InputError
+            ``gains.<field>`` was given and differs from ``period``.
+        """
+        import copy
+
+        if field in self.gains.model_fields_set:
+            if getattr(self.gains, field) != period:
+                raise InputError(f"controller {self.name!r}: gains.{field} = {getattr(self.gains, field):g} s, but "
+                                 f"this flight updates the controller every {period:g} s: leave it unset or make "
+                                 "them equal")
+            return self
+        other = copy.copy(self)
+        other.gains = self.gains.model_copy(update={field: float(period)})
+        return other
+
     def c_init_recipe(self) -> InitRecipe:
         """How the exported C reproduces :meth:`initial_state` (``fxtquad export-c``).
 

@@ -32,7 +32,6 @@ import copy
 import numpy as np
 
 from .._jit import jit_controller
-from ..errors import InputError
 from ._common import MODEL_SIZE
 from .fxt import FxtGains, FxtIBS, G, fxt_law, state_layout
 from .fxt_sat import D, OFF, FxtIBSSat, FxtSatGains, fxt_sat_law
@@ -214,14 +213,7 @@ class _FxoMixin(_DoMixin):
         InputError
             ``gains.fxo_period`` was given and differs from ``period``.
         """
-        if "fxo_period" in self.gains.model_fields_set:
-            if self.gains.fxo_period != period:
-                raise InputError(f"controller {self.name!r}: gains.fxo_period = {self.gains.fxo_period:g} s, but this "
-                                 f"flight updates the controller every {period:g} s: leave it unset or make them equal")
-            return self
-        other = copy.copy(self)
-        other.gains = self.gains.model_copy(update={"fxo_period": float(period)})
-        return other
+        return self._with_period_gain("fxo_period", period)
 
 
 class FxtIBSDo(_DoMixin, FxtIBS):

@@ -61,8 +61,8 @@ class L1SE3Gains(SE3Gains):
         Predictor pole [1/s] (``As = -a_s I``).
     adapt_period : float
         Ts of the piecewise-constant adaptation law [s]: the controller period it is
-        designed for (deadbeat at T = Ts, stable for T < 2 Ts). Not a tuning knob: set
-        it to the controller period.
+        designed for (deadbeat at T = Ts, stable for T < 2 Ts). Not a tuning knob: a
+        flight sets it to its controller period (:meth:`L1SE3.with_period`) unless it is given.
     cutoff_force : float
         Bandwidth of the first-order filter C_f on the force estimates [rad/s].
     cutoff_moment : float
@@ -215,6 +215,24 @@ class L1SE3(KernelController):
 
     def __init__(self, gains: L1SE3Gains | None = None):
         self.gains = self.make_gains(gains)
+
+    @property
+    def period(self) -> float:
+        """The controller period [s] the adaptation law is built for (``gains.adapt_period``)."""
+        return self.gains.adapt_period
+
+    def with_period(self, period: float) -> "L1SE3":
+        """This law built for a flight that updates it every ``period`` [s] (contract rule 6).
+
+        A copy with ``adapt_period = period`` unless the gains give it; a given one that
+        differs is refused (the adaptation would not be deadbeat at the flight's period).
+
+        Raises
+        ------
+        InputError
+            ``gains.adapt_period`` was given and differs from ``period``.
+        """
+        return self._with_period_gain("adapt_period", period)
 
     def params(self, vehicle) -> np.ndarray:
         """Packed parameters: model block, gains, then the nominal actuator block :data:`D`."""
