@@ -346,6 +346,8 @@ def test_a_failed_check_prints_the_number_that_fails_and_says_why(tmp_path):
     try:
         find_compiler()
     except Exception:
+        if os.environ.get("FXTQUAD_REQUIRE_CC"):  # CI requires it: a missing compiler fails, it does not skip
+            raise
         pytest.skip("no C compiler")
     g = tmp_path / "g.toml"
     g.write_text("kp_xy = 1e308\n")

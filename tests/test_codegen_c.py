@@ -296,6 +296,7 @@ def test_object_has_no_data_or_bss(name, builds, tmp_path):
     import subprocess
 
     if not shutil.which("size"):
+        assert not os.environ.get("FXTQUAD_REQUIRE_CC"), "CI requires the C toolchain, binutils' size included"
         pytest.skip("binutils' size not installed")
     exp = builds[name][1]
     for fname, text in exp.files.items():

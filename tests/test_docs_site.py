@@ -19,10 +19,27 @@ def site(tmp_path_factory):
     if shutil.which("mkdocs") is None and not os.environ.get("FXTQUAD_REQUIRE_DOCS"):
         pytest.skip("mkdocs not installed ('.[test]' installs it)")
     out = tmp_path_factory.mktemp("site")
-    res = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(out)], cwd=ROOT,
+    # no -q: quiet mode hides the warnings that strict mode counts; any WARNING line fails the build here
+    res = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(out)], cwd=ROOT,
                          capture_output=True, text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
-    assert res.returncode == 0, res.stderr[-4000:]
+    log = res.stdout + res.stderr
+    warnings = warning_lines(log)
+    assert res.returncode == 0 and not warnings, "\n".join(warnings[:40]) or log[-4000:]
     return out
+
+
+def warning_lines(log: str) -> list[str]:
+    """The WARNING (and ERROR) lines of a mkdocs build log."""
+    return [line for line in log.splitlines() if re.match(r"\s*(WARNING|ERROR)\b", line)]
+
+
+def test_the_build_check_sees_warnings_that_quiet_mode_would_hide():
+    """The check above cannot pass a build that warns: a log with one griffe warning is caught."""
+    log = ("INFO    -  Cleaning site directory\n"
+           "WARNING -  griffe: src/fxtquad/control/indi.py:97: Parameter 'att_share' does not appear in the "
+           "function signature\nINFO    -  Documentation built in 3.1 seconds\n")
+    assert warning_lines(log) == [log.splitlines()[1]]
+    assert warning_lines("INFO    -  Building documentation...\n") == []
 
 
 def test_every_docs_page_is_in_the_site(site):

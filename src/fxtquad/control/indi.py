@@ -65,7 +65,7 @@ from .se3 import attitude_reference, desired_force, zyx_angles, zyx_matrix
 class IndiGains(BaseModel):
     """Design choices of ``indi`` (defaults defined here only; the loop gains are derived).
 
-    Parameters
+    Attributes
     ----------
     att_share : float
         Share of the nominal roll/pitch angular acceleration at hover [1] the attitude loop

@@ -55,7 +55,7 @@ class L1SE3Gains(SE3Gains):
     """Gains of ``l1-se3``: :class:`~fxtquad.control.se3.SE3Gains` (the baseline, defaults there)
     and the L1 element's (defaults defined here only).
 
-    Parameters
+    Attributes
     ----------
     a_s : float
         Predictor pole [1/s] (``As = -a_s I``).

@@ -52,7 +52,7 @@ STATE_NAMES = ("thrust_sp", "p_sp", "q_sp", "r_sp")
 class RateLoopGains(BaseModel):
     """Gains of the rate loop (module docstring).
 
-    Parameters
+    Attributes
     ----------
     k_roll_pitch : float
         Roll and pitch rate bandwidth K on lag-free motors [rad/s].

@@ -118,7 +118,7 @@ ACTIONS = ("thrust-rates", "motors")
 class EnvConfig(BaseModel):
     """An environment (module docstring). Units: s, Hz, rad/s.
 
-    Parameters
+    Attributes
     ----------
     task : str
         A name of :data:`TASKS`: the base scenario, episode length and initial spread.
