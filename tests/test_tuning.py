@@ -686,3 +686,68 @@ def test_a_module_attr_controller_is_tuned_like_a_registered_one(reference, tmp_
     assert (tmp_path / "out" / "mylaws:MyPID" / "gains.toml").is_file()
     with pytest.raises(InputError, match="empty search space"):
         select_controllers(obj, "fxtquad.control.paper:PaperLiteral")
+
+
+# --------------------------------------------------------------------- a tuned set outside its objective
+def test_each_shipped_set_keeps_the_conditions_of_its_objectives_training_flights():
+    """The provenance's conditions are what the objective's training flights have, recomputed here."""
+    from fxtquad.tuning.shipped import flight_conditions, tuned_sets
+
+    sets = tuned_sets()
+    if not sets:
+        pytest.skip("no tuned gain sets shipped in this tree")
+    want = {}
+    for t in sets:
+        key = (t.objective, t.vehicle)
+        if key not in want:
+            flights = load_objective(t.objective).train.flights(t.vehicle)
+            want[key] = sorted({c for sc in flights for c in flight_conditions(sc)})
+        assert t.provenance["conditions"] == want[key], key
+    assert want[("track-ideal", "paper")] == []  # the paper's spiral and step: ideal flights
+    assert {"wind", "rotor faults", "input delay"} <= set(want[("track-real", "crazyflie")])
+
+
+def test_flight_conditions_name_what_a_flight_adds_to_the_ideal_case():
+    from fxtquad.scenario import load_scenario
+    from fxtquad.tuning.shipped import flight_conditions
+
+    assert flight_conditions(load_scenario("spiral")) == ()
+    assert flight_conditions(load_scenario("windy-spiral")) == ("drag", "sensor model", "wind")
+    sc = load_scenario("hover").with_changes(controller={"rate": 250.0}, actuators={"delay": 0.02})
+    assert flight_conditions(sc) == ("controller rate below 1/dt", "input delay")
+
+
+def test_gains_tuned_outside_its_objective_is_refused_in_one_line_and_flies_when_named(tmp_path):
+    """The ideal-vehicle set diverged in 52 ms on the windy spiral, silently; now the flight is refused,
+    naming the objective, unless the caller names the set."""
+    from fxtquad.tuning.shipped import tuned_sets
+
+    if not any(t.objective == "track-ideal" and t.controller == "fxt-ibs" for t in tuned_sets()):
+        pytest.skip("no tuned gain sets shipped in this tree")
+    run = [str(Path(sys.executable).parent / "fxtquad"), "run", "--scenario", "windy-spiral", "--controller", "fxt-ibs"]
+    res = subprocess.run(run + ["--gains", "tuned", "--out", str(tmp_path / "w")], capture_output=True, text=True)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr
+    assert "objective 'track-ideal'" in res.stderr and "drag, sensor model, wind" in res.stderr
+    assert 'gains = "tuned:track-ideal"' in res.stderr and not (tmp_path / "w").exists()
+    named = subprocess.run(run + ["--gains", "tuned:track-ideal", "--out", str(tmp_path / "n")], capture_output=True,
+                           text=True)
+    assert named.returncode == 0 and "diverged" in named.stdout  # flown as asked: it does not leave its objective well
+
+
+def test_a_tuned_set_flies_the_conditions_it_was_tuned_under_and_refuses_others():
+    from fxtquad.scenario import load_scenario
+    from fxtquad.simulation import simulate
+    from fxtquad.tuning.shipped import tuned_sets
+
+    if not any(t.objective == "track-real" and t.vehicle == "crazyflie" and t.controller == "pid"
+               for t in tuned_sets()):
+        pytest.skip("no tuned gain sets shipped in this tree")
+    windy = load_scenario("hover").with_changes(
+        scenario={"duration": 0.05}, vehicle={"preset": "crazyflie"}, controller={"gains": "tuned"},
+        wind={"mean": [2.0, 0.0, 0.0]}, aero={"drag": [0.01, 0.01, 0.02]})
+    assert simulate(windy, "pid").status.value == "completed"  # wind and drag: track-real's training flights have both
+    noisy = windy.with_changes(sensors={"position_noise": 0.001})
+    with pytest.raises(InputError, match="objective 'track-real', whose training flights have no sensor model"):
+        simulate(noisy, "pid")
+    named = noisy.with_changes(controller={"gains": "tuned:track-real"})
+    assert simulate(named, "pid").status.value == "completed"

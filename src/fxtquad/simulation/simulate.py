@@ -40,8 +40,14 @@ def prepare(scenario, controller=None, model=None, python: bool | None = None):
         controller = sc.controller.name or DEFAULT_CONTROLLER
     # the scenario's gains belong to the controller it names (or to any, if it names none)
     own = not isinstance(controller, Controller) and sc.controller.name in (None, str(controller))
-    # "tuned" in the gains table: the shipped set for this controller and the flight's vehicle
-    ctrl = resolve_controller(controller, sc.controller.gains if own else None, vehicle=sc.vehicle.preset)
+    # "tuned" in the gains table: the shipped set for this controller and the flight's vehicle, if tuned for it
+    gains = sc.controller.gains if own else None
+    if isinstance(gains, str):
+        from ..tuning.shipped import check_fits, is_tuned_ref
+
+        if is_tuned_ref(gains):
+            check_fits(gains, str(controller), sc)
+    ctrl = resolve_controller(controller, gains, vehicle=sc.vehicle.preset)
     ctrl = ctrl.with_period(sc.controller_every() * sc.scenario.dt)  # contract rule 6: the engine's dtc
     if model is not None and not isinstance(model, Vehicle):
         raise InputError(f"model: expected a fxtquad.plant.Vehicle, got {type(model).__name__}")

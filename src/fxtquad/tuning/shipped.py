@@ -11,6 +11,12 @@ flat keys). They are written by :func:`install` from a finished ``fxtquad tune``
 flight's vehicle preset; ``"tuned:OBJECTIVE"`` names the objective when several have a set for
 that vehicle (today each vehicle has one: ``track-ideal`` for ``paper``, ``track-real`` for the
 real-motor presets).
+
+A set is tuned for its objective's training flights, and only for them. A flight that
+``gains = "tuned"`` would give a set to, and that has a condition those flights never had
+(wind, a sensor model, drag, ...: :func:`flight_conditions`), is refused in one line naming the
+objective (:func:`check_fits`); ``"tuned:OBJECTIVE"`` names the set and flies it anyway. Each set
+keeps its training flights' conditions in its provenance (``conditions``).
 """
 
 from __future__ import annotations
@@ -107,6 +113,73 @@ def resolve(ref: str, controller: str, vehicle: str) -> dict:
     return dict(tuned_set(controller, vehicle, objective).gains)
 
 
+def flight_conditions(sc) -> tuple[str, ...]:
+    """What a flight adds to the paper's ideal case (sorted names; empty for Table 2's spiral).
+
+    Parameters
+    ----------
+    sc : Scenario
+    """
+    from ..plant.registry import DEFAULT_PLANT
+
+    act = sc.actuators
+    vehicle = sc.vehicle.model_dump(exclude={"preset"}, exclude_none=True)
+    found = {
+        "wind": sc.wind.active, "drag": sc.aero.active, "force or torque disturbance": sc.disturbance.active,
+        "sensor model": sc.sensors is not None, "rotor faults": sc.faults is not None,
+        "payload": sc.payload is not None, "model error": not sc.model.is_plant,
+        "input delay": bool(act.delay), "motor overrides": any(v is not None for v in
+                                                               (act.force_min, act.force_max, act.time_constant)),
+        "vehicle overrides": bool(vehicle), f"plant {sc.plant.model}": sc.plant.model != DEFAULT_PLANT,
+        "controller rate below 1/dt": sc.controller_every() != 1,
+    }
+    return tuple(sorted(k for k, v in found.items() if v))
+
+
+@functools.cache
+def objective_conditions(objective: str, vehicle: str) -> tuple[str, ...]:
+    """The conditions of a shipped objective's training flights for ``vehicle`` (union, sorted)."""
+    from .objective import load_objective
+
+    flights = load_objective(objective).train.flights(None if vehicle == "any" else vehicle)
+    return tuple(sorted({c for sc in flights for c in flight_conditions(sc)}))
+
+
+def set_conditions(t: TunedSet) -> tuple[str, ...]:
+    """The conditions ``t`` was tuned under: its provenance's, else its objective's training flights'."""
+    if "conditions" in t.provenance:
+        return tuple(t.provenance["conditions"])
+    return objective_conditions(t.objective, t.vehicle)
+
+
+def check_fits(ref: str, controller: str, sc) -> None:
+    """Refuse ``gains = "tuned"`` for a flight outside what the set was tuned for (module docstring).
+
+    Parameters
+    ----------
+    ref : str
+        ``"tuned"`` (checked) or ``"tuned:OBJECTIVE"`` (the caller named the set: not checked).
+    controller : str
+    sc : Scenario
+        The flight.
+
+    Raises
+    ------
+    InputError
+        No set, or the flight has a condition the set's training flights do not (one line).
+    """
+    if ":" in ref:
+        return
+    t = tuned_set(controller, sc.vehicle.preset)
+    covered = set(set_conditions(t))
+    extra = [c for c in flight_conditions(sc) if c not in covered]
+    if extra:
+        had = ", ".join(covered) if covered else "none (ideal flights)"
+        raise InputError(f"gains: the tuned set of {controller!r} for vehicle {t.vehicle!r} was tuned for objective "
+                         f"{t.objective!r}, whose training flights have no {', '.join(extra)} (their conditions: "
+                         f"{had}); fly default gains, or gains = \"tuned:{t.objective}\" to fly this set anyway")
+
+
 def install(tune_dir, dest=None) -> list[Path]:
     """Write every finished study of a ``fxtquad tune`` directory as a shipped set.
 
@@ -141,6 +214,10 @@ def install(tune_dir, dest=None) -> list[Path]:
                 "test_default": e["default"]["test"], "test_tuned": e["tuned"]["test"],
                 "wall_time": e["wall_time"], "flattened_at": e["flattened_at"],
                 "last_third_gain": e["last_third_gain"]}
+        try:  # what the set is tuned for (check_fits); a custom objective outside the package has no name to load
+            prov["conditions"] = list(objective_conditions(obj["name"], vehicle))
+        except InputError:
+            pass
         path = root / obj["name"] / vehicle / f"{e['controller']}.toml"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(tomli_w.dumps({"provenance": prov, "gains": e["best_gains"]}), encoding="utf-8")
