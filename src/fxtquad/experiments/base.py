@@ -38,6 +38,8 @@ class Verdict(enum.Enum):
     HOLDS_TRIVIALLY = "holds (trivially)"
     DOES_NOT_HOLD = "does not hold"
     NOT_TESTABLE = "not testable as stated"
+    #: a measurement whose interval does not decide (e.g. timings that do not exclude equal times)
+    NOT_MEASURABLE = "not measurable"
 
     @property
     def tone(self) -> str:
@@ -62,6 +64,16 @@ class Claim:
         Qualifies the verdict ("only for the saturation-aware law"); empty when it is plain.
     extra : dict
         Further data kept in results.json with the row (e.g. ``per_vehicle``).
+    judged : str
+        What the verdict is about: the controller(s), their gains and the flights (subset, step)
+        it was measured on, e.g. ``"fxt-ibs vs pid, default gains; the 100-s spiral, preset paper"``.
+    numbers : dict
+        The numbers the verdict is computed from (name -> value), kept with the row so that a
+        reproduction whose numbers move differs from the stored one (docs/data/headline.json).
+    paper : bool
+        Whether the claim is the paper's (False: a question of ours, "beyond the paper").
+    timed : bool
+        Whether the verdict rests on timings, which differ between machines and loads.
     """
 
     claim: str
@@ -70,6 +82,10 @@ class Claim:
     reason: str
     scope: str = ""
     extra: dict = field(default_factory=dict)
+    judged: str = ""
+    numbers: dict = field(default_factory=dict)
+    paper: bool = True
+    timed: bool = False
 
     @property
     def verdict_text(self) -> str:
@@ -77,16 +93,19 @@ class Claim:
         return f"{self.verdict.value} {self.scope}".strip()
 
     def as_dict(self) -> dict:
-        """The results.json row: ``claim``, ``measured``, ``verdict`` (the enum's value), ``scope``, ``reason``."""
+        """The results.json row: ``claim``, ``measured``, ``verdict`` (the enum's value), ``scope``, ``reason``,
+        ``judged``, ``numbers``, ``paper``, ``timed``, then :attr:`extra`."""
         return {"claim": self.claim, "measured": self.measured, "verdict": self.verdict.value, "scope": self.scope,
-                "reason": self.reason, **self.extra}
+                "reason": self.reason, "judged": self.judged, "numbers": dict(self.numbers), "paper": self.paper,
+                "timed": self.timed, **self.extra}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Claim":
         """The row read back from results.json (``ValueError`` for a verdict that is not a :class:`Verdict`)."""
-        known = {"claim", "measured", "verdict", "scope", "reason"}
+        known = {"claim", "measured", "verdict", "scope", "reason", "judged", "numbers", "paper", "timed"}
         return cls(d["claim"], d["measured"], Verdict(d["verdict"]), d["reason"], d.get("scope", ""),
-                   {k: v for k, v in d.items() if k not in known})
+                   {k: v for k, v in d.items() if k not in known}, d.get("judged", ""), dict(d.get("numbers") or {}),
+                   bool(d.get("paper", True)), bool(d.get("timed", False)))
 
 
 @dataclass(frozen=True)

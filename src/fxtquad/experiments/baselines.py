@@ -195,7 +195,12 @@ def audit(summary, presets) -> dict:
     return Claim("fixed-time integral backstepping (any variant) beats INDI and L1-SE3 under wind, faults and "
                  "model error on real motors",
                  f"successes / flights and median RMS after {TRANSIENT:g} s [m] of the {DURATION:g}-s spiral; " + measured,
-                 verdict, reason, scope, extra={"per_case": per}).as_dict()
+                 verdict, reason, scope, extra={"per_case": per},
+                 judged=(f"{', '.join(FXT_FAMILY)} against {' and '.join(RIVALS)}, default gains; the {DURATION:g}-s "
+                         f"spiral on {', '.join(presets)}, under wind ({len(WIND_SEEDS)} seeds), rotor-1 losses of "
+                         f"{min(ROTOR_LOSSES):.0%}-{max(ROTOR_LOSSES):.0%} and model error (mass +20 %, inertia -20 %)"),
+                 numbers={"cases": cases, "won": len(wins), **{f"winners_{k}": ", ".join(v) for k, v in per.items()}},
+                 paper=False).as_dict()
 
 
 def run_baselines(progress, names=None) -> dict:

@@ -115,6 +115,47 @@ def attitude_settling(result, ball: float = ATT_BALL) -> float:
     return settling_time(result.t, result.column("dpsi"), ball)
 
 
+def attitude_rows(names, dt: float = 1e-3, duration: float = ATT_DURATION, e0s=ATT_E0, log_dt: float = 1e-4,
+                  on_result=None) -> list[dict]:
+    """Fly the attitude check's flights (module docstring) at step ``dt`` [s] for ``duration`` [s].
+
+    Parameters
+    ----------
+    names : sequence of str
+        Registered controllers (default gains).
+    dt : float
+        Integration step and controller period [s].
+    duration : float
+        Length of each flight [s].
+    e0s : sequence of float
+        Initial yaw-rate errors [rad/s].
+    log_dt : float
+        Logged resolution [s] (a row every ``max(1, round(log_dt/dt))`` steps; the settling time's resolution).
+    on_result : callable, optional
+        Called once per finished flight (progress).
+
+    Returns
+    -------
+    list of dict
+        ``controller, e0, dt, settling_time, status, fail_time`` per flight, in ``names`` x ``e0s`` order.
+    """
+    from .._parallel import fork_map
+    from ..scenario import load_scenario
+    from ..simulation import simulate
+
+    every = max(1, int(round(log_dt / dt)))
+    base = load_scenario("hover").with_changes(scenario={"name": "fixed-time-attitude", "duration": float(duration),
+                                                         "dt": float(dt)}, output={"log_every": every})
+
+    def fly(job):
+        name, e0 = job
+        r = simulate(base.with_changes(initial={"position": [0.0, 0.0, 0.0], "rates": [0.0, 0.0, float(e0)]}), name)
+        return {"controller": name, "e0": e0, "dt": dt, "settling_time": attitude_settling(r), "status": r.status.value,
+                "fail_time": r.fail_time}
+
+    return fork_map(fly, [(n, e0) for n in names for e0 in e0s], on_result=on_result)
+
+
 def run_attitude_check(progress, names, t_max: dict | None = None) -> dict:
     """Fly the attitude check (module docstring) for every controller in ``names``.
 

@@ -350,6 +350,7 @@ def run_claims(inputs) -> Outcome:
     and against the strongest baselines (:mod:`.baselines`); the claims judged with equal-budget tuned
     gains are the tuning chapter's own audit (:mod:`.tuning`)."""
     res = {k: inputs.result(k) for k in CLAIMS_NEED}
+    res["smoothness"] = paper.smoothness_probe()  # the laws' commands near zero error
     claims = [c.as_dict() for c in paper.audit_claims(res)]
     claims += [res["beyond_the_paper_motors"]["claim"], res["beyond_the_paper_baselines"]["claim"]]
     return Outcome(claims)
@@ -360,8 +361,10 @@ def claims_table(claims) -> Table:
     rows = []
     for d in claims:
         c = Claim.from_dict(d)
-        rows.append([c.claim, c.measured, Cell(f"**{c.verdict_text}**", c.verdict.tone), c.reason])
-    return Table(["claim", "measured", "verdict", "reason"], rows, css="text")
+        claim = c.claim + ("" if c.paper else " (ours: not the paper's claim)")
+        verdict = f"**{c.verdict_text}**" + (" (timed: depends on the machine and its load)" if c.timed else "")
+        rows.append([claim, c.judged or MISSING, c.measured, Cell(verdict, c.verdict.tone), c.reason])
+    return Table(["claim", "judged on", "measured", "verdict", "reason"], rows, css="text")
 
 
 def claims_content(claims: list, results: dict) -> list:

@@ -197,9 +197,15 @@ def audit_motors(table: dict) -> dict:
                 for p in flips}
         reason += ". Other laws that fly there (not part of this claim): " + "; ".join(
             f"{p}: {', '.join(v) if v else 'none'}" for p, v in also.items())
-    return Claim("fixed-time integral backstepping beats PID and SMC (abstract), on real motors",
+    return Claim("the abstract's 'fixed-time integral backstepping beats PID and SMC', carried to real motors "
+                 "(the paper flies ideal motors only)",
                  "whole-run RMS of the 100-s spiral; " + measured, verdict, reason, scope,
-                 extra={"per_vehicle": per}).as_dict()
+                 extra={"per_vehicle": per},
+                 judged=(f"fxt-ibs and fxt-ibs-sat against {' and '.join(BASELINES)}, default gains; the 100-s spiral "
+                         f"on {', '.join(real)} (real motors), whole-run x and y RMS, a flip (tilt >= {FLIP_DEG:g} deg) "
+                         "loses"),
+                 numbers={f"{p}/{law}/{b}": v for p in real for law, d in per[p].items() for b, v in d.items()},
+                 paper=False).as_dict()
 
 
 def run_motors(progress, table2=None) -> dict:

@@ -214,7 +214,12 @@ def _reduction_claims(ideal: dict) -> list[Claim]:
             f"{axis}-error {num(100 * claimed, '.0f')} % lower than {base.upper()} (abstract, conclusion), judged on "
             f"{LAW} (ours) with default and with tuned gains", meas, verdict, why, scope,
             extra={"verdict_default": _verdict(holds_d).value, "verdict_tuned": verdict.value, "scope_tuned": scope,
-                   "reduction_default": red_d, "reduction_tuned": red_t, "test_reduction_tuned": test_t}))
+                   "reduction_default": red_d, "reduction_tuned": red_t, "test_reduction_tuned": test_t},
+            judged=(f"{LAW} against {base}, default gains and their {ideal['objective']} sets; the 100-s spiral "
+                    f"(eq. 79), preset {ideal.get('vehicle', 'paper')} (ideal motors), whole-run {axis} RMS; the tuned "
+                    f"verdict also needs `{cname}` <= {clim:g} and the objective's held-out test cost"),
+            numbers={"claimed": claimed, "reduction_default": red_d, "reduction_tuned": red_t,
+                     "test_reduction_tuned": test_t}))
     return claims
 
 
@@ -245,14 +250,24 @@ def _real_claim(real: dict) -> list[Claim]:
         verdict, scope = Verdict.HOLDS, f"with tuned gains on {', '.join(some)} only; {default_text}"
     else:
         verdict, scope = Verdict.DOES_NOT_HOLD, f"with tuned gains; {default_text}"
-    return [Claim("fixed-time integral backstepping beats PID and SMC (abstract), on real motors, with default and "
-                  "with tuned gains",
+    return [Claim("the abstract's 'fixed-time integral backstepping beats PID and SMC', carried to real motors "
+                  "(the paper flies ideal motors only), with default and with tuned gains",
                   f"{real['objective']} test cost (the benchmark suite's held-out flights) of the better of "
                   f"{' / '.join(REAL_LAWS)}: " + "; ".join(parts), verdict,
                   "every law tuned by the same procedure, budget and training flights; judged on flights none was "
-                  "tuned on", scope,
+                  "tuned on. A different measure from the real-motor spiral of the claims audit (whole-run RMS of "
+                  "one spiral there, the mean test cost of the suite's flights here): the two verdicts may differ",
+                  scope,
                   extra={"verdict_default": _verdict(holds_d).value, "verdict_tuned": verdict.value,
-                         "scope_tuned": scope, "per_vehicle": per})]
+                         "scope_tuned": scope, "per_vehicle": per},
+                  judged=(f"the better of {' / '.join(REAL_LAWS)} against {' and '.join(BASELINES)}, default gains and "
+                          f"each vehicle's {real['objective']} set; the objective's test cost (mean position RMS, a "
+                          "failed flight costs 10) on the quick subset of the fxtquad-1 suite's test split (hover and "
+                          f"the medium figure-eight; still air, wind, rotor fault, input delay), on "
+                          f"{', '.join(per)}"),
+                  numbers={f"{p}/{k}/{b}": v for p, d in per.items() for k in ("margin_default", "margin_tuned")
+                           for b, v in d[k].items()},
+                  paper=False)]
 
 
 def audit(ideal: dict, real: dict) -> list[dict]:

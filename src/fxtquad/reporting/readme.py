@@ -63,7 +63,7 @@ def headline(results: dict) -> dict:
                        **{k: m.get(k) for k in ("x_rms", "y_rms", "z_rms", "yaw_rms")}})
     fig13 = [{"controller": r["controller"], "status": r["status"], "settling_time": r["settling_time"],
               "paper_settling_time": r["paper_settling_time"]} for r in results["fig13"]["rows"]]
-    claims = [{"claim": c["claim"], "verdict": c["verdict"], "scope": c.get("scope", "")} for c in results["claims"]]
+    claims = [_claim_headline(c) for c in results["claims"]]
     att = results.get("fixed_time_attitude", {})
     fixed = {n: {"verdict": v["verdict"], "worst": v["worst"], "last_decade": v["last_decade"],
                  "settles_up_to": v.get("settles_up_to")} for n, v in att.get("verdicts", {}).items()}
@@ -75,6 +75,21 @@ def headline(results: dict) -> dict:
             "paper_row_for": t2.get("paper_row_for"), "fig13": fig13, "claims": claims, "fixed_time": fixed,
             "real_motors": {"presets": mt.get("presets", []), "rows": motors},
             "tuning": _tuning_headline(results.get("equal_budget_tuning"))}
+
+
+def _claim_headline(c: dict) -> dict:
+    """A claim row as the headline keeps it: the claim, what it judges, its verdict and the numbers it cites."""
+    return {"claim": c["claim"], "verdict": c["verdict"], "scope": c.get("scope", ""), "judged": c.get("judged", ""),
+            "paper": c.get("paper", True), "timed": c.get("timed", False), "numbers": c.get("numbers", {})}
+
+
+def comparable(h: dict) -> dict:
+    """``h`` without what differs between machines: a timed claim's verdict, scope and numbers (its claim
+    and what it judges stay). :func:`headline_differences` compares these."""
+    out = dict(h)
+    out["claims"] = [c if not c.get("timed") else {k: c[k] for k in ("claim", "judged", "timed")}
+                     for c in h.get("claims", [])]
+    return out
 
 
 def _tuning_headline(tu) -> dict:
@@ -100,7 +115,8 @@ def _tuning_headline(tu) -> dict:
     # are the table's two columns)
     claims = [{"claim": c["claim"], "verdict_default": c.get("verdict_default"),
                "verdict_tuned": c.get("verdict_tuned", c["verdict"]),
-               "scope": c.get("scope", "").split("; default gains:")[0].removeprefix("with tuned gains").strip()}
+               "scope": c.get("scope", "").split("; default gains:")[0].removeprefix("with tuned gains").strip(),
+               "judged": c.get("judged", ""), "paper": c.get("paper", True), "numbers": c.get("numbers", {})}
               for c in tu["claims"]]
     return {"ideal": ideal, "real": {"presets": tu["real"].get("presets", []), "rows": real}, "claims": claims,
             "constraint": tu["ideal"].get("constraint"), "real_objective": tu["real"].get("objective"),
@@ -111,15 +127,22 @@ def headline_differences(a, b, rtol: float = 1e-9, path: str = "") -> list[str]:
     """Where two headlines differ: paths such as ``table2[0].x_rms``.
 
     Numbers agree within ``rtol`` (relative; a reproduction on another CPU may round the last
-    bits differently), NaN agrees with NaN, everything else must be equal.
+    bits differently), NaN agrees with NaN, everything else must be equal. Two headlines are
+    compared as :func:`comparable` gives them (a timed claim's verdict differs between machines).
     """
+    if not path and isinstance(a, dict) and isinstance(b, dict):
+        a, b = comparable(a), comparable(b)
+    return _differences(a, b, rtol, path)
+
+
+def _differences(a, b, rtol: float, path: str) -> list[str]:
     if isinstance(a, dict) and isinstance(b, dict):
         keys = list(dict.fromkeys([*a, *b]))
-        return [d for k in keys for d in headline_differences(a.get(k), b.get(k), rtol, f"{path}.{k}" if path else k)]
+        return [d for k in keys for d in _differences(a.get(k), b.get(k), rtol, f"{path}.{k}" if path else k)]
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return [path]
-        return [d for i, (x, y) in enumerate(zip(a, b)) for d in headline_differences(x, y, rtol, f"{path}[{i}]")]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, rtol, f"{path}[{i}]")]
     num_types = (int, float)
     if isinstance(a, num_types) and isinstance(b, num_types) and not isinstance(a, bool) and not isinstance(b, bool):
         if math.isnan(a) and math.isnan(b):
@@ -164,10 +187,19 @@ def fig13_block(h: dict) -> str:
     return Table(["controller", "settling to 2 cm [s]", "paper [s]"], rows).markdown()
 
 
+def _claim_cell(c: dict) -> str:
+    return c["claim"] + ("" if c.get("paper", True) else " (ours: not the paper's claim)")
+
+
 def claims_block(h: dict) -> str:
-    """The claims audit: each claim and its verdict."""
-    rows = [[c["claim"], f"**{c['verdict']}**" + (f" {c['scope']}" if c["scope"] else "")] for c in h["claims"]]
-    return Table(["claim of the paper", "verdict"], rows).markdown()
+    """The claims audit: each claim, what its verdict judges (controller, gains, flights) and the verdict."""
+    rows = []
+    for c in h["claims"]:
+        verdict = f"**{c['verdict']}**" + (f" {c['scope']}" if c["scope"] else "")
+        if c.get("timed"):
+            verdict += " (timed on the machine that wrote this table)"
+        rows.append([_claim_cell(c), c.get("judged") or MISSING, verdict])
+    return Table(["claim", "judged on", "verdict"], rows).markdown()
 
 
 def fixed_time_block(h: dict) -> str:
@@ -253,12 +285,12 @@ def tuning_real_block(h: dict) -> str:
 
 def claims_tuned_block(h: dict) -> str:
     """The claims judged with both gain sets."""
-    rows = [[c["claim"], f"**{c['verdict_default']}**", f"**{c['verdict_tuned']}**" + (f" ({c['scope']})" if c["scope"]
-                                                                                      else "")]
+    rows = [[_claim_cell(c), c.get("judged") or MISSING, f"**{c['verdict_default']}**",
+             f"**{c['verdict_tuned']}**" + (f" ({c['scope']})" if c["scope"] else "")]
             for c in (h.get("tuning") or {}).get("claims", [])]
     if not rows:
         return "(no tuned gain sets yet)"
-    return Table(["claim of the paper", "default gains", "tuned gains"], rows).markdown()
+    return Table(["claim", "judged on", "default gains", "tuned gains"], rows).markdown()
 
 
 #: Block name -> how it is made from (headline, leaderboard text).
