@@ -138,6 +138,26 @@ def test_headlines_agree_within_rounding_only_when_their_numbers_do():
     assert readme.headline_differences(h, other) == ["claims[0].verdict"]
 
 
+def test_a_claim_says_what_it_judges_and_only_a_timed_verdict_may_differ_between_machines():
+    r = _results()
+    r["claims"] = [{"claim": "beats PID", "verdict": "holds", "scope": "", "judged": "fxt-ibs vs pid, default gains",
+                    "numbers": {"reduction": 0.8}},
+                   {"claim": "faster per step", "verdict": "not measurable", "scope": "", "judged": "fxt-ibs vs fxt-bs",
+                    "numbers": {"ratio": 1.01}, "timed": True},
+                   {"claim": "beats INDI", "verdict": "holds", "scope": "", "judged": "the fxt family", "paper": False,
+                    "numbers": {"won": 8}}]
+    h = readme.headline(r)
+    block = readme.claims_block(h)
+    assert "| beats PID | fxt-ibs vs pid, default gains | **holds** |" in block
+    assert "beats INDI (ours: not the paper's claim)" in block and "timed on the machine" in block
+    other = copy.deepcopy(h)
+    other["claims"][1] |= {"verdict": "does not hold", "numbers": {"ratio": 1.2}}  # another machine's timing
+    assert readme.headline_differences(h, other) == []
+    other["claims"][0]["numbers"]["reduction"] = 0.81  # a flown number moved
+    other["claims"][1]["judged"] = "pid vs smc"
+    assert readme.headline_differences(h, other) == ["claims[0].numbers.reduction", "claims[1].judged"]
+
+
 def test_the_tuning_blocks_show_both_gain_sets_and_say_where_a_tuned_verdict_holds():
     r = _results()
     d = {"status": "completed", "x_rms": 0.1, "meets_constraint": True}
@@ -159,7 +179,7 @@ def test_the_tuning_blocks_show_both_gain_sets_and_say_where_a_tuned_verdict_hol
     assert "paper-literal" not in ideal  # no tuned set: not a row
     assert "| `pid` | 12 | 0.1 | 0.02 | **no** | 8 → 0.1 | 9 → 2 |" in ideal
     assert "| `pid` | 9 → 2 |" in readme.tuning_real_block(h)
-    assert "| beats PID | **does not hold** | **holds** (on the spiral only) |" in readme.claims_tuned_block(h)
+    assert "| beats PID | — | **does not hold** | **holds** (on the spiral only) |" in readme.claims_tuned_block(h)
     # before any set is shipped, the blocks say so instead of printing empty tables
     assert readme.tuning_block(readme.headline(_results())) == "(no tuned gain sets yet)"
 

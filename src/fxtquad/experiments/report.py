@@ -170,17 +170,37 @@ def run_table3(inputs) -> Outcome:
 
 
 def table3_content(t3: dict, results: dict) -> list:
-    """Per-step compute times beside the paper's."""
+    """Per-step compute times (median of interleaved rounds and its interval) beside the paper's; the
+    ratio with/without integral terms of each pair with its interval."""
     p = t3["paper"]
-    rows = [[r["controller"], num(r["compiled_us"], ".3g"), num(r["python_us"], ".3g"),
+
+    def spread(r):
+        if r.get("compiled_us_low") is None:
+            return MISSING
+        return f"{num(r['compiled_us_low'], '.3g')}-{num(r['compiled_us_high'], '.3g')}"
+
+    rows = [[r["controller"], num(r["compiled_us"], ".3g"), spread(r), num(r["python_us"], ".3g"),
              num(1e3 * p["with_integral_ms"] / r["compiled_us"], ".0f")] for r in t3["rows"]]
-    return [Table(["controller", "compiled [us]", "pure Python [us]",
-                   f"paper's {p['with_integral_ms'] * 1e3:.2f} us / ours"], rows),
-            Markdown(f"Call overhead of the harness (a kernel that does nothing): {num(t3['call_overhead_us'], '.3g')} us. "
-                     f"Paper (Table 3): with integral {p['with_integral_ms'] * 1e3:.2f} us, without "
-                     f"{p['without_integral_ms'] * 1e3:.2f} us (ratio {p['with_integral_ms'] / p['without_integral_ms']:.3f}). "
-                     f"Ours, with/without integral: fxt-ibs/fxt-bs {num(t3['ratio_with_without'], '.2f')}, "
-                     f"paper-intended {num(t3.get('ratio_with_without_paper_law'), '.2f')}.")]
+    pairs = t3.get("pairs") or {}
+    pair_rows = [[k, f"{v['with']} / {v['without']}", num(v["ratio"], ".3f"),
+                  f"{num(v['low'], '.3f')}-{num(v['high'], '.3f')}", num(v["rounds"], ".0f")] for k, v in pairs.items()]
+    load = t3.get("load")
+    blocks = [Table(["controller", "compiled [us]", "95 % interval [us]", "pure Python [us]",
+                     f"paper's {p['with_integral_ms'] * 1e3:.2f} us / ours"], rows),
+              Markdown(f"Compiled: median of {t3.get('rounds', 'several')} interleaved rounds (one batch of every law "
+                       "per round, so a change of load hits all alike) and a distribution-free 95 % interval for it"
+                       + (f"; machine load {load:.1f} (1-minute average) when timed" if load is not None else "")
+                       + f". Call overhead of the harness (a kernel that does nothing): "
+                         f"{num(t3['call_overhead_us'], '.3g')} us. Paper (Table 3): with integral "
+                         f"{p['with_integral_ms'] * 1e3:.2f} us, without {p['without_integral_ms'] * 1e3:.2f} us "
+                         f"(ratio {p['with_integral_ms'] / p['without_integral_ms']:.3f}).")]
+    if pair_rows:
+        blocks += [Table(["pair", "with / without integral terms", "time ratio (median)", "95 % interval", "rounds"],
+                         pair_rows),
+                   Markdown("Each ratio is the median of the per-round ratios of the two laws timed back to back; an "
+                            "interval that contains 1 does not tell the two apart (the claims audit then says "
+                            "\"not measurable\").", css="small")]
+    return blocks
 
 
 def table3_figures(inputs) -> list:
@@ -260,14 +280,32 @@ def _verdict_table(verdicts: dict) -> Table:
                   "last decade adds [s]"], rows)
 
 
+def _loop_table(res: dict) -> Table:
+    """Per law: the verdict at the judged step, the convergence from the step before, and the sampled loop's."""
+    rows = []
+    for n, v in res["verdicts"].items():
+        conv, loop = v.get("convergence") or {}, v.get("loop") or {}
+        rows.append([n, v["verdict"], num(conv.get("max_change"), ".4f"),
+                     num(conv.get("same_settling"), "") if conv else MISSING, loop.get("verdict", MISSING),
+                     num(loop.get("settles_up_to"), "g"), num(loop.get("worst"), ".3g")])
+    conv0 = next(iter(res["verdicts"].values()), {}).get("convergence") or {}
+    step = f"dt {num(conv0.get('from'), 'g')} -> {num(conv0.get('to'), 'g')} s"
+    return Table(["controller", f"verdict at dt = {num(res.get('dt'), 'g')} s", f"largest change, {step} [s]",
+                  "same flights settle", f"sampled loop (dt = {num(res.get('loop_dt'), 'g')} s): verdict",
+                  "settles up to [rad/s]", "worst [s]"], rows)
+
+
 def fixed_time_attitude_content(res: dict, results: dict) -> list:
-    """The verdict per controller, the settling time per initial rate, and the position loop's verdicts."""
+    """The verdict per controller at the converged step, its convergence, the sampled loop's limit, the
+    settling time per initial rate, and the position loop's verdicts."""
     from .fixed_time import position_verdicts
 
     e0s = res["e0"]
     names = list(res["verdicts"])
-    per = [[n] + [num(next(r["settling_time"] for r in res["rows"] if r["controller"] == n and r["e0"] == e), ".3f")
+    per = [[n] + [num(next(r["settling_time"] for r in res["rows"] if r["controller"] == n and r["e0"] == e), ".4f")
                   for e in e0s] for n in names]
+    steps = res.get("steps") or [res.get("dt", 1e-3)]
+    lengths = res.get("durations") or {}
     blocks = [
         Markdown("Settling under a bound from a few errors proves nothing: an exponentially stable law also "
                  "settles quickly from moderate ones. This check measures the settling time's **growth** with the "
@@ -275,19 +313,26 @@ def fixed_time_attitude_content(res: dict, results: dict) -> list:
                  "per decade for ever, a fixed-time law's increments shrink to zero. Attitude loop: the yaw "
                  f"channel (decoupled from the position loop on eq. 6, ideal motors), initial yaw-rate errors of "
                  f"{num(e0s[0], 'g')} to {num(e0s[-1], 'g')} rad/s, settled once |psi'| <= "
-                 f"{num(res['ball'], 'g')} rad/s for good ({num(res['duration'], 'g')}-s flights, dt = 1 ms). "
+                 f"{num(res['ball'], 'g')} rad/s for good. Each law flies at the steps "
+                 f"{', '.join(num(d, 'g') for d in steps)} s and is judged at {num(res.get('dt'), 'g')} s, where the "
+                 "settling times have converged (benchmarks/bench_fixed_time_dt.py goes on to 1e-6 s); the sampled "
+                 f"1-kHz loop's own limit is in the second table ({num(res['duration'], 'g')}-s flights at 1 ms"
+                 + (f"; {num(min(lengths.values()), 'g')}-{num(max(lengths.values()), 'g')} s at the finer steps"
+                    if lengths else "") + "). "
                  f"Verdict \"fixed-time\": every flight settles, within the law's stated bound (the Lemma 1 yaw "
                  f"bound for the fxt laws), and the last decade adds at most {num(100 * res['shrink'], 'g')} % of "
-                 "what the first added (or under 1 ms, one step)."),
+                 "what the first added (or at most one step)."),
         _verdict_table(res["verdicts"]),
-        Details("Settling time [s] per initial yaw-rate error", (
-            Table(["controller"] + [f"{num(e, 'g')} rad/s" for e in e0s], per),)),
     ]
+    if any("loop" in v for v in res["verdicts"].values()):
+        blocks.append(_loop_table(res))
+    blocks.append(Details(f"Settling time [s] per initial yaw-rate error, dt = {num(res.get('dt', 1e-3), 'g')} s", (
+        Table(["controller"] + [f"{num(e, 'g')} rad/s" for e in e0s], per),)))
     ft = results.get("fixed_time")
     if ft:
-        blocks += [Markdown("Position loop (the check above, 0.1-100 m in six directions, worst direction): with a "
-                            "tilt limit and no thrust reversal every law's settling time grows with the error once "
-                            "the limits bind, so no verdict \"fixed-time\" is possible there, for any law:"),
+        blocks += [Markdown("Position loop (the check above, 0.1-100 m in six directions, worst direction, dt = "
+                            "1 ms): with a tilt limit and no thrust reversal every law's settling time grows with the "
+                            "error once the limits bind, so no verdict \"fixed-time\" is possible there, for any law:"),
                    _verdict_table(position_verdicts(ft))]
     return blocks
 

@@ -65,8 +65,10 @@ def headline(results: dict) -> dict:
               "paper_settling_time": r["paper_settling_time"]} for r in results["fig13"]["rows"]]
     claims = [_claim_headline(c) for c in results["claims"]]
     att = results.get("fixed_time_attitude", {})
-    fixed = {n: {"verdict": v["verdict"], "worst": v["worst"], "last_decade": v["last_decade"],
-                 "settles_up_to": v.get("settles_up_to")} for n, v in att.get("verdicts", {}).items()}
+    fixed = {n: {"verdict": v["verdict"], "worst": v["worst"], "first_decade": v.get("first_decade"),
+                 "last_decade": v["last_decade"], "settles_up_to": v.get("settles_up_to"), "dt": att.get("dt"),
+                 "convergence": v.get("convergence"), "loop": v.get("loop")}
+             for n, v in att.get("verdicts", {}).items()}
     mt = results.get("beyond_the_paper_motors", {}).get("motor_table", {})
     motors = [{"vehicle": r["vehicle"], "controller": r["controller"], "ok": r["ok"], "flip": r["flip"],
                "max_tilt_deg": r["max_tilt_deg"], "status": r["status"],
@@ -203,10 +205,19 @@ def claims_block(h: dict) -> str:
 
 
 def fixed_time_block(h: dict) -> str:
-    """The attitude loop's fixed-time verdicts."""
-    rows = [[f"`{n}`", v["verdict"], num(v.get("settles_up_to"), "g"), num(v["worst"], ".3g"),
-             num(v["last_decade"], ".3f")] for n, v in h["fixed_time"].items()]
-    return Table(["controller", "verdict", "settles up to [rad/s]", "worst [s]", "last decade adds [s]"],
+    """The attitude loop's fixed-time verdicts at the converged step, and the sampled 1-kHz loop's limit."""
+    rows, dt = [], None
+    for n, v in h["fixed_time"].items():
+        dt = v.get("dt", dt)
+        loop, conv = v.get("loop") or {}, v.get("convergence") or {}
+        shrink = (v["last_decade"] / v["first_decade"] if v.get("first_decade") and v.get("last_decade") is not None
+                  and v["first_decade"] > 0 else None)
+        rows.append([f"`{n}`", v["verdict"], num(v["worst"], ".3g"), num(v["last_decade"], ".4f"),
+                     num(shrink, ".2f"), num(conv.get("max_change"), ".4f"), loop.get("verdict", MISSING),
+                     num(loop.get("settles_up_to"), "g")])
+    at = f" at dt = {num(dt, 'g')} s" if dt else ""
+    return Table(["controller", f"verdict{at}", "worst [s]", "last decade adds [s]", "last / first decade",
+                  "largest change from dt x 10 [s]", "sampled loop, 1 ms: verdict", "1 ms: settles up to [rad/s]"],
                  rows).markdown()
 
 
