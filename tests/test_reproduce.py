@@ -57,7 +57,17 @@ def test_fig13_and_table3_carry_the_papers_numbers(reproduced):
     t3 = {r["controller"]: r for r in res["table3"]["rows"]}
     assert set(REGISTRY) <= set(t3)
     assert all(r["compiled_us"] > 0 and r["python_us"] > r["compiled_us"] for r in t3.values())
+    assert all(r["compiled_us_low"] <= r["compiled_us"] <= r["compiled_us_high"] for r in t3.values())
     assert res["table3"]["paper"] == paper.TABLE3
+    # the claim's verdict follows the interval of the interleaved ratio (tests/test_claims.py: every case)
+    from fxtquad.experiments.paper import step_time_verdict
+
+    pair = res["table3"]["pairs"]["fxt-ibs/fxt-bs"]
+    assert pair["low"] <= pair["ratio"] <= pair["high"] and pair["rounds"] >= 15
+    claim = next(c for c in res["claims"] if c["claim"].startswith("integral terms") and c["timed"])
+    want, _ = step_time_verdict(pair["low"], pair["high"], paper.TABLE3["with_integral_ms"]
+                                / paper.TABLE3["without_integral_ms"])
+    assert claim["verdict"] == want.value
 
 
 def test_fixed_time_laws_settle_under_their_bound(reproduced):
@@ -78,10 +88,14 @@ def test_claims_audit_covers_every_quantitative_claim(reproduced):
         assert needle in text
     parsed = [Claim.from_dict(c) for c in claims]  # every verdict is a Verdict (ValueError otherwise)
     assert all(c.measured and c.reason for c in parsed)
+    assert all(c.judged and c.numbers for c in parsed)  # each names what it judges and keeps its numbers
     smooth = next(c for c in parsed if "smooth" in c.claim)
-    assert smooth.verdict is Verdict.DOES_NOT_HOLD and smooth.scope == ""
+    assert smooth.verdict is Verdict.DOES_NOT_HOLD and "fxt-ibs" in smooth.scope
     fixed = next(c for c in parsed if "predefined" in c.claim)  # a qualified verdict keeps its words in scope
-    assert fixed.verdict is Verdict.DOES_NOT_HOLD and fixed.verdict_text.startswith("does not hold")
+    assert fixed.verdict is Verdict.NOT_TESTABLE and fixed.verdict_text.startswith("not testable")
+    # the paper's law cannot fly the spiral: its reductions are not testable; its own Table 2 is judged beside them
+    law = [c for c in parsed if c.claim.startswith("x-error 50%")]
+    assert [c.verdict for c in law] == [Verdict.HOLDS, Verdict.NOT_TESTABLE]
 
 
 def test_paper_law_is_flown_with_every_alpha_filter(reproduced):
@@ -259,7 +273,8 @@ def test_the_fixed_time_check_can_fail_and_tells_the_laws_apart(reproduced):
     assert v["se3"]["verdict"] == v["smc"]["verdict"] == "grows with the initial error"
     assert v["paper-literal"]["verdict"] == "does not settle"
     claim = next(c for c in res["claims"] if c["claim"].startswith("convergence within a predefined"))
-    assert claim["verdict"] == "does not hold" and "fxt-ibs" in claim["scope"] and "position loop" in claim["scope"]
+    assert claim["verdict"] == "not testable as stated" and "fxt-ibs" in claim["scope"]
+    assert "position loop" in claim["scope"] and claim["numbers"]["dt"] == res["fixed_time_attitude"]["dt"]
     md = (out / "report.md").read_text()
     assert "## Fixed-time check that can fail" in md and "last decade adds [s]" in md
 

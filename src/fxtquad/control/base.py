@@ -22,7 +22,8 @@ every registered controller through them):
 6. A flight tells the controller its update period before it starts:
    ``with_period(h)`` [s] (``h = 1/[controller] rate``, or dt) returns the controller
    to fly. A law whose discretisation is built for its period (the implicit observer
-   step of the ``-fxo`` laws, :attr:`Controller.period`) returns a copy built for ``h``;
+   step of the ``-fxo`` laws, the adaptation law of ``l1-se3``, :attr:`Controller.period`)
+   returns a copy built for ``h``;
    every other law returns itself.
 
 Two kinds implement it:

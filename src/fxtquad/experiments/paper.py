@@ -24,7 +24,7 @@ from ..control import REGISTRY, builtin_names, make_controller, names_where
 from ..control.fxt import settling_bound
 from ..control.paper import PaperIntended, PaperLiteral
 from ..metrics import settling_time, tracking_errors
-from ..reporting.format import NOT_A_NUMBER, num
+from ..reporting.format import num
 from ..scenario import load_scenario
 from ..simulation import simulate
 from . import paper_values as paper
@@ -341,6 +341,7 @@ def _paper_law_reduction_claims(res) -> list[Claim]:
     """The four reductions judged on the paper's law: not testable when it cannot fly the spiral."""
     t2 = res["table2"]
     fate, flies = _paper_fate(res)
+    law_fate = "the paper's law flies too" if flies else "the paper's law cannot fly"
     claims = []
     for (base, axis), claimed in paper.CLAIMED_REDUCTION.items():
         judged = f"{' and '.join(PAPER_LAWS)} (the paper's law as printed, as intended), its gains, vs {base} " \
@@ -381,7 +382,8 @@ def _yaw_claim(res) -> Claim:
         verdict = Verdict.HOLDS_TRIVIALLY  # the baselines' yaw is as small: it does not distinguish the method
     else:
         verdict = Verdict.HOLDS
-    fate, _ = _paper_fate(res)
+    fate, flies = _paper_fate(res)
+    law_fate = "the paper's law flies too" if flies else "the paper's law cannot fly"
     return Claim(
         "yaw error nearly zero under the proposed controller (abstract, conclusion)",
         "whole-run yaw RMS [deg]: " + ", ".join(f"{k} {v:.1e}" for k, v in yaw.items()) + f"; the paper's law: {fate}",
@@ -392,7 +394,7 @@ def _yaw_claim(res) -> Claim:
          + (f"; above it {', '.join(moved)} (at most {max(moved.values()):.2g} deg)" if moved else "")
          + ("; pid and smc are below it too, so it does not distinguish the proposed method"
             if verdict is Verdict.HOLDS_TRIVIALLY else "")),
-        judged=f"fxt-ibs (the paper's law cannot fly) against pid and smc, default gains; {SPIRAL}",
+        judged=(f"fxt-ibs ({law_fate}) against pid and smc, default gains; {SPIRAL}"),
         numbers={"threshold_deg": YAW_NEARLY_ZERO_DEG, **{f"yaw_rms_deg_{k}": v for k, v in yaw.items()}})
 
 
