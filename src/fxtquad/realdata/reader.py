@@ -27,6 +27,7 @@ one vehicle: a flight whose PWM is invented cannot be scored on its position eit
 from __future__ import annotations
 
 import gzip
+import hashlib
 import io
 import lzma
 import math
@@ -121,6 +122,8 @@ class RealFlight:
         Runs of the file's rows that are not real: ``(start_row, end_row, reason)``, end exclusive.
     real_fraction : float
         Share of the file's rows kept [-].
+    digest : str
+        SHA-256 of the file's (decompressed) bytes: two names of one flight share it.
     """
 
     file: str
@@ -148,6 +151,7 @@ class RealFlight:
     landing_index: int | None = None
     cuts: list = field(default_factory=list)
     real_fraction: float = 1.0
+    digest: str = ""
 
     @property
     def n(self) -> int:
@@ -384,7 +388,8 @@ def read_flight(path: str | Path, name: str | None = None) -> RealFlight:
     path = Path(path)
     hint = controller_hint(name if name is not None else str(path))
     name = name or path.name
-    header, table = _parse(_read_bytes(path, name), name)
+    data = _read_bytes(path, name)
+    header, table = _parse(data, name)
     col = {h: i for i, h in enumerate(header)}
     n = table.shape[0]
     t_raw = table[:, col["t"]]
@@ -429,7 +434,7 @@ def read_flight(path: str | Path, name: str | None = None) -> RealFlight:
                       "pid_controller_cmd_thrust"),
         controller_hint=hint,
         metadata=_metadata(path), rows=rows, n_rows=n, takeoff_index=takeoff, landing_index=landing,
-        cuts=cuts, real_fraction=rows.size / n)
+        cuts=cuts, real_fraction=rows.size / n, digest=hashlib.sha256(data).hexdigest())
 
 
 def _airborne(z: np.ndarray) -> tuple[int | None, int | None]:
