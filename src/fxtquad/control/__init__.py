@@ -30,6 +30,9 @@ from .fxo import FxoGains
 from .fxt_do import FxtDoGains, FxtFxoGains, FxtIBSDo, FxtIBSFxo, FxtIBSSatDo, FxtIBSSatFxo, FxtSatDoGains, \
     FxtSatFxoGains
 from .fxt_sat import FxtBSSat, FxtIBSSat, FxtSatGains
+from .cf_mellinger import CfMellinger, CfMellingerGains
+from .cf_pid import CfPID, CfPIDGains
+from .crazyflie import CrazyflieHardware
 from .indi import INDI, IndiGains
 from .l1se3 import L1SE3, L1SE3Gains
 from .observer import ObserverGains
@@ -43,12 +46,12 @@ from .smc import SMC, SMCGains
 #: name -> factory ``factory(gains=None) -> Controller`` (a controller class; our headline controller first),
 #: then the plugins (:mod:`.plugins`).
 for _cls in (FxtIBS, FxtBS, FxtIBSSat, FxtBSSat, FxtIBSDo, FxtIBSSatDo, FxtIBSFxo, FxtIBSSatFxo, PaperLiteral,
-             PaperIntended, SMC, SE3, PID, INDI, L1SE3):
+             PaperIntended, SMC, SE3, PID, INDI, L1SE3, CfPID, CfMellinger):
     REGISTRY.register(_cls.name, _cls)
 del _cls
 
 
-__all__ = ["Controller", "ENTRY_POINT_GROUP", "InitRecipe", "KernelController", "KernelLaw", "PythonController",
+__all__ = ["CfMellinger", "CfMellingerGains", "CfPID", "CfPIDGains", "Controller", "CrazyflieHardware", "ENTRY_POINT_GROUP", "InitRecipe", "KernelController", "KernelLaw", "PythonController",
            "PluginWarning", "PID", "PIDGains", "REF", "REGISTRY", "VEHICLE_FIELDS", "Vehicle",
            "SE3", "SE3Gains", "INDI", "IndiGains", "L1SE3", "L1SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains",
            "FxtIBS", "FxtBSSat", "FxtIBSSat", "FxtSatGains",

@@ -1,0 +1,367 @@
+"""What the Crazyflie firmware's two position controllers share: ticks, filters, PID element, mixer, motors.
+
+``cf-pid`` (:mod:`.cf_pid`) and ``cf-mellinger`` (:mod:`.cf_mellinger`) are the on-board position
+controllers of the stock Crazyflie 2.1 firmware, release 2025.12.1, built from the facts sheet
+``crazyflie-firmware-2025.12.1.md`` (which cites ``bitcraze/crazyflie-firmware`` at that tag by
+file and line; docs/controllers.md gives the equations). Both end in the firmware's motor path,
+modelled here once:
+
+* **Ticks.** The firmware runs a 1 kHz tick (sheet 1.1): the attitude and rate loops (and the
+  whole Mellinger) on even ticks (500 Hz), the PID's position and velocity loops on ticks that
+  are multiples of 10 (100 Hz). The controller must be called at a whole multiple of 1 kHz
+  (``with_period``); the tick of a call is ``round(t / period)`` counted in calls, as
+  :mod:`.rate_loop` counts its decisions. Between updates every output is held, and the held
+  values are declared state (``dxc = (new - held) / period`` at an update, 0 otherwise).
+* **Gyro filter.** The firmware's sensor driver low-passes the gyro with a second-order
+  Butterworth at 80 Hz sampled at 1 kHz before anything reads it (sheet 1.1); here it runs on
+  the body rates ``(p, q, r)`` of the eq. 7 state, every tick, as declared state.
+* **Mixer** (legacy, sheet 4.2): ``m1 = T - r + p + Y``, ``m2 = T - r - p - Y``,
+  ``m3 = T + r - p + Y``, ``m4 = T + r + p - Y`` with ``r = trunc(roll / 2)``,
+  ``p = trunc(pitch / 2)``, integer results.
+* **Battery compensation, cap, PWM** (sheet 4.3): each command through the firmware's
+  compensation (:func:`~fxtquad.actuators.thrust_map.compensated_pwm`, with its compiled-in map),
+  then the cap (the excess over 65535 of the largest taken off all four), the idle floor 0 and
+  the PWM resolution (16 bits: the integer ratio; 8 bits: the timer's ``ratio >> 8``).
+* **Motor thrust**: the vehicle's own :class:`~fxtquad.actuators.thrust_map.ThrustMap` at the
+  battery voltage (:class:`CrazyflieHardware`; default the firmware's published map: a stock
+  vehicle whose motors are what the firmware assumes), per motor, X layout (sheet 4.1).
+* **Forces to the eq. 5 inputs.** The four motor forces of the *reference vehicle* (the vehicle
+  the thrust map belongs to: by default the ``crazyflie`` preset) give its thrust and moments,
+  ``T = sum f``, ``tau_x = d (f3 + f4 - f1 - f2)``, ``tau_y = d (f2 + f3 - f1 - f4)``,
+  ``tau_z = kappa (f2 + f4 - f1 - f3)`` (``d = arm / sqrt 2``, kappa the map's torque ratio).
+  Flown on another vehicle they are scaled by dynamic similarity, the thrust by ``m / m_ref`` and
+  each moment by ``J / J_ref``, so that the vehicle feels the accelerations the reference would
+  (exactly 1 on the reference itself). Then ``u = (T, tau_x, tau_y, tau_z) / (1, k, k, k)`` with
+  k the moment gain of :class:`~fxtquad.plant.Vehicle`. The thrust is evaluated about the hover
+  command: ``u1 = m g + s_F (sum f - sum f_hover)``, where ``f_hover`` is the chain's output at
+  the hover count ``T_h`` (the integer command of the reference's hover), so that hovering at
+  rest is an exact equilibrium; the offset ``m g - s_F sum f_hover`` this adds is below one PWM
+  count's thrust (about 2e-6 N per motor on the 16-bit path).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .._jit import jit_helper, sincos
+from ..actuators.thrust_map import FIRMWARE_MAPS, PWM_MAX, ThrustMap, compensated_pwm, motor_thrust
+from ..errors import InputError
+from ..params import segments
+from ..plant.quadrotor import DPHI, DPSI, DTHETA, PHI, THETA
+from ..plant.vehicle import PRESETS
+
+#: The firmware's tick [s] (1 kHz, sheet 1.1).
+TICK = 1e-3
+#: Ticks per attitude/rate update (500 Hz) and per PID position/velocity update (100 Hz).
+ATT_DIVIDER = 2
+POS_DIVIDER = 10
+#: The firmware's gravity [m/s^2] (``physicalConstants.h:29``).
+GRAVITY = 9.81
+#: int16 range the rate outputs saturate to.
+INT16_MAX = 32767.0
+
+_REF = PRESETS["crazyflie"]
+
+
+class CrazyflieHardware(BaseModel):
+    """The vehicle side of the firmware's motor path and the firmware's build options (module docstring).
+
+    Parameters
+    ----------
+    propellers : {"2.1+", "upgrade", "legacy"}
+        The propeller set the firmware was built for: its compensation map (default of a
+        stock cf2 build: 2.1+, sheet 0.1).
+    battery_compensation : bool
+        ``ENABLE_THRUST_BAT_COMPENSATED`` (on in a stock build).
+    thrust_map : ThrustMap
+        The motors' own map (default: the firmware's map of ``propellers``).
+    battery_voltage : float
+        Battery voltage over the flight [V] (constant: the firmware's supply filter sits at it).
+    pwm_bits : int
+        PWM resolution the motors see: 16 (the integer ratio) or down to 8 (the brushed timer's).
+    gyro_cutoff : float
+        Cut-off of the gyro's low-pass [Hz] (80 in the firmware); 0 turns it off (a gyro that
+        is already filtered, as a logged one is).
+    mass, Jx, Jy, Jz, arm : float
+        The reference vehicle the map belongs to [kg, kg m^2, m] (default: the ``crazyflie``
+        preset); forces are scaled to the flown vehicle by ``m / mass`` and ``J / J_ref``.
+    """
+
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
+
+    propellers: str = Field("2.1+", pattern=r"^(2\.1\+|upgrade|legacy)$")
+    battery_compensation: bool = True
+    thrust_map: ThrustMap = FIRMWARE_MAPS["2.1+"]
+    battery_voltage: float = Field(3.7, gt=0, le=100.0, allow_inf_nan=False)  # V, a LiPo cell's nominal
+    pwm_bits: int = Field(16, ge=1, le=16)
+    gyro_cutoff: float = Field(80.0, ge=0, lt=500.0, allow_inf_nan=False)
+    mass: float = Field(_REF.m, gt=0, allow_inf_nan=False)
+    Jx: float = Field(_REF.Jx, gt=0, allow_inf_nan=False)
+    Jy: float = Field(_REF.Jy, gt=0, allow_inf_nan=False)
+    Jz: float = Field(_REF.Jz, gt=0, allow_inf_nan=False)
+    arm: float = Field(_REF.l, gt=0, allow_inf_nan=False)
+
+    @classmethod
+    def of(cls, vehicle, **changes) -> "CrazyflieHardware":
+        """The hardware whose reference vehicle is ``vehicle`` (no scaling when flying it), with ``changes``."""
+        return cls(mass=vehicle.m, Jx=vehicle.Jx, Jy=vehicle.Jy, Jz=vehicle.Jz, arm=vehicle.l, **changes)
+
+
+#: The derived block both laws append to their parameters (:func:`hardware_vector`).
+H = segments("CfHardwareLayout", [
+    ("period", 1), ("calls_per_tick", 1),
+    ("gyro_on", 1), ("gb0", 1), ("gb1", 1), ("gb2", 1), ("ga1", 1), ("ga2", 1),
+    ("comp", 1), ("fw", 4), ("fw_min", 1), ("fw_max", 1),
+    ("map", 4), ("vbat", 1), ("pwm_step", 1),
+    ("s_f", 1), ("s_x", 1), ("s_y", 1), ("s_z", 1), ("d", 1), ("kappa", 1),
+    ("mg", 1), ("t_hover", 1)])
+
+
+def lowpass_coefficients(cutoff: float, rate: float) -> tuple[float, float, float, float, float]:
+    """Second-order Butterworth by the bilinear transform: ``(b0, b1, b2, a1, a2)`` (``filter.c:74-101``; sheet 2.1).
+
+    ``cutoff`` and ``rate`` in Hz; ``cutoff = 0`` gives the identity (b0 = 1).
+    """
+    if cutoff <= 0.0:
+        return 1.0, 0.0, 0.0, 0.0, 0.0
+    w = math.tan(math.pi * cutoff / rate)
+    c = 1.0 + math.sqrt(2.0) * w + w * w
+    b0 = w * w / c
+    return b0, 2.0 * b0, b0, 2.0 * (w * w - 1.0) / c, (1.0 - math.sqrt(2.0) * w + w * w) / c
+
+
+@jit_helper
+def biquad(v, w1, w2, b0, b1, b2, a1, a2):
+    """One step of a direct-form-II biquad: ``(output, w1', w2')``."""
+    w0 = v - a1 * w1 - a2 * w2
+    return b0 * w0 + b1 * w1 + b2 * w2, w0, w1
+
+
+@jit_helper
+def trunc(v):
+    """``v`` rounded toward zero (a C cast to an integer type)."""
+    return math.floor(v) if v >= 0.0 else math.ceil(v)
+
+
+@jit_helper
+def clamp(v, lo, hi):
+    """``v`` within ``[lo, hi]``."""
+    if v < lo:
+        return lo
+    if v > hi:
+        return hi
+    return v
+
+
+@jit_helper
+def held_int(v):
+    """A held integer-valued state read back exactly (the engine's ``xc + h dxc`` may be off by an ulp)."""
+    return math.floor(v + 0.5)
+
+
+@jit_helper
+def phase(t, g, o):
+    """``(tick, attitude, position)`` of a call at ``t`` [s], each 1.0 or 0.0: whether it is a firmware
+    tick, an attitude/rate (500 Hz) update, a position/velocity (100 Hz) update."""
+    q = g[o + H.calls_per_tick]
+    c = math.floor(t / g[o + H.period] + 0.5)
+    k = math.floor(c / q)
+    tick = 0.0
+    att = 0.0
+    pos = 0.0
+    if c - q * k == 0.0:
+        tick = 1.0
+        if k - ATT_DIVIDER * math.floor(k / ATT_DIVIDER) == 0.0:
+            att = 1.0
+        if k - POS_DIVIDER * math.floor(k / POS_DIVIDER) == 0.0:
+            pos = 1.0
+    return tick, att, pos
+
+
+@jit_helper
+def body_rates(x):
+    """Body rates ``(p, q, r)`` [rad/s] of the eq. 7 state (ZYX kinematics), what the gyro reads."""
+    sphi, cphi = sincos(x[PHI])
+    sth, cth = sincos(x[THETA])
+    p = x[DPHI] - x[DPSI] * sth
+    q = x[DTHETA] * cphi + x[DPSI] * sphi * cth
+    r = -x[DTHETA] * sphi + x[DPSI] * cphi * cth
+    return p, q, r
+
+
+@jit_helper
+def gyro_filter(x, xc, dxc, k, tick, g, o):
+    """The filtered gyro ``(p, q, r)`` [rad/s]; its biquad states are ``xc[k:k+6]`` (w1, w2 per axis).
+
+    Advanced on firmware ticks only (``dxc`` holds the step); with the filter off, the raw rates.
+    """
+    w = body_rates(x)
+    h = g[o + H.period]
+    out0 = w[0]
+    out1 = w[1]
+    out2 = w[2]
+    for i in range(3):
+        dxc[k + 2 * i] = 0.0
+        dxc[k + 2 * i + 1] = 0.0
+    if g[o + H.gyro_on] > 0.0:
+        b0 = g[o + H.gb0]
+        b1 = g[o + H.gb1]
+        b2 = g[o + H.gb2]
+        a1 = g[o + H.ga1]
+        a2 = g[o + H.ga2]
+        y0, n10, n20 = biquad(w[0], xc[k], xc[k + 1], b0, b1, b2, a1, a2)
+        y1, n11, n21 = biquad(w[1], xc[k + 2], xc[k + 3], b0, b1, b2, a1, a2)
+        y2, n12, n22 = biquad(w[2], xc[k + 4], xc[k + 5], b0, b1, b2, a1, a2)
+        if tick > 0.0:  # between ticks nothing reads the gyro (every output is held)
+            out0 = y0
+            out1 = y1
+            out2 = y2
+            dxc[k] = (n10 - xc[k]) / h
+            dxc[k + 1] = (n20 - xc[k + 1]) / h
+            dxc[k + 2] = (n11 - xc[k + 2]) / h
+            dxc[k + 3] = (n21 - xc[k + 3]) / h
+            dxc[k + 4] = (n12 - xc[k + 4]) / h
+            dxc[k + 5] = (n22 - xc[k + 5]) / h
+    return out0, out1, out2
+
+
+@jit_helper
+def motor_pwm(c1, c2, c3, c4, g, o):
+    """The four PWM ratios the motors see for four mixer commands (compensation, cap, floor, resolution)."""
+    if g[o + H.comp] > 0.0:
+        f = o + H.fw
+        vs = g[o + H.vbat]
+        lo = g[o + H.fw_min]
+        hi = g[o + H.fw_max]
+        p1 = compensated_pwm(c1, vs, g[f], g[f + 1], g[f + 2], g[f + 3], lo, hi)
+        p2 = compensated_pwm(c2, vs, g[f], g[f + 1], g[f + 2], g[f + 3], lo, hi)
+        p3 = compensated_pwm(c3, vs, g[f], g[f + 1], g[f + 2], g[f + 3], lo, hi)
+        p4 = compensated_pwm(c4, vs, g[f], g[f + 1], g[f + 2], g[f + 3], lo, hi)
+    else:
+        p1 = c1
+        p2 = c2
+        p3 = c3
+        p4 = c4
+    top = p1
+    if p2 > top:
+        top = p2
+    if p3 > top:
+        top = p3
+    if p4 > top:
+        top = p4
+    if top > PWM_MAX:
+        ex = top - PWM_MAX
+        p1 -= ex
+        p2 -= ex
+        p3 -= ex
+        p4 -= ex
+    step = g[o + H.pwm_step]
+    p1 = step * math.floor(clamp(p1, 0.0, PWM_MAX) / step)
+    p2 = step * math.floor(clamp(p2, 0.0, PWM_MAX) / step)
+    p3 = step * math.floor(clamp(p3, 0.0, PWM_MAX) / step)
+    p4 = step * math.floor(clamp(p4, 0.0, PWM_MAX) / step)
+    return p1, p2, p3, p4
+
+
+@jit_helper
+def motor_forces(thrust, roll, pitch, yaw, g, o):
+    """The four motor forces [N] of the reference vehicle for the held firmware outputs.
+
+    ``thrust`` is the integer part of control.thrust, ``roll``, ``pitch``, ``yaw`` the int16
+    control torques (legacy signs), all in PWM units.
+    """
+    r = trunc(0.5 * roll)
+    p = trunc(0.5 * pitch)
+    p1, p2, p3, p4 = motor_pwm(thrust - r + p + yaw, thrust - r - p - yaw, thrust + r - p + yaw,
+                               thrust + r + p - yaw, g, o)
+    vb = g[o + H.vbat]
+    m = o + H.map
+    return (motor_thrust(p1, vb, g[m], g[m + 1], g[m + 2], g[m + 3]),
+            motor_thrust(p2, vb, g[m], g[m + 1], g[m + 2], g[m + 3]),
+            motor_thrust(p3, vb, g[m], g[m + 1], g[m + 2], g[m + 3]),
+            motor_thrust(p4, vb, g[m], g[m + 1], g[m + 2], g[m + 3]))
+
+
+@jit_helper
+def firmware_inputs(thrust, roll, pitch, yaw, g, o, moment_gain, u):
+    """The eq. 5 inputs ``u`` (4,) of the flown vehicle for the held firmware outputs (module docstring)."""
+    f1, f2, f3, f4 = motor_forces(thrust, roll, pitch, yaw, g, o)
+    th = g[o + H.t_hover]
+    h1, h2, h3, h4 = motor_forces(th, 0.0, 0.0, 0.0, g, o)
+    u[0] = g[o + H.mg] + g[o + H.s_f] * ((f1 + f2 + f3 + f4) - (h1 + h2 + h3 + h4))
+    d = g[o + H.d]
+    u[1] = g[o + H.s_x] * d * ((f3 + f4) - (f1 + f2)) / moment_gain
+    u[2] = g[o + H.s_y] * d * ((f2 + f3) - (f1 + f4)) / moment_gain
+    u[3] = g[o + H.s_z] * g[o + H.kappa] * ((f2 + f4) - (f1 + f3)) / moment_gain
+
+
+def _forces_py(hw: CrazyflieHardware, v: np.ndarray, count: float) -> float:
+    """Total force [N] of the reference vehicle with all four motors at ``count`` (for the hover count)."""
+    f = motor_forces(float(count), 0.0, 0.0, 0.0, v, 0)
+    return float(sum(f))
+
+
+def hover_count(hw: CrazyflieHardware, v: np.ndarray) -> float:
+    """The integer mixer command whose four motor forces come nearest the reference vehicle's weight.
+
+    Raises
+    ------
+    InputError
+        The motors at full command cannot lift the reference vehicle.
+    """
+    weight = hw.mass * GRAVITY
+    lo, hi = 0.0, 2.0 * PWM_MAX
+    if _forces_py(hw, v, hi) < weight:
+        raise InputError(f"controller: the thrust map gives {_forces_py(hw, v, hi):.4g} N at full command, "
+                         f"less than the reference vehicle's weight {weight:.4g} N")
+    while hi - lo > 1.0:  # the forces increase with the command
+        mid = math.floor(0.5 * (lo + hi))
+        if _forces_py(hw, v, mid) < weight:
+            lo = mid
+        else:
+            hi = mid
+    return lo if weight - _forces_py(hw, v, lo) < _forces_py(hw, v, hi) - weight else hi
+
+
+def hardware_vector(hw: CrazyflieHardware, vehicle, period: float) -> np.ndarray:
+    """The derived block :data:`H` for ``vehicle`` (the controller's nominal model) and the call period [s]."""
+    v = np.zeros(H.size)
+    v[H.period] = period
+    v[H.calls_per_tick] = float(round(TICK / period))
+    b = lowpass_coefficients(hw.gyro_cutoff, 1.0 / TICK)
+    v[H.gyro_on] = 1.0 if hw.gyro_cutoff > 0.0 else 0.0
+    v[H.gb0], v[H.gb1], v[H.gb2], v[H.ga1], v[H.ga2] = b
+    fw = FIRMWARE_MAPS[hw.propellers]
+    v[H.comp] = 1.0 if hw.battery_compensation else 0.0
+    v[H.fw:H.fw + 4] = fw.coefficients()
+    v[H.fw_min] = fw.thrust_min
+    v[H.fw_max] = fw.thrust_max
+    v[H.map:H.map + 4] = hw.thrust_map.coefficients()
+    v[H.vbat] = hw.battery_voltage
+    v[H.pwm_step] = float(2 ** (16 - hw.pwm_bits))
+    v[H.s_f] = vehicle.m / hw.mass
+    v[H.s_x] = vehicle.Jx / hw.Jx
+    v[H.s_y] = vehicle.Jy / hw.Jy
+    v[H.s_z] = vehicle.Jz / hw.Jz
+    v[H.d] = hw.arm / math.sqrt(2.0)
+    v[H.kappa] = hw.thrust_map.torque_ratio
+    v[H.mg] = vehicle.m * vehicle.g
+    v[H.t_hover] = hover_count(hw, v)
+    return v
+
+
+def check_period(name: str, period: float) -> float:
+    """``period`` [s] if the firmware's 1 kHz tick is a whole number of calls, else InputError."""
+    q = TICK / period
+    if not (q >= 1.0 - 1e-9 and abs(q - round(q)) <= 1e-6 * q):
+        raise InputError(f"controller {name!r}: runs on the firmware's 1 kHz tick: the controller rate must be "
+                         f"a whole multiple of 1000 Hz (got {1.0 / period:g} Hz)")
+    return float(period)
+
+
+__all__ = ["ATT_DIVIDER", "CrazyflieHardware", "GRAVITY", "H", "INT16_MAX", "POS_DIVIDER", "TICK", "biquad",
+           "body_rates", "check_period", "clamp", "firmware_inputs", "gyro_filter", "hardware_vector", "held_int",
+           "hover_count", "lowpass_coefficients", "motor_forces", "motor_pwm", "phase", "trunc"]
