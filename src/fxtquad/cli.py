@@ -586,3 +586,60 @@ def main() -> None:
 
 if __name__ == "__main__":  # pragma: no cover
     main()
+
+
+@app.command("identify")
+def identify_cmd(ctx: typer.Context,
+                 data: Optional[str] = typer.Option(None, "--data", help="Folder of NanoBench flights "
+                                                    "(default: the shipped ones)."),
+                 out: str = typer.Option(..., "--out", "-o", help="Output directory (identified.json)."),
+                 force: bool = _FORCE):
+    """Identify the Crazyflie from the train flights of the fixed split (docs/validation.md).
+
+    Writes identified.json: mass, inertia, thrust map, motor delay and lag, drag, the flights used
+    and the fit errors (the shipped preset crazyflie-nb is this command's result on the shipped flights).
+    """
+    from .outputs import staged_output
+    from .realdata import read_directory, shipped_data
+    from .realdata.identify import identify, read_split, write_identified
+
+    with _bad_input("--data"):
+        flights, _ = read_directory(data if data is not None else shipped_data())
+        train, _ = read_split()
+        model = identify(flights, train)
+        with staged_output(out, command=_command(ctx), force=force) as tmp:
+            write_identified(model, tmp / "identified.json")
+    typer.echo(f"mass {model.mass * 1e3:.2f} g, delay {model.delay * 1e3:.0f} ms, lag {model.time_constant * 1e3:.0f} ms,"
+               f" battery term {model.battery_coefficient:+.3f}/V, motor gains "
+               + ", ".join(f"{k:.3f}" for k in model.motor_gains) + f"; {len(train)} train flights -> {out}")
+
+
+@app.command("validate")
+def validate_cmd(ctx: typer.Context,
+                 data: str = typer.Option(..., "--data", help="Folder of NanoBench flights (read recursively)."),
+                 out: str = typer.Option(..., "--out", "-o", help="Output directory."),
+                 controller: str = typer.Option("auto", "--controller", help="auto (cf-mellinger when the path "
+                                                "says mellinger or _mell, else cf-pid) or a controller name."),
+                 vehicle: str = typer.Option("crazyflie-nb", "--vehicle", help="Vehicle preset flown."),
+                 force: bool = _FORCE):
+    """The simulator against real flights: open-loop specific force, closed-loop tracking (docs/validation.md).
+
+    Writes validation.json, report.md and report.html (with figures) atomically with the manifest.
+    """
+    from . import __version__
+    from .outputs import staged_output
+    from .realdata.report import write_validation
+    from .realdata.validate import validate
+
+    with _bad_input("--data"):
+        from .errors import check_out_dir
+
+        check_out_dir(out)
+        rows, refused, summary = validate(data, controller=controller, vehicle=vehicle)
+        with staged_output(out, command=_command(ctx), force=force) as tmp:
+            write_validation(rows, summary, tmp, version=__version__, vehicle=vehicle)
+    for r in refused:
+        typer.echo(f"refused {r.file}: {r.reason}", err=True)
+    cl = summary.get("closed_loop", {})
+    typer.echo(f"{summary['completed']} flights validated, {summary['excluded']} excluded, {len(refused)} refused; "
+               f"closed-loop median |sim/real - 1| {cl.get('median_abs_ratio_minus_1', float('nan')):.3f} -> {out}")

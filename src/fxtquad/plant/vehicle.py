@@ -144,6 +144,14 @@ PRESETS: dict[str, Vehicle] = {
     # 30 g, rotors 43 mm from the centre, 0.144 N per motor (2.3e-8 N/(rad/s)^2 at 2500 rad/s), 72 ms lag.
     "crazyflie": Vehicle(m=0.030, Jx=1.43e-5, Jy=1.43e-5, Jz=2.89e-5, l=0.043, g=9.81, moment_model="physical",
                          actuators=Actuators(force_min=0.0, force_max=2.3e-8 * 2500.0 ** 2, time_constant=0.072)),
+    # The Crazyflie 2.1 of the shipped NanoBench flights, identified from them (fxtquad identify;
+    # provenance in realdata/data/crazyflie-nb.json, docs/validation.md): mass with markers and deck
+    # at the firmware thrust map's scale, the firmware's inertia scaled by mass, arm and torque ratio;
+    # full-PWM thrust at 3.7 V (0.193 N per motor, the metrics' limit: the
+    # firmware controllers cap their PWM themselves) and the 40 ms PWM-to-thrust delay the logs show.
+    "crazyflie-nb": Vehicle(m=0.04774, Jx=2.728e-5, Jy=2.742e-5, Jz=4.817e-5, l=0.046, g=9.81,
+                            moment_model="physical", torque_ratio=0.0069928948992470565, motor_force_max=0.1931,
+                            actuators=Actuators(delay=0.04)),
     # AscTec Hummingbird class, 0.5 kg (RotorPy, rotorpy/vehicles/hummingbird_params.py; docs/vehicles.md);
     # motors capped at 2x hover (the RotorPy rotor-speed limit would allow 12.5 N each, ~10x hover).
     "hummingbird": Vehicle(m=0.500, Jx=3.65e-3, Jy=3.68e-3, Jz=7.03e-3, l=0.17, g=9.81, moment_model="physical",

@@ -7,6 +7,12 @@ coefficients and evaluated analytically (with derivatives) inside the compiled
 kernel. Before the first and after the last time the reference holds the end
 point with zero derivatives.
 
+With ``interpolation = "local"`` each interval is instead its own quintic Hermite piece
+through the two points, with the velocity and acceleration at each point from finite
+differences of its neighbours (zero at the ends and beside a jump faster than
+:data:`JUMP_SPEED`): a sampled stream (a logged setpoint, with steps and holds) played back
+without the ringing a global spline has across a step.
+
 CSV (UTF-8): a header ``t,x,y,z,yaw`` (yaw in rad) or ``t,x,y,z,yaw_deg`` (degrees),
 times in s strictly increasing from >= 0, positions in m, at least two rows.
 """
@@ -33,6 +39,8 @@ NCOEF = DEGREE + 1
 MIN_INTERVAL = 1e-3
 MAX_TIME = 1e7
 MAX_VALUE = 1e6
+#: A change between two points faster than this [m/s, rad/s] is a jump: "local" pieces stop there.
+JUMP_SPEED = 5.0
 
 
 @jit_reference
@@ -83,7 +91,38 @@ def ppoly_kernel(t, p, r):
                 r[15 + d] = acc
 
 
-def waypoints_from_arrays(t, xyz, yaw) -> Reference:
+def _local_derivatives(t, y):
+    """Velocities and accelerations at the points of one channel (finite differences; module docstring)."""
+    n = t.size
+    v = np.zeros(n)
+    a = np.zeros(n)
+    if n >= 3:
+        h0 = t[1:-1] - t[:-2]
+        h1 = t[2:] - t[1:-1]
+        s0 = (y[1:-1] - y[:-2]) / h0
+        s1 = (y[2:] - y[1:-1]) / h1
+        v[1:-1] = (y[2:] - y[:-2]) / (h0 + h1)
+        a[1:-1] = 2.0 * (s1 - s0) / (h0 + h1)
+    slope = np.abs(np.diff(y)) / np.diff(t)
+    jump = np.flatnonzero(slope > JUMP_SPEED)
+    for k in jump:  # both ends of a jump: at rest
+        v[k] = v[k + 1] = a[k] = a[k + 1] = 0.0
+    return v, a
+
+
+def _hermite_coefficients(t, y):
+    """(6, n) coefficients, highest power first, of the local quintic Hermite pieces of one channel."""
+    v, a = _local_derivatives(t, y)
+    h = np.diff(t)
+    p0, p1, v0, v1, a0, a1 = y[:-1], y[1:], v[:-1], v[1:], a[:-1], a[1:]
+    d = p1 - p0
+    c3 = (20.0 * d - (8.0 * v1 + 12.0 * v0) * h - (3.0 * a0 - a1) * h ** 2) / (2.0 * h ** 3)
+    c4 = (-30.0 * d + (14.0 * v1 + 16.0 * v0) * h + (3.0 * a0 - 2.0 * a1) * h ** 2) / (2.0 * h ** 4)
+    c5 = (12.0 * d - 6.0 * (v1 + v0) * h - (a0 - a1) * h ** 2) / (2.0 * h ** 5)
+    return np.stack([c5, c4, c3, 0.5 * a0, v0, p0])
+
+
+def waypoints_from_arrays(t, xyz, yaw, interpolation: str = "spline") -> Reference:
     """Build the spline reference from arrays.
 
     Parameters
@@ -94,12 +133,20 @@ def waypoints_from_arrays(t, xyz, yaw) -> Reference:
         Positions [m].
     yaw : (n,) array_like
         Yaw [rad].
+    interpolation : {"spline", "local"}
+        One quintic spline through all points, or local quintic Hermite pieces (module docstring).
     """
     from scipy.interpolate import make_interp_spline  # here, not at import: scipy.interpolate costs ~0.5 s
 
     t = np.asarray(t, float)
     data = np.column_stack([np.asarray(xyz, float), np.asarray(yaw, float)])
     n = len(t) - 1
+    if interpolation == "local":
+        coefs = np.stack([_hermite_coefficients(t, data[:, ch]) for ch in range(4)])
+        params = np.concatenate([[float(n)], t, coefs.ravel()])
+        if not np.all(np.isfinite(params)):
+            raise InputError("reference.file: the waypoints give a non-finite reference")
+        return Reference("waypoints", ppoly_kernel, params)
     clamp = ([(1, 0.0), (2, 0.0)], [(1, 0.0), (2, 0.0)])
     coefs = np.zeros((4, NCOEF, n))
     for ch in range(4):
@@ -116,7 +163,7 @@ def waypoints_from_arrays(t, xyz, yaw) -> Reference:
     return Reference("waypoints", ppoly_kernel, params)
 
 
-def load_waypoints(path: str | Path) -> Reference:
+def load_waypoints(path: str | Path, interpolation: str = "spline") -> Reference:
     """Read a waypoint CSV (see module docstring) and build the reference.
 
     Raises
@@ -166,20 +213,21 @@ def load_waypoints(path: str | Path) -> Reference:
     if np.any(np.abs(arr[:, 1:]) > MAX_VALUE):
         raise InputError(f"{where}: positions and yaw must stay within +-{MAX_VALUE:g}")
     yaw = np.deg2rad(arr[:, 4]) if header[4] == "yaw_deg" else arr[:, 4]
-    return waypoints_from_arrays(arr[:, 0], arr[:, 1:4], yaw)
+    return waypoints_from_arrays(arr[:, 0], arr[:, 1:4], yaw, interpolation)
 
 
 class WaypointsSpec(BaseModel):
-    """A CSV of t, x, y, z, yaw; ``file`` relative to the scenario file."""
+    """A CSV of t, x, y, z, yaw; ``file`` relative to the scenario file; ``interpolation``: "spline" or "local"."""
 
     model_config = SPEC_CONFIG
     kind: Literal["waypoints"]
     file: str
+    interpolation: Literal["spline", "local"] = "spline"
 
 
 def _build(spec: WaypointsSpec, base_dir) -> Reference:
     path = Path(spec.file)
-    return load_waypoints(path if path.is_absolute() else Path(base_dir) / path)
+    return load_waypoints(path if path.is_absolute() else Path(base_dir) / path, spec.interpolation)
 
 
 register_reference(WaypointsSpec, _build)
