@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .identify import (Identified, _smooth, angular_acceleration, angular_acceleration_model, flight_key,
+from .identify import (Identified, _smooth, angular_acceleration, angular_acceleration_model, body_velocity, flight_key,
                        flight_window, load_identified, read_split, specific_force)
 from .reader import RealFlight, read_directory
 
@@ -45,6 +45,8 @@ LEAD = 0.7
 AIRBORNE_ROWS = 30
 #: A setpoint held longer than this many rows stood still (:func:`_setpoint_knots`).
 HOLD_ROWS = 5
+#: Bounds of the per-flight thrust trim [-].
+TRIM_RANGE = (0.7, 1.4)
 #: Fixed seed of the estimator-noise draws (flight k takes child k).
 SEED = 20260305
 
@@ -128,10 +130,18 @@ def _rms_rows(e: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
 
 
-def open_loop(model: Identified, f: RealFlight, w: tuple[int, int]) -> dict:
-    """Specific force and angular acceleration of the model against the logs over window ``w`` (module docstring)."""
+def open_loop(model: Identified, f: RealFlight, w: tuple[int, int], trim: float = 1.0) -> dict:
+    """Specific force and angular acceleration of the model against the logs over window ``w`` (module docstring).
+
+    ``specific_force_rmse`` is the identified model's; ``trimmed_specific_force_rmse`` the same with
+    the thrust scaled by the flight's pre-window ``trim`` (:func:`thrust_trim`).
+    """
     i0, i1 = w
-    pred = specific_force(model, f)[i0:i1]
+    full = specific_force(model, f)
+    pred = full[i0:i1]
+    trimmed = pred.copy()
+    trimmed[:, 2] = trim * (pred[:, 2] + model.drag_linear[1] * body_velocity(f)[i0:i1, 2] / model.mass) \
+        - model.drag_linear[1] * body_velocity(f)[i0:i1, 2] / model.mass
     meas = f.specific_force[i0:i1]
     base = meas - meas.mean(axis=0)
     aa_m = _smooth(angular_acceleration(f))[i0:i1]
@@ -144,6 +154,8 @@ def open_loop(model: Identified, f: RealFlight, w: tuple[int, int]) -> dict:
         "baseline_specific_force_rmse": _rms_rows(base),
         "specific_force_bias": [float(v) for v in bias],
         "specific_force_rmse_unbiased": _rms_rows(pred - meas - bias),
+        "trimmed_specific_force_rmse": _rms_rows(trimmed - meas),
+        "thrust_trim": trim,
         "angular_acceleration_rmse": _rms_rows(aa_p - aa_m),
         "baseline_angular_acceleration_rmse": _rms_rows(aa_m),
     }
@@ -169,11 +181,11 @@ def _setpoint_knots(f: RealFlight, i0: int, i1: int) -> tuple[np.ndarray, np.nda
     return t[keep], sp[keep]
 
 
-def make_controller_for(name: str, vehicle, vbat: float, model: Identified):
+def make_controller_for(name: str, vehicle, vbat: float, model: Identified, trim: float = 1.0):
     """The controller ``name`` for the identified vehicle at battery voltage ``vbat`` [V].
 
     The firmware controllers (``cf-pid``, ``cf-mellinger``) get the identified thrust map at
-    that voltage (the battery term folded into the map's scale) and the vehicle as their
+    that voltage (the battery term and the flight's ``trim`` folded into the map's scale) and the vehicle as their
     reference; any other registered controller its defaults.
     """
     from ..control import make_controller
@@ -184,7 +196,7 @@ def make_controller_for(name: str, vehicle, vbat: float, model: Identified):
         from ..actuators.thrust_map import FIRMWARE_MAPS, ThrustMap
         from ..control.crazyflie import CrazyflieHardware
 
-        scale = 1.0 + model.battery_coefficient * (vbat - model.v_ref)
+        scale = trim * (1.0 + model.battery_coefficient * (vbat - model.v_ref))
         c = [scale * v for v in model.map_coefficients]
         fw = FIRMWARE_MAPS["2.1+"]
         tm = ThrustMap(c0=c[0], c1=c[1], c2=c[2], c3=c[3], thrust_min=fw.thrust_min, thrust_max=fw.thrust_max,
@@ -192,6 +204,19 @@ def make_controller_for(name: str, vehicle, vbat: float, model: Identified):
         hw = CrazyflieHardware.of(vehicle, thrust_map=tm, battery_voltage=float(vbat))
         ctrl = type(ctrl)(hardware=hw)
     return ctrl
+
+
+def thrust_trim(model: Identified, f: RealFlight, i0: int) -> float:
+    """The flight's thrust scale measured before its scored window: mean measured over mean modelled
+    body-z specific force on the rows from :func:`start_row` to the window's start (clipped to
+    :data:`TRIM_RANGE`). It measures the battery and propellers of that flight; the scored rows never
+    enter it."""
+    s0 = start_row(f, i0)
+    if i0 - s0 < 10:
+        return 1.0
+    pred = specific_force(model, f)[s0:i0, 2]
+    k = float(f.specific_force[s0:i0, 2].mean() / pred.mean()) if pred.mean() > 0 else 1.0
+    return min(max(k, TRIM_RANGE[0]), TRIM_RANGE[1])
 
 
 def start_row(f: RealFlight, i0: int) -> int:
@@ -203,7 +228,8 @@ def start_row(f: RealFlight, i0: int) -> int:
 
 
 def closed_loop(f: RealFlight, w: tuple[int, int], controller: str, vehicle_name: str, model: Identified,
-                est: EstimatorModel, seed: int) -> tuple[dict, dict, str, str]:
+                est: EstimatorModel, seed: int, trim: float = 1.0,
+                overrides: dict | None = None) -> tuple[dict, dict, str, str]:
     """Fly the flight's setpoints in the simulator (module docstring).
 
     Returns
@@ -225,7 +251,7 @@ def closed_loop(f: RealFlight, w: tuple[int, int], controller: str, vehicle_name
     duration = math.floor((f.t[i1 - 1] - f.t[s0]) / DT) * DT
     vehicle = get_vehicle(vehicle_name)
     vbat = float(np.median(f.vbat[i0:i1]))
-    ctrl = make_controller_for(controller, vehicle, vbat, model)
+    ctrl = make_controller_for(controller, vehicle, vbat, model, trim)
     with tempfile.TemporaryDirectory(prefix="fxtquad-validate-") as tmp:
         path = Path(tmp) / "setpoints.csv"
         rows = "\n".join(f"{float(a)!r},{float(b[0])!r},{float(b[1])!r},{float(b[2])!r},0.0" for a, b in zip(tk, pk))
@@ -243,9 +269,11 @@ def closed_loop(f: RealFlight, w: tuple[int, int], controller: str, vehicle_name
             "output": {"log_every": 10},
             "limits": {"position": 50.0},
         }
-        if est.delay > 0 or est.position_noise > 0:
-            data["sensors"] = {"delay": est.delay, "position_noise": est.position_noise,
-                               "velocity_noise": est.velocity_noise}
+        if est.position_noise > 0:
+            # the measured latency is reported, not flown: the sensor block would delay the gyro
+            # with the position, which the firmware reads directly (docs/validation.md)
+            data["sensors"] = {"position_noise": est.position_noise}
+        data.update(overrides or {})
         sc = parse_scenario(data, base_dir=tmp)
         res = simulate(sc, ctrl)
     from ..plant.quadrotor import X, Y, Z
@@ -280,13 +308,14 @@ def validate_flight(f: RealFlight, controller: str, vehicle_name: str, model: Id
     err = f.position[i0:i1] - f.setpoint_position[i0:i1]
     numbers = {"real_position_rms": _rms_rows(err),
                "real_axis_rms": [float(v) for v in np.sqrt(np.mean(err * err, axis=0))]}
-    numbers.update(open_loop(model, f, w))
+    trim = thrust_trim(model, f, i0)
+    numbers.update(open_loop(model, f, w, trim))
     numbers["battery_median"] = float(np.median(f.vbat[i0:i1]))
     numbers["real_fraction"] = float(f.real_fraction)
     numbers["cuts"] = [[int(a), int(b), r] for a, b, r in f.cuts]
     status, message, series = "completed", "", {}
     if closed:
-        sim, series, status, message = closed_loop(f, w, ctrl, vehicle_name, model, est, seed)
+        sim, series, status, message = closed_loop(f, w, ctrl, vehicle_name, model, est, seed, trim)
         numbers.update(sim)
         if "sim_position_rms" in sim and numbers["real_position_rms"] > 0:
             numbers["sim_over_real"] = sim["sim_position_rms"] / numbers["real_position_rms"]

@@ -10,7 +10,7 @@ point with zero derivatives.
 With ``interpolation = "local"`` each interval is instead its own quintic Hermite piece
 through the two points, with the velocity and acceleration at each point from finite
 differences of its neighbours (zero at the ends and beside a jump faster than
-:data:`JUMP_SPEED`): a sampled stream (a logged setpoint, with steps and holds) played back
+:data:`JUMP_SPEED`, and a jump itself is a step: the piece before it holds its value): a sampled stream (a logged setpoint, with steps and holds) played back
 without the ringing a global spline has across a step.
 
 CSV (UTF-8): a header ``t,x,y,z,yaw`` (yaw in rad) or ``t,x,y,z,yaw_deg`` (degrees),
@@ -119,7 +119,10 @@ def _hermite_coefficients(t, y):
     c3 = (20.0 * d - (8.0 * v1 + 12.0 * v0) * h - (3.0 * a0 - a1) * h ** 2) / (2.0 * h ** 3)
     c4 = (-30.0 * d + (14.0 * v1 + 16.0 * v0) * h + (3.0 * a0 - 2.0 * a1) * h ** 2) / (2.0 * h ** 4)
     c5 = (12.0 * d - 6.0 * (v1 + v0) * h - (a0 - a1) * h ** 2) / (2.0 * h ** 5)
-    return np.stack([c5, c4, c3, 0.5 * a0, v0, p0])
+    out = np.stack([c5, c4, c3, 0.5 * a0, v0, p0])
+    jump = np.abs(d) / h > JUMP_SPEED  # a step: hold the value before it, the next piece starts after it
+    out[:5, jump] = 0.0
+    return out
 
 
 def waypoints_from_arrays(t, xyz, yaw, interpolation: str = "spline") -> Reference:
