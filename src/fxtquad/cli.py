@@ -570,24 +570,6 @@ def export_c(ctx: typer.Context,
         raise typer.Exit(1)
 
 
-def main() -> None:
-    """Console-script entry point (usage errors: one line, exit 2; see :class:`_OneLineErrors`)."""
-    from .lifeline import exit_now, exit_status
-
-    try:
-        app()
-    except KeyboardInterrupt as err:  # pragma: no cover
-        exit_now(exit_status(err))
-    except SystemExit as done:
-        if _state.get("interrupted"):  # the command has cleaned up: skip the interpreter's finalisation
-            exit_now(done.code if isinstance(done.code, int) else 1)
-        raise
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()
-
-
 @app.command("identify")
 def identify_cmd(ctx: typer.Context,
                  data: Optional[str] = typer.Option(None, "--data", help="Folder of NanoBench flights "
@@ -643,3 +625,22 @@ def validate_cmd(ctx: typer.Context,
     cl = summary.get("closed_loop", {})
     typer.echo(f"{summary['completed']} flights validated, {summary['excluded']} excluded, {len(refused)} refused; "
                f"closed-loop median |sim/real - 1| {cl.get('median_abs_ratio_minus_1', float('nan')):.3f} -> {out}")
+
+
+def main() -> None:
+    """Console-script entry point (usage errors: one line, exit 2; see :class:`_OneLineErrors`)."""
+    from .lifeline import exit_now, exit_status
+
+    try:
+        app()
+    except KeyboardInterrupt as err:  # pragma: no cover
+        exit_now(exit_status(err))
+    except SystemExit as done:
+        if _state.get("interrupted"):  # the command has cleaned up: skip the interpreter's finalisation
+            exit_now(done.code if isinstance(done.code, int) else 1)
+        raise
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
+

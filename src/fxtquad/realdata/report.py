@@ -69,6 +69,11 @@ def summary_blocks(summary: dict) -> list:
     rows = []
     cl = summary.get("closed_loop")
     if cl:
+        if cl["simulation_lost"]:
+            rows.append(["closed loop: simulations lost (diverged), counted as infinite", str(len(cl["simulation_lost"])),
+                         "0", "not met"])
+            rows.append(["closed loop: median |sim/real - 1| over completed flights",
+                         num(cl["median_abs_ratio_minus_1_completed"]), "(diagnostic)", ""])
         rows.append(["closed loop: median |sim/real - 1| of position RMS", num(cl["median_abs_ratio_minus_1"]),
                      "<= 0.20", "met" if cl["met_median"] else "not met"])
         rows.append(["closed loop: worst factor sim/real", num(cl["worst_factor"]), "<= 1.6",
@@ -79,8 +84,13 @@ def summary_blocks(summary: dict) -> list:
                      "met" if ol["met_median"] else "not met"])
         rows.append(["open loop: worst trefoil flight", num(ol["worst_trefoil_ratio"]), "<= 0.7",
                      "met" if ol["met_every_trefoil"] else "not met"])
+        rows.append(["open loop, thrust trimmed before the window: median", num(ol["median_ratio_trimmed"]),
+                     "(diagnostic)", ""])
+        rows.append(["open loop, trimmed: worst trefoil flight", num(ol["worst_trefoil_ratio_trimmed"]),
+                     "(diagnostic)", ""])
         rows.append(["open loop, each flight's mean offset removed: median", num(ol["median_ratio_unbiased"]),
                      "(diagnostic)", ""])
+        rows.append(["open loop: slow flights, median", num(ol["slow_flights_median_ratio"]), "(not expected)", ""])
     rk = summary.get("ranking")
     if rk:
         rows.append(["sign of (Mellinger - PID) real RMS reproduced", f"{rk['speeds_reproduced']} of 3 speeds",

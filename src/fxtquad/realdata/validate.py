@@ -336,34 +336,54 @@ def summarise(rows: list[FlightValidation], test: set[str]) -> dict:
         seen.add(d)
         uniq.append(r)
     tst = [r for r in uniq if _key(r.file) in test]
-    ratios = [r.numbers["sim_over_real"] for r in tst]
+    # every test flight that was validated counts: one the simulation lost (diverged) has ratio inf
+    flown = []
+    for r in rows:
+        if r.status != "excluded" and _key(r.file) in test and r.numbers.get("digest") not in {
+                u.numbers.get("digest") for u in flown}:
+            flown.append(r)
+    ratios = [r.numbers.get("sim_over_real", math.inf) for r in flown]
     dev = [abs(x - 1.0) for x in ratios]
+    lost = [r.file for r in flown if "sim_over_real" not in r.numbers]
     out: dict = {"flights": len(rows), "completed": len(done), "excluded": sum(r.status == "excluded" for r in rows),
-                 "test_flights": len(tst), "train_flights": len([r for r in uniq if _key(r.file) not in test])}
-    if tst:
+                 "test_flights": len(flown), "train_flights": len([r for r in uniq if _key(r.file) not in test])}
+    if flown:
+        med = float(np.median(dev))
+        worst = float(max(max(x, 1.0 / x) if x > 0 else math.inf for x in ratios))
+        done_dev = [abs(r.numbers["sim_over_real"] - 1.0) for r in tst]
         out["closed_loop"] = {
-            "median_abs_ratio_minus_1": float(np.median(dev)),
-            "worst_factor": float(max(max(x, 1.0 / x) for x in ratios)),
+            "median_abs_ratio_minus_1": med, "worst_factor": worst,
+            "median_abs_ratio_minus_1_completed": _median(done_dev),
+            "simulation_lost": lost,
             "target_median": 0.20, "target_factor": 1.6,
-            "met_median": bool(np.median(dev) <= 0.20),
-            "met_every_flight": bool(all(max(x, 1.0 / x) <= 1.6 for x in ratios)),
+            "met_median": bool(med <= 0.20),
+            "met_every_flight": bool(worst <= 1.6),
         }
-        sf = [r.numbers["specific_force_rmse"] / r.numbers["baseline_specific_force_rmse"] for r in tst]
-        sfu = [r.numbers["specific_force_rmse_unbiased"] / r.numbers["baseline_specific_force_rmse"] for r in tst]
-        tre = [(r, s) for r, s in zip(tst, sf) if "trefoil" in r.file]
+    if flown:
+        base = [r.numbers["baseline_specific_force_rmse"] for r in flown]
+        sf = [r.numbers["specific_force_rmse"] / b for r, b in zip(flown, base)]
+        sfu = [r.numbers["specific_force_rmse_unbiased"] / b for r, b in zip(flown, base)]
+        sft = [r.numbers["trimmed_specific_force_rmse"] / b for r, b in zip(flown, base)]
+        tre = [(r, s) for r, s in zip(flown, sf) if "trefoil" in r.file]
         out["open_loop"] = {
             "median_ratio": float(np.median(sf)), "median_ratio_unbiased": float(np.median(sfu)),
+            "median_ratio_trimmed": float(np.median(sft)),
+            "worst_trefoil_ratio_trimmed": _max([s for r, s in zip(flown, sft) if "trefoil" in r.file]),
             "worst_trefoil_ratio": float(max(s for _, s in tre)) if tre else None,
-            "slow_flights_median_ratio": _median([s for r, s in zip(tst, sf) if "_slow" in r.file]),
+            "slow_flights_median_ratio": _median([s for r, s in zip(flown, sf) if "_slow" in r.file]),
             "target": 0.7, "met_median": bool(np.median(sf) <= 0.7),
             "met_every_trefoil": bool(tre and all(s <= 0.7 for _, s in tre)),
         }
-        out["ranking"] = ranking(tst)
+        out["ranking"] = ranking(flown)
     return out
 
 
 def _median(v):
     return float(np.median(v)) if v else None
+
+
+def _max(v):
+    return float(max(v)) if v else None
 
 
 def _key(file: str) -> str:
@@ -382,12 +402,12 @@ def ranking(rows: list[FlightValidation]) -> dict:
         if not by["cf-pid"] or not by["cf-mellinger"]:
             continue
         real = {c: float(np.mean([r.numbers["real_position_rms"] for r in v])) for c, v in by.items()}
-        sim = {c: float(np.mean([r.numbers["sim_position_rms"] for r in v])) for c, v in by.items()}
+        sim = {c: float(np.mean([r.numbers.get("sim_position_rms", math.nan) for r in v])) for c, v in by.items()}
         dr = real["cf-mellinger"] - real["cf-pid"]
-        ds = sim["cf-mellinger"] - sim["cf-pid"]
+        ds = sim["cf-mellinger"] - sim["cf-pid"]  # NaN when a simulation was lost: not reproduced
         out[speed] = {"real_pid": real["cf-pid"], "real_mellinger": real["cf-mellinger"], "sim_pid": sim["cf-pid"],
                       "sim_mellinger": sim["cf-mellinger"], "real_difference": dr, "sim_difference": ds,
-                      "sign_reproduced": bool(np.sign(dr) == np.sign(ds)),
+                      "sign_reproduced": bool(math.isfinite(ds) and np.sign(dr) == np.sign(ds)),
                       "flights": {c: len(v) for c, v in by.items()}}
     out["speeds_reproduced"] = sum(1 for v in out.values() if isinstance(v, dict) and v["sign_reproduced"])
     out["met"] = out["speeds_reproduced"] >= 2
