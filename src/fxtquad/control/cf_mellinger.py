@@ -127,22 +127,16 @@ def flat_rates(a0, a1, a2, j0, j1, j2, psi, dpsi, g):
 
 
 @jit_helper
-def _step(xc, dxc, k, new, update, h):
-    if update > 0.0:
-        dxc[k] = (new - xc[k]) / h
-        return new
-    dxc[k] = 0.0
-    return xc[k]
+def _set(xc, dxc, k, new, h):
+    """State ``k`` stepped to ``new``: its ``dxc``; returns ``new``."""
+    dxc[k] = (new - xc[k]) / h
+    return new
 
 
-@jit_controller
-def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
-    """The firmware's Mellinger controller and motor path (module docstring); aux = desired roll, pitch [rad]."""
-    hw = OFF_H
-    h = g[hw + H.period]
+@jit_helper
+def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
+    """One 500 Hz tick of the law: the new held outputs ``(thrust count, roll, pitch, yaw)``, the state's step."""
     dt = ATT_DIVIDER * TICK
-    tick, att, _ = phase(t, g, hw)
-    wp, wq, wr = gyro_filter(x, xc, dxc, S.gyro, tick, g, hw)
     m = g[G.mass]
     # position part: errors, integrals (z as an offset from its hover preload), desired force
     ep = (r[0] - x[X], r[1] - x[Y], r[2] - x[Z])
@@ -213,25 +207,47 @@ def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
         imz = 0.0
     phi_d, theta_d, _ = zyx_angles(Rd)
     # state: everything advances on the 500 Hz ticks only, the outputs are held in between
-    _step(xc, dxc, S.ip, ix, att, h)
-    _step(xc, dxc, S.ip + 1, iy, att, h)
-    _step(xc, dxc, S.ip + 2, iz - iz0, att, h)
-    _step(xc, dxc, S.im, imx, att, h)
-    _step(xc, dxc, S.im + 1, imy, att, h)
-    _step(xc, dxc, S.im + 2, imz, att, h)
-    _step(xc, dxc, S.ew_prev, ewx, att, h)
-    _step(xc, dxc, S.ew_prev + 1, ewy, att, h)
-    t_h = g[hw + H.t_hover]
+    _set(xc, dxc, S.ip, ix, h)
+    _set(xc, dxc, S.ip + 1, iy, h)
+    _set(xc, dxc, S.ip + 2, iz - iz0, h)
+    _set(xc, dxc, S.im, imx, h)
+    _set(xc, dxc, S.im + 1, imy, h)
+    _set(xc, dxc, S.im + 2, imz, h)
+    _set(xc, dxc, S.ew_prev, ewx, h)
+    _set(xc, dxc, S.ew_prev + 1, ewy, h)
+    t_h = g[OFF_H + H.t_hover]
     if thrust > 1e12:  # a command far beyond the cap (errors of kilometres): floor() stays exact
         thrust = 1e12
     if thrust < -1e12:
         thrust = -1e12
-    t_int = t_h + held_int(_step(xc, dxc, S.thrust, math.floor(thrust) - t_h, att, h))
-    c_r = held_int(_step(xc, dxc, S.roll, o_r, att, h))
-    c_p = held_int(_step(xc, dxc, S.pitch, o_p, att, h))
-    c_y = held_int(_step(xc, dxc, S.yaw, o_y, att, h))
-    aux[0] = _step(xc, dxc, S.phi_d, phi_d, att, h)
-    aux[1] = _step(xc, dxc, S.theta_d, theta_d, att, h)
+    t_new = math.floor(thrust)
+    _set(xc, dxc, S.thrust, t_new - t_h, h)
+    _set(xc, dxc, S.roll, o_r, h)
+    _set(xc, dxc, S.pitch, o_p, h)
+    _set(xc, dxc, S.yaw, o_y, h)
+    aux[0] = _set(xc, dxc, S.phi_d, phi_d, h)
+    aux[1] = _set(xc, dxc, S.theta_d, theta_d, h)
+    return t_new, o_r, o_p, o_y
+
+
+@jit_controller
+def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
+    """The firmware's Mellinger controller and motor path (module docstring); aux = desired roll, pitch [rad]."""
+    hw = OFF_H
+    h = g[hw + H.period]
+    tick, att, _ = phase(t, g, hw)
+    for i in range(S.size):
+        dxc[i] = 0.0
+    wp, wq, wr = gyro_filter(x, xc, dxc, S.gyro, tick, g, hw)
+    t_h = g[hw + H.t_hover]
+    t_int = t_h + held_int(xc[S.thrust])
+    c_r = held_int(xc[S.roll])
+    c_p = held_int(xc[S.pitch])
+    c_y = held_int(xc[S.yaw])
+    aux[0] = xc[S.phi_d]
+    aux[1] = xc[S.theta_d]
+    if att > 0.0:  # the whole law on the 500 Hz ticks; its outputs held in between
+        t_int, c_r, c_p, c_y = _law(x, xc, r, g, dxc, aux, wp, wq, wr, h)
     firmware_inputs(t_int, c_r, c_p, c_y, g, hw, g[M.moment_gain], u)
 
 

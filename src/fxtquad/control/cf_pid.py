@@ -174,8 +174,8 @@ def wrap180(a):
 
 
 @jit_helper
-def pid_element(ref, meas, xc, dxc, k, g, p, update):
-    """One firmware PID element (``pid.c:58-145``; sheet 2.1): its output, its state advanced when ``update``.
+def pid_element(ref, meas, xc, dxc, k, g, p):
+    """One firmware PID element (``pid.c:58-145``; sheet 2.1): its output, and its state's step in ``dxc``.
 
     ``xc[k:k+4]`` is its state (integral minus its preload, previous measurement, low-pass w1, w2),
     ``g[p:p+14]`` its parameters (:data:`EP`). Error ``e = ref - meas`` (wrapped for yaw);
@@ -207,30 +207,16 @@ def pid_element(ref, meas, xc, dxc, k, g, p, update):
     if ol != 0.0:
         out = clamp(out, -ol, ol)
     h = g[OFF_H + H.period]
-    if update > 0.0:
-        dxc[k + ES.integ] = ((s - pre) - xc[k + ES.integ]) / h
-        dxc[k + ES.prev] = (meas - xc[k + ES.prev]) / h
-        dxc[k + ES.w1] = (w1 - xc[k + ES.w1]) / h
-        dxc[k + ES.w2] = (w2 - xc[k + ES.w2]) / h
-    else:
-        for j in range(ES.size):
-            dxc[k + j] = 0.0
+    dxc[k + ES.integ] = ((s - pre) - xc[k + ES.integ]) / h
+    dxc[k + ES.prev] = (meas - xc[k + ES.prev]) / h
+    dxc[k + ES.w1] = (w1 - xc[k + ES.w1]) / h
+    dxc[k + ES.w2] = (w2 - xc[k + ES.w2]) / h
     return out
 
 
 @jit_helper
-def _el(ref, meas, xc, dxc, i, g, update):
-    return pid_element(ref, meas, xc, dxc, S.el + ES.size * i, g, OFF_EL + EP.size * i, update)
-
-
-@jit_helper
-def _hold(xc, dxc, k, new, update, h):
-    """Held state ``k``: ``new`` at an update (returned), else the held value."""
-    if update > 0.0:
-        dxc[k] = (new - xc[k]) / h
-        return new
-    dxc[k] = 0.0
-    return xc[k]
+def _el(ref, meas, xc, dxc, i, g):
+    return pid_element(ref, meas, xc, dxc, S.el + ES.size * i, g, OFF_EL + EP.size * i)
 
 
 @jit_controller
@@ -239,41 +225,50 @@ def cf_pid_kernel(t, x, xc, r, g, u, dxc, aux):
     hw = OFF_H
     h = g[hw + H.period]
     tick, att, pos = phase(t, g, hw)
-    # position and velocity loops, 100 Hz, in the frame of the estimated yaw -------------
-    sp, cp = sincos(x[PSI])
-    xb_sp = cp * r[0] + sp * r[1]
-    yb_sp = -sp * r[0] + cp * r[1]
-    xb = cp * x[X] + sp * x[Y]
-    yb = -sp * x[X] + cp * x[Y]
-    vdx = _el(xb_sp, xb, xc, dxc, 0, g, pos)
-    vdy = _el(yb_sp, yb, xc, dxc, 1, g, pos)
-    vdz = _el(r[2], x[Z], xc, dxc, 2, g, pos)
-    vbx = cp * x[DX] + sp * x[DY]
-    vby = -sp * x[DX] + cp * x[DY]
-    tl = g[G.tilt_limit]
-    pitch_new = clamp(-_el(vdx, vbx, xc, dxc, 3, g, pos), -tl, tl)
-    roll_new = clamp(-_el(vdy, vby, xc, dxc, 4, g, pos), -tl, tl)
-    thrust = THRUST_SCALE * _el(vdz, x[DZ], xc, dxc, 5, g, pos) + g[G.thrust_base]
-    if thrust < g[G.thrust_min]:
-        thrust = g[G.thrust_min]
-    thrust = clamp(thrust, 0.0, 65535.0)
-    roll_des = _hold(xc, dxc, S.roll_des, roll_new, pos, h)
-    pitch_des = _hold(xc, dxc, S.pitch_des, pitch_new, pos, h)
-    t_h = g[hw + H.t_hover]
-    t_int = t_h + held_int(_hold(xc, dxc, S.thrust, math.floor(thrust) - t_h, pos, h))
-    # attitude and rate loops, 500 Hz (legacy pitch: positive nose up) ---------------------
+    for i in range(S.size):
+        dxc[i] = 0.0
     wp, wq, wr = gyro_filter(x, xc, dxc, S.gyro, tick, g, hw)
-    yaw_des = wrap180(r[15] * _DEG)
-    rr = _el(roll_des, x[PHI] * _DEG, xc, dxc, 6, g, att)
-    rp = _el(pitch_des, -x[THETA] * _DEG, xc, dxc, 7, g, att)
-    ry = _el(yaw_des, x[PSI] * _DEG, xc, dxc, 8, g, att)
-    o_r = trunc(clamp(_el(rr, wp * _DEG, xc, dxc, 9, g, att), -INT16_MAX, INT16_MAX))
-    o_p = trunc(clamp(_el(rp, -wq * _DEG, xc, dxc, 10, g, att), -INT16_MAX, INT16_MAX))
-    o_y = -trunc(clamp(_el(ry, wr * _DEG, xc, dxc, 11, g, att), -INT16_MAX, INT16_MAX))
-    c_r = held_int(_hold(xc, dxc, S.roll, o_r, att, h))
-    c_p = held_int(_hold(xc, dxc, S.pitch, o_p, att, h))
-    c_y = held_int(_hold(xc, dxc, S.yaw, o_y, att, h))
-    # mixer, battery compensation, cap, thrust map: the eq. 5 inputs ------------------------
+    t_h = g[hw + H.t_hover]
+    roll_des = xc[S.roll_des]
+    pitch_des = xc[S.pitch_des]
+    t_int = t_h + held_int(xc[S.thrust])
+    c_r = held_int(xc[S.roll])
+    c_p = held_int(xc[S.pitch])
+    c_y = held_int(xc[S.yaw])
+    if pos > 0.0:  # position and velocity loops, 100 Hz, in the frame of the estimated yaw
+        sp, cp = sincos(x[PSI])
+        xb_sp = cp * r[0] + sp * r[1]
+        yb_sp = -sp * r[0] + cp * r[1]
+        xb = cp * x[X] + sp * x[Y]
+        yb = -sp * x[X] + cp * x[Y]
+        vdx = _el(xb_sp, xb, xc, dxc, 0, g)
+        vdy = _el(yb_sp, yb, xc, dxc, 1, g)
+        vdz = _el(r[2], x[Z], xc, dxc, 2, g)
+        vbx = cp * x[DX] + sp * x[DY]
+        vby = -sp * x[DX] + cp * x[DY]
+        tl = g[G.tilt_limit]
+        pitch_des = clamp(-_el(vdx, vbx, xc, dxc, 3, g), -tl, tl)
+        roll_des = clamp(-_el(vdy, vby, xc, dxc, 4, g), -tl, tl)
+        thrust = THRUST_SCALE * _el(vdz, x[DZ], xc, dxc, 5, g) + g[G.thrust_base]
+        if thrust < g[G.thrust_min]:
+            thrust = g[G.thrust_min]
+        t_new = math.floor(clamp(thrust, 0.0, 65535.0))
+        dxc[S.roll_des] = (roll_des - xc[S.roll_des]) / h
+        dxc[S.pitch_des] = (pitch_des - xc[S.pitch_des]) / h
+        dxc[S.thrust] = ((t_new - t_h) - xc[S.thrust]) / h
+        t_int = t_new
+    if att > 0.0:  # attitude and rate loops, 500 Hz (legacy pitch: positive nose up)
+        yaw_des = wrap180(r[15] * _DEG)
+        rr = _el(roll_des, x[PHI] * _DEG, xc, dxc, 6, g)
+        rp = _el(pitch_des, -x[THETA] * _DEG, xc, dxc, 7, g)
+        ry = _el(yaw_des, x[PSI] * _DEG, xc, dxc, 8, g)
+        c_r = trunc(clamp(_el(rr, wp * _DEG, xc, dxc, 9, g), -INT16_MAX, INT16_MAX))
+        c_p = trunc(clamp(_el(rp, -wq * _DEG, xc, dxc, 10, g), -INT16_MAX, INT16_MAX))
+        c_y = -trunc(clamp(_el(ry, wr * _DEG, xc, dxc, 11, g), -INT16_MAX, INT16_MAX))
+        dxc[S.roll] = (c_r - xc[S.roll]) / h
+        dxc[S.pitch] = (c_p - xc[S.pitch]) / h
+        dxc[S.yaw] = (c_y - xc[S.yaw]) / h
+    # mixer, battery compensation, cap, thrust map: the eq. 5 inputs
     firmware_inputs(t_int, c_r, c_p, c_y, g, hw, g[M.moment_gain], u)
     aux[0] = roll_des / _DEG
     aux[1] = -pitch_des / _DEG

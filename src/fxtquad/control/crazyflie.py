@@ -34,7 +34,8 @@ modelled here once:
   (exactly 1 on the reference itself). Then ``u = (T, tau_x, tau_y, tau_z) / (1, k, k, k)`` with
   k the moment gain of :class:`~fxtquad.plant.Vehicle`. The thrust is evaluated about the hover
   command: ``u1 = m g + s_F (sum f - sum f_hover)``, where ``f_hover`` is the chain's output at
-  the hover count ``T_h`` (the integer command of the reference's hover), so that hovering at
+  the hover count ``T_h`` (the integer command of the reference's hover, computed once by the
+  same compiled chain), so that hovering at
   rest is an exact equilibrium; the offset ``m g - s_F sum f_hover`` this adds is below one PWM
   count's thrust (about 2e-6 N per motor on the 16-bit path).
 """
@@ -117,7 +118,7 @@ H = segments("CfHardwareLayout", [
     ("comp", 1), ("fw", 4), ("fw_min", 1), ("fw_max", 1),
     ("map", 4), ("vbat", 1), ("pwm_step", 1),
     ("s_f", 1), ("s_x", 1), ("s_y", 1), ("s_z", 1), ("d", 1), ("kappa", 1),
-    ("mg", 1), ("t_hover", 1)])
+    ("mg", 1), ("t_hover", 1), ("f_hover", 1)])
 
 
 def lowpass_coefficients(cutoff: float, rate: float) -> tuple[float, float, float, float, float]:
@@ -289,9 +290,7 @@ def motor_forces(thrust, roll, pitch, yaw, g, o):
 def firmware_inputs(thrust, roll, pitch, yaw, g, o, moment_gain, u):
     """The eq. 5 inputs ``u`` (4,) of the flown vehicle for the held firmware outputs (module docstring)."""
     f1, f2, f3, f4 = motor_forces(thrust, roll, pitch, yaw, g, o)
-    th = g[o + H.t_hover]
-    h1, h2, h3, h4 = motor_forces(th, 0.0, 0.0, 0.0, g, o)
-    u[0] = g[o + H.mg] + g[o + H.s_f] * ((f1 + f2 + f3 + f4) - (h1 + h2 + h3 + h4))
+    u[0] = g[o + H.mg] + g[o + H.s_f] * ((f1 + f2 + f3 + f4) - g[o + H.f_hover])
     d = g[o + H.d]
     u[1] = g[o + H.s_x] * d * ((f3 + f4) - (f1 + f2)) / moment_gain
     u[2] = g[o + H.s_y] * d * ((f2 + f3) - (f1 + f4)) / moment_gain
@@ -350,6 +349,8 @@ def hardware_vector(hw: CrazyflieHardware, vehicle, period: float) -> np.ndarray
     v[H.kappa] = hw.thrust_map.torque_ratio
     v[H.mg] = vehicle.m * vehicle.g
     v[H.t_hover] = hover_count(hw, v)
+    h1, h2, h3, h4 = motor_forces(v[H.t_hover], 0.0, 0.0, 0.0, v, 0)  # compiled: what the kernel computes
+    v[H.f_hover] = h1 + h2 + h3 + h4
     return v
 
 
