@@ -128,9 +128,8 @@ def flat_rates(a0, a1, a2, j0, j1, j2, psi, dpsi, g):
 
 @jit_helper
 def _set(xc, dxc, k, new, h):
-    """State ``k`` stepped to ``new``: its ``dxc``; returns ``new``."""
+    """State ``k`` stepped to ``new``: its ``dxc``."""
     dxc[k] = (new - xc[k]) / h
-    return new
 
 
 @jit_helper
@@ -225,8 +224,10 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
     _set(xc, dxc, S.roll, o_r, h)
     _set(xc, dxc, S.pitch, o_p, h)
     _set(xc, dxc, S.yaw, o_y, h)
-    aux[0] = _set(xc, dxc, S.phi_d, phi_d, h)
-    aux[1] = _set(xc, dxc, S.theta_d, theta_d, h)
+    _set(xc, dxc, S.phi_d, phi_d, h)
+    _set(xc, dxc, S.theta_d, theta_d, h)
+    aux[0] = xc[S.phi_d] + h * dxc[S.phi_d]  # as the engine will hold them, from this tick on
+    aux[1] = xc[S.theta_d] + h * dxc[S.theta_d]
     return t_new, o_r, o_p, o_y
 
 

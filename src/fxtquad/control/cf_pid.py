@@ -247,14 +247,17 @@ def cf_pid_kernel(t, x, xc, r, g, u, dxc, aux):
         vbx = cp * x[DX] + sp * x[DY]
         vby = -sp * x[DX] + cp * x[DY]
         tl = g[G.tilt_limit]
-        pitch_des = clamp(-_el(vdx, vbx, xc, dxc, 3, g), -tl, tl)
-        roll_des = clamp(-_el(vdy, vby, xc, dxc, 4, g), -tl, tl)
+        pitch_new = clamp(-_el(vdx, vbx, xc, dxc, 3, g), -tl, tl)
+        roll_new = clamp(-_el(vdy, vby, xc, dxc, 4, g), -tl, tl)
         thrust = THRUST_SCALE * _el(vdz, x[DZ], xc, dxc, 5, g) + g[G.thrust_base]
         if thrust < g[G.thrust_min]:
             thrust = g[G.thrust_min]
         t_new = math.floor(clamp(thrust, 0.0, 65535.0))
-        dxc[S.roll_des] = (roll_des - xc[S.roll_des]) / h
-        dxc[S.pitch_des] = (pitch_des - xc[S.pitch_des]) / h
+        # the held set-points as the engine will hold them (xc + h dxc), from this tick on
+        dxc[S.roll_des] = (roll_new - xc[S.roll_des]) / h
+        dxc[S.pitch_des] = (pitch_new - xc[S.pitch_des]) / h
+        roll_des = xc[S.roll_des] + h * dxc[S.roll_des]
+        pitch_des = xc[S.pitch_des] + h * dxc[S.pitch_des]
         dxc[S.thrust] = ((t_new - t_h) - xc[S.thrust]) / h
         t_int = t_new
     if att > 0.0:  # attitude and rate loops, 500 Hz (legacy pitch: positive nose up)

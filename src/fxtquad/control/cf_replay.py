@@ -1,6 +1,9 @@
 """The firmware controllers against their own logs: ``cf-pid`` and ``cf-mellinger`` run on a real flight's
 logged estimate and set-point, compared with what the vehicle logged that it computed.
 
+Both leave out the last :data:`LANDING` s (the landing: the commander's set-point changes kind
+there and the logged outputs leave the law).
+
 * :func:`replay_pid` runs ``cf-pid``'s kernel once per log row (each row one 100 Hz position and
   velocity update) on the on-board estimate (``est_stateEstimate_*``, ``att_stateEstimate_*``)
   and the logged set-point (``sp_ctrltarget_x/y/z``, yaw 0: the yaw the PID logs as desired in
@@ -99,9 +102,10 @@ def _states(flight) -> np.ndarray:
 
 
 def _window(flight) -> tuple[int, int]:
-    """Rows from the first with an active set-point (airborne) to landing."""
+    """Rows from the first with an active set-point (airborne) to :data:`LANDING` s before landing."""
     i0 = flight.takeoff_index if flight.takeoff_index is not None else 0
     i1 = flight.landing_index if flight.landing_index is not None else flight.n
+    i1 = max(i0, i1 - int(round(LANDING / POS_T)))
     active = np.flatnonzero(np.any(flight.setpoint_position[i0:i1] != 0.0, axis=1))
     return (i0 + int(active[0]), i1) if active.size else (i0, i0)
 
@@ -172,7 +176,10 @@ def replay_pid(flight, gains=None) -> dict:
         d = run(dz)[:, 2] - logged[:, 2]
         return float(np.mean(d * d))
 
-    dz = float(minimize_scalar(cost, bounds=(-Z_INTEGRAL_RANGE, Z_INTEGRAL_RANGE), method="bounded",
+    grid = np.linspace(-Z_INTEGRAL_RANGE, Z_INTEGRAL_RANGE, Z_GRID)  # the cost has local minima (clamps)
+    best = grid[int(np.argmin([cost(z) for z in grid]))]
+    step = grid[1] - grid[0]
+    dz = float(minimize_scalar(cost, bounds=(best - step, best + step), method="bounded",
                                options={"xatol": 1e-4}).x)
     out = run(dz)
     pwm_t = mixer_commands(flight.pwm[i0:i1], flight.vbat[i0:i1])[:, 0]
@@ -183,8 +190,13 @@ def replay_pid(flight, gains=None) -> dict:
             "z_integral": dz, "agreement": agree}
 
 
-#: Range searched for the z position integral at the first row [m s].
-Z_INTEGRAL_RANGE = 5.0
+#: The last seconds of a flight left out [s]: the landing, where the commander's set-point changes kind
+#: (it jumps; a stop or a land command) and the logged outputs leave the law (the shipped flights land
+#: in the last 2.5-3.1 s).
+LANDING = 3.5
+#: Range searched for the z position integral at the first row [m s], and the points of its grid.
+Z_INTEGRAL_RANGE = 3.0
+Z_GRID = 61
 #: Rows of the moving average on the set-point's velocity and acceleration by differences (90 ms).
 SMOOTH_ROWS = 9
 #: Time between two 100 Hz position updates [s].
