@@ -415,7 +415,7 @@ def test_the_experiments_selections_and_the_c_recipes_come_from_the_classes():
     assert CONTROLLERS == tuple(builtin_names()) == ("fxt-ibs", "fxt-bs", "fxt-ibs-sat", "fxt-bs-sat", "fxt-ibs-do",
                                                      "fxt-ibs-sat-do", "fxt-ibs-fxo", "fxt-ibs-sat-fxo",
                                                      "paper-literal", "paper-intended", "smc", "se3", "pid", "indi",
-                                                     "l1-se3")
+                                                     "l1-se3", "cf-pid", "cf-mellinger")
     assert FIXED_TIME_CONTROLLERS == ("fxt-ibs", "fxt-bs", "smc", "se3", "pid", "indi", "l1-se3")
     assert SAT_CONTROLLERS == ("fxt-ibs-sat", "fxt-bs-sat")
     assert init_recipe(make_controller("pid")) == InitRecipe()
