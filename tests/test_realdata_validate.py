@@ -76,8 +76,8 @@ def test_window_and_real_rms_are_as_logged():
 
 
 def test_local_pieces_pass_through_the_samples_and_hold_a_step():
-    t = np.array([0.0, 0.01, 0.02, 1.0, 1.01, 1.02, 1.03, 1.04, 1.05, 1.06])
-    y = np.array([0.0, 0.0, 0.0, 0.0, 0.5, 0.51, 0.52, 0.53, 0.54, 0.55])  # a hold, a 0.5 m step, then a ramp
+    t = np.r_[0.0, 0.01, 0.02, 1.0 + 0.01 * np.arange(20)]
+    y = np.r_[0.0, 0.0, 0.0, 0.0, 0.5 + 0.01 * np.arange(19)]  # a hold, a 0.5 m step, then a 1 m/s ramp
     ref = waypoints_from_arrays(t, np.column_stack([y, y, y]), np.zeros(t.size), "local")
     r = np.zeros(18)
     for tk, yk in zip(t, y):
@@ -86,8 +86,8 @@ def test_local_pieces_pass_through_the_samples_and_hold_a_step():
     for tt in np.linspace(0.0, 1.0, 50):  # the hold stays put (a global spline rings here)
         ref.kernel.py_func(tt, ref.params, r)
         assert abs(r[0]) < 1e-12
-    ref.kernel.py_func(1.035, ref.params, r)
-    assert r[0] == pytest.approx(0.525, abs=1e-9) and r[3] == pytest.approx(1.0, rel=1e-9)  # the ramp's 1 m/s
+    ref.kernel.py_func(1.105, ref.params, r)
+    assert r[0] == pytest.approx(0.595, abs=1e-9) and r[3] == pytest.approx(1.0, rel=1e-9)  # the ramp's 1 m/s
 
 
 def test_setpoint_knots_drop_held_repeats_but_keep_long_holds():

@@ -9,7 +9,7 @@ point with zero derivatives.
 
 With ``interpolation = "local"`` each interval is instead its own quintic Hermite piece
 through the two points, with the velocity and acceleration at each point from finite
-differences of its neighbours (zero at the ends and beside a jump faster than
+differences over :data:`SPAN` neighbours on each side (zero at the ends and beside a jump faster than
 :data:`JUMP_SPEED`, and a jump itself is a step: the piece before it holds its value): a sampled stream (a logged setpoint, with steps and holds) played back
 without the ringing a global spline has across a step.
 
@@ -41,6 +41,8 @@ MAX_TIME = 1e7
 MAX_VALUE = 1e6
 #: A change between two points faster than this [m/s, rad/s] is a jump: "local" pieces stop there.
 JUMP_SPEED = 5.0
+#: Points on each side of the "local" pieces' differences.
+SPAN = 3
 
 
 @jit_reference
@@ -92,21 +94,28 @@ def ppoly_kernel(t, p, r):
 
 
 def _local_derivatives(t, y):
-    """Velocities and accelerations at the points of one channel (finite differences; module docstring)."""
+    """Velocities and accelerations at the points of one channel (module docstring).
+
+    Differences over :data:`SPAN` points on each side (a logged stream repeats and skips
+    samples, and one-point differences of it are noise), zero at the ends and beside a jump.
+    """
     n = t.size
     v = np.zeros(n)
     a = np.zeros(n)
-    if n >= 3:
-        h0 = t[1:-1] - t[:-2]
-        h1 = t[2:] - t[1:-1]
-        s0 = (y[1:-1] - y[:-2]) / h0
-        s1 = (y[2:] - y[1:-1]) / h1
-        v[1:-1] = (y[2:] - y[:-2]) / (h0 + h1)
-        a[1:-1] = 2.0 * (s1 - s0) / (h0 + h1)
+    m = SPAN
+    if n >= 2 * m + 1:
+        k = np.arange(m, n - m)
+        h0 = t[k] - t[k - m]
+        h1 = t[k + m] - t[k]
+        s0 = (y[k] - y[k - m]) / h0
+        s1 = (y[k + m] - y[k]) / h1
+        v[k] = (y[k + m] - y[k - m]) / (h0 + h1)
+        a[k] = 2.0 * (s1 - s0) / (h0 + h1)
     slope = np.abs(np.diff(y)) / np.diff(t)
-    jump = np.flatnonzero(slope > JUMP_SPEED)
-    for k in jump:  # both ends of a jump: at rest
-        v[k] = v[k + 1] = a[k] = a[k + 1] = 0.0
+    for j in np.flatnonzero(slope > JUMP_SPEED):  # near a jump: at rest
+        lo, hi = max(0, j - m + 1), min(n, j + m + 1)
+        v[lo:hi] = 0.0
+        a[lo:hi] = 0.0
     return v, a
 
 

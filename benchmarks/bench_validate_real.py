@@ -1,0 +1,48 @@
+"""Wall and CPU time of ``fxtquad validate`` over every shipped real flight, once compiled.
+
+The target is at most 60 s. The first run compiles the firmware controllers and the engine's
+loop (numba's disk cache keeps them), so the command is run twice and the second run is timed.
+Print the load (``uptime``) beside the numbers: the machine is shared.
+
+    python benchmarks/bench_validate_real.py [--data DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def run(data: str, out: str) -> tuple[float, float]:
+    """One ``fxtquad validate`` in a child process: (wall, CPU) [s]."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "fxtquad.cli", "validate", "--data", data, "--out", out, "--force"],
+                   check=True, capture_output=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def main() -> None:
+    from fxtquad.realdata import shipped_data
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=str(shipped_data()))
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "v")
+        w0, c0 = run(args.data, out)
+        w1, c1 = run(args.data, out)
+    load = os.getloadavg()
+    print(f"first run (may compile): wall {w0:.1f} s, CPU {c0:.1f} s")
+    print(f"compiled: wall {w1:.1f} s, CPU {c1:.1f} s (target <= 60 s); load {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
