@@ -45,6 +45,7 @@ nav:
   - Using fxtquad:
       - Scenarios: scenarios.md
       - Vehicles: vehicles.md
+      - Against real flights: validation.md
       - Environment: environment.md
       - Outputs: outputs.md
       - Metrics: metrics.md

@@ -7,7 +7,7 @@ order. A new section is one more ``Section(...)`` here (see DEVELOPERS.md, "Repo
 
 from __future__ import annotations
 
-from . import baselines, beyond, report, rigid_body, saturation, tuning
+from . import baselines, beyond, real_flights, report, rigid_body, saturation, tuning
 from .base import Section
 
 SECTIONS: tuple[Section, ...] = (
@@ -39,4 +39,6 @@ SECTIONS: tuple[Section, ...] = (
             run=baselines.run_section, content=baselines.content),
     Section(tuning.RESULTS_KEY, tuning.TITLE, "equal-budget-tuning", needs=tuning.NEEDS,
             run=tuning.run_section, content=tuning.content),
+    Section(real_flights.RESULTS_KEY, real_flights.TITLE, "real-flights",
+            run=real_flights.run_section, content=real_flights.content),
 )

@@ -98,17 +98,16 @@ def summary_blocks(summary: dict) -> list:
     return [Table(["target (test flights only)", "measured", "target", "verdict"], rows, right=(1,))]
 
 
-def flight_table(rows) -> Table:
-    """One row per flight: status, window, real and simulated RMS, open-loop RMSE and baseline."""
+def flight_table(rows: list[dict]) -> Table:
+    """One row per flight (validation.json entries): status, split, real and simulated RMS, open loop."""
     out = []
-    for r in rows:
-        n = r.numbers
-        out.append([r.file, r.controller, r.status, "train" if n.get("used_for_identification") else "test",
+    for n in rows:
+        out.append([n["file"], n["controller"], n["status"], "train" if n.get("used_for_identification") else "test",
                     num(n.get("real_position_rms")), num(n.get("sim_position_rms")),
                     num(n.get("specific_force_rmse")), num(n.get("baseline_specific_force_rmse")),
-                    num(n.get("battery_median"))])
+                    num(n.get("thrust_trim")), num(n.get("battery_median"))])
     return Table(["flight", "controller", "status", "split", "real RMS [m]", "sim RMS [m]", "SF RMSE [m/s²]",
-                  "baseline [m/s²]", "battery [V]"], out, right=(4, 5, 6, 7, 8))
+                  "baseline [m/s²]", "thrust trim", "battery [V]"], out, right=(4, 5, 6, 7, 8, 9))
 
 
 def write_validation(rows, summary: dict, out_dir: Path, *, version: str, vehicle: str, figures: bool = True) -> None:
@@ -127,7 +126,7 @@ def write_validation(rows, summary: dict, out_dir: Path, *, version: str, vehicl
                       "(docs/validation.md says what each number means). Targets on the flights not used for "
                       "identification.")]
     chapters = [Chapter("summary", "Summary", summary_blocks(summary)),
-                Chapter("flights", "Flights", [flight_table(rows)], figures=list(figs))]
+                Chapter("flights", "Flights", [flight_table(data["flights"])], figures=list(figs))]
     excluded = [r for r in rows if r.status == "excluded"]
     if excluded:
         chapters[1].blocks.append(Markdown("Excluded: " + "; ".join(f"`{r.file}`: {r.reason}" for r in excluded)))

@@ -74,7 +74,24 @@ def headline(results: dict) -> dict:
     return {"fxtquad_version": results.get("fxtquad_version"), "table2": table2, "paper_table2": t2.get("paper"),
             "paper_row_for": t2.get("paper_row_for"), "fig13": fig13, "claims": claims, "fixed_time": fixed,
             "real_motors": {"presets": mt.get("presets", []), "rows": motors},
-            "tuning": _tuning_headline(results.get("equal_budget_tuning"))}
+            "tuning": _tuning_headline(results.get("equal_budget_tuning")),
+            "real_flights": _real_flights_headline(results.get("against_real_flights"))}
+
+
+def _real_flights_headline(sec) -> dict | None:
+    """The real-flight targets (closed loop, open loop, ranking) from the section's summary, or None."""
+    if not sec:
+        return None
+    s = sec["summary"]
+    cl, ol, rk = s.get("closed_loop", {}), s.get("open_loop", {}), s.get("ranking", {})
+    speeds = {k: {"real_difference": v["real_difference"], "sim_difference": v["sim_difference"],
+                  "sign_reproduced": v["sign_reproduced"]} for k, v in rk.items() if isinstance(v, dict)}
+    return {"test_flights": s.get("test_flights"), "closed_median": cl.get("median_abs_ratio_minus_1"),
+            "closed_worst": cl.get("worst_factor"), "closed_lost": len(cl.get("simulation_lost", [])),
+            "closed_median_completed": cl.get("median_abs_ratio_minus_1_completed"),
+            "open_median": ol.get("median_ratio"), "open_worst_trefoil": ol.get("worst_trefoil_ratio"),
+            "open_median_trimmed": ol.get("median_ratio_trimmed"), "speeds": speeds,
+            "speeds_reproduced": rk.get("speeds_reproduced")}
 
 
 def _tuning_headline(tu) -> dict:
@@ -261,6 +278,20 @@ def claims_tuned_block(h: dict) -> str:
     return Table(["claim of the paper", "default gains", "tuned gains"], rows).markdown()
 
 
+def real_flights_block(h: dict) -> str:
+    """How close the simulator is to the real Crazyflie, and whether it ranks its two controllers as reality does."""
+    r = h.get("real_flights")
+    if not r:
+        return "(no real-flight validation yet)"
+    rows = [["closed loop: median \\|sim/real − 1\\| of the position RMS", num(r["closed_median"]), "≤ 0.20"],
+            ["closed loop: worst factor (a lost simulation counts as ∞)", num(r["closed_worst"]), "≤ 1.6"],
+            ["closed loop: median over the completed simulations", num(r["closed_median_completed"]), ""],
+            ["open loop: median specific-force RMSE / constant-thrust baseline", num(r["open_median"]), "≤ 0.7"],
+            ["open loop: worst trefoil flight", num(r["open_worst_trefoil"]), "≤ 0.7"],
+            ["sign of (Mellinger − PID) tracking RMS reproduced", f"{r['speeds_reproduced']} of 3 speeds", "≥ 2"]]
+    return Table([f"{r['test_flights']} test flights", "measured", "target"], rows).markdown()
+
+
 #: Block name -> how it is made from (headline, leaderboard text).
 BLOCKS = {
     "table2": lambda h, lb: table2_block(h),
@@ -272,6 +303,7 @@ BLOCKS = {
     "tuning": lambda h, lb: tuning_block(h),
     "tuning-real": lambda h, lb: tuning_real_block(h),
     "claims-tuned": lambda h, lb: claims_tuned_block(h),
+    "real-flights": lambda h, lb: real_flights_block(h),
 }
 
 
