@@ -141,3 +141,15 @@ def test_validate_writes_json_and_reports_for_one_pid_flight(tmp_path):
     assert f["file"] == "paired-trefoil/pid/B9_trefoil_medium_rep1.csv.xz" and f["controller"] == "cf-pid"
     assert f["status"] == "completed" and abs(f["sim_position_rms"] / f["real_position_rms"] - 1.0) < 0.2
     assert (tmp_path / "o" / "report.html").is_file() and (tmp_path / "o" / "manifest.json").is_file()
+
+
+def test_readme_block_states_the_targets_from_the_section_summary():
+    from fxtquad.reporting.readme import _real_flights_headline, real_flights_block
+
+    rows = [_row("a/mellinger/B9_trefoil_slow_rep1.csv", "cf-mellinger", 0.3, 0.33, "d1"),
+            _row("a/pid/B9_trefoil_slow_rep1.csv", "cf-pid", 0.2, 0.21, "d2")]
+    summary = summarise(rows, {"a/mellinger/B9_trefoil_slow_rep1", "a/pid/B9_trefoil_slow_rep1"})
+    h = {"real_flights": _real_flights_headline({"summary": summary, "flights": []})}
+    text = real_flights_block(h)
+    assert "2 test flights" in text and "1 of 3 speeds" in text and "0.075" in text  # median of 0.1 and 0.05
+    assert real_flights_block({}) == "(no real-flight validation yet)"
