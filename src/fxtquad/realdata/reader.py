@@ -232,8 +232,18 @@ def _parse(data: bytes, name: str) -> tuple[list[str], np.ndarray]:
     body = [ln for ln in lines[1:] if ln.strip()]
     if not body:
         raise InputError(f"{name}: no data rows")
+    ncol = len(header)
     try:
-        table = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", dtype=float, ndmin=2)
+        # fast path: every cell a number (split, then one conversion); else loadtxt names the problem
+        cells = ",".join(body).split(",")
+        if len(cells) != ncol * len(body):
+            raise ValueError("ragged")
+        table = np.array(cells, dtype=float).reshape(len(body), ncol)
+    except ValueError:
+        table = None
+    try:
+        if table is None:
+            table = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", dtype=float, ndmin=2)
     except ValueError as err:
         for i, ln in enumerate(body):  # name the first bad line
             cells = ln.split(",")
