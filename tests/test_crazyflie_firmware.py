@@ -219,7 +219,15 @@ def test_cf_pid_recomputes_the_logged_pid_outputs(path):
 def test_cf_mellinger_torques_follow_the_logged_pwm():
     from fxtquad.control.cf_replay import replay_mellinger
 
-    res = replay_mellinger(_shipped("paired-trefoil/mellinger/B9_trefoil_medium_rep1.csv.xz"))
+    flight = _shipped("paired-trefoil/mellinger/B9_trefoil_medium_rep1.csv.xz")
+    res = replay_mellinger(flight)
     a = res["agreement"]
     assert a["roll"]["corr"] > 0.5 and a["pitch"]["corr"] > 0.5
+    # the mean thrust is the firmware's: m g with the z integral at its 0.4 m s clamp and the sag the
+    # flight shows (the stock 29 g mass under a heavier vehicle); its fluctuations agree only loosely
     assert a["thrust"]["corr"] > 0.2 and abs(a["thrust"]["bias"]) < 0.05 * 60000
+    i0, i1 = res["window"]
+    sag = np.mean(flight.setpoint_position[i0:i1, 2] - flight.estimate_position[i0:i1, 2])
+    g = CfMellinger().gains
+    need = np.mean(res["from_pwm"][:, 0]) / g.mass_thrust - g.mass * 9.81 - g.ki_z * g.i_range_z  # N
+    assert sag == pytest.approx(need / g.kp_z, rel=0.35)
