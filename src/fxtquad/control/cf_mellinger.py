@@ -37,9 +37,7 @@ from .._jit import jit_controller, jit_helper, sincos
 from ..params import field_layout, pack_fields, segments, tunable
 from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
-from .base import InitRecipe, KernelController
-from .cf_pid import _relaxed
-from .crazyflie import (ATT_DIVIDER, GRAVITY, H, TICK, CrazyflieHardware, check_period, clamp, firmware_inputs,
+from .crazyflie import (ATT_DIVIDER, GRAVITY, H, TICK, FirmwareController, clamp, firmware_inputs, gain,
                         gyro_filter, hardware_vector, held_int, phase, trunc)
 from .se3 import _cross, attitude_error, zyx_angles, zyx_matrix
 
@@ -48,9 +46,6 @@ _TINY = 1e-12
 #: Saturation of the torque outputs (``controller_mellinger.c:284-315``).
 TORQUE_LIMIT = 32000.0
 
-
-def _gain(default, low, high, log=True, limit=False):
-    return Field(default, ge=0, allow_inf_nan=False, json_schema_extra=tunable(low, high, log=log, limit=limit))
 
 
 class CfMellingerGains(BaseModel):
@@ -65,23 +60,23 @@ class CfMellingerGains(BaseModel):
 
     mass: float = Field(0.029, gt=0, allow_inf_nan=False, json_schema_extra=tunable(0.01, 0.1))
     mass_thrust: float = Field(132000.0, gt=0, allow_inf_nan=False, json_schema_extra=tunable(5e4, 3e5))
-    kp_xy: float = _gain(0.4, 0.04, 4.0)
-    kd_xy: float = _gain(0.2, 0.02, 2.0)
-    ki_xy: float = _gain(0.05, 0.001, 1.0)
-    i_range_xy: float = _gain(2.0, 0.1, 20.0, limit=True)
-    kp_z: float = _gain(1.25, 0.1, 12.0)
-    kd_z: float = _gain(0.4, 0.04, 4.0)
-    ki_z: float = _gain(0.05, 0.001, 1.0)
-    i_range_z: float = _gain(0.4, 0.05, 4.0, limit=True)
-    kR_xy: float = _gain(70000.0, 5000.0, 500000.0)
-    kw_xy: float = _gain(20000.0, 1000.0, 200000.0)
-    ki_m_xy: float = _gain(0.0, 0.0, 5000.0, log=False)
-    i_range_m_xy: float = _gain(1.0, 0.1, 10.0, limit=True)
-    kR_z: float = _gain(60000.0, 5000.0, 500000.0)
-    kw_z: float = _gain(12000.0, 1000.0, 100000.0)
-    ki_m_z: float = _gain(500.0, 10.0, 5000.0)
-    i_range_m_z: float = _gain(1500.0, 10.0, 15000.0, limit=True)
-    kd_omega_rp: float = _gain(200.0, 5.0, 2000.0)
+    kp_xy: float = gain(0.4, 0.04, 4.0)
+    kd_xy: float = gain(0.2, 0.02, 2.0)
+    ki_xy: float = gain(0.05, 0.001, 1.0)
+    i_range_xy: float = gain(2.0, 0.1, 20.0, limit=True)
+    kp_z: float = gain(1.25, 0.1, 12.0)
+    kd_z: float = gain(0.4, 0.04, 4.0)
+    ki_z: float = gain(0.05, 0.001, 1.0)
+    i_range_z: float = gain(0.4, 0.05, 4.0, limit=True)
+    kR_xy: float = gain(70000.0, 5000.0, 500000.0)
+    kw_xy: float = gain(20000.0, 1000.0, 200000.0)
+    ki_m_xy: float = gain(0.0, 0.0, 5000.0, log=False)
+    i_range_m_xy: float = gain(1.0, 0.1, 10.0, limit=True)
+    kR_z: float = gain(60000.0, 5000.0, 500000.0)
+    kw_z: float = gain(12000.0, 1000.0, 100000.0)
+    ki_m_z: float = gain(500.0, 10.0, 5000.0)
+    i_range_m_z: float = gain(1500.0, 10.0, 15000.0, limit=True)
+    kd_omega_rp: float = gain(200.0, 5.0, 2000.0)
 
 
 #: Index of each gain in the packed parameters (after the model block).
@@ -252,7 +247,7 @@ def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
     firmware_inputs(t_int, c_r, c_p, c_y, g, hw, g[M.moment_gain], u)
 
 
-class CfMellinger(KernelController):
+class CfMellinger(FirmwareController):
     """The Crazyflie firmware's Mellinger controller (module docstring; docs/controllers.md).
 
     Parameters
@@ -269,22 +264,6 @@ class CfMellinger(KernelController):
     kernel = staticmethod(cf_mellinger_kernel)
     gains_class = CfMellingerGains
     state_names = STATE_NAMES
-    c_float_accurate = False  # integer PWM counts: one count apart in single precision
-
-    def __init__(self, gains: CfMellingerGains | None = None, hardware: CrazyflieHardware | None = None,
-                 period: float = TICK):
-        self.gains = self.make_gains(gains)
-        self.hardware = hardware if hardware is not None else CrazyflieHardware()
-        self._period = check_period(self.name, period)
-
-    @property
-    def period(self) -> float:
-        """The call period [s] (contract rule 6)."""
-        return self._period
-
-    def with_period(self, period: float) -> "CfMellinger":
-        """This controller called every ``period`` [s] (a whole fraction of the 1 ms tick)."""
-        return self if float(period) == self._period else type(self)(self.gains, self.hardware, period)
 
     def params(self, vehicle) -> np.ndarray:
         """Model block, gains, the z integral's preload :data:`D`, the hardware block :data:`~.crazyflie.H`."""
@@ -293,14 +272,6 @@ class CfMellinger(KernelController):
         iz0 = ((hw[H.t_hover] + 0.5) / gn.mass_thrust - gn.mass * GRAVITY) / gn.ki_z if gn.ki_z > 0 else 0.0
         iz0 = min(max(iz0, -gn.i_range_z), gn.i_range_z)
         return np.concatenate([model_vector(vehicle), pack_fields(gn), [iz0], hw])
-
-    def initial_state(self, x0, r0, vehicle):
-        """The state after one step from the hovering zero state (:meth:`c_init_recipe`)."""
-        return _relaxed(self, x0, r0, vehicle)
-
-    def c_init_recipe(self):
-        """One pass from the zero state, then ``xc += period * dxc`` on every entry."""
-        return InitRecipe(passes=1, relax=tuple(range(self.state_size)), gain=self._period)
 
 
 __all__ = ["CfMellinger", "CfMellingerGains", "S", "STATE_NAMES", "cf_mellinger_kernel", "flat_rates"]

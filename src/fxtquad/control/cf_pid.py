@@ -37,15 +37,11 @@ from .._jit import jit_controller, jit_helper, sincos
 from ..params import field_layout, pack_fields, segments, tunable
 from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
-from .base import InitRecipe, KernelController
-from .crazyflie import (H, INT16_MAX, TICK, CrazyflieHardware, check_period, clamp, firmware_inputs, gyro_filter,
+from .crazyflie import (H, INT16_MAX, TICK, FirmwareController, clamp, firmware_inputs, gain, gyro_filter,
                         hardware_vector, held_int, lowpass_coefficients, phase, trunc)
 
 _DEG = 180.0 / math.pi
 
-
-def _gain(default, low, high, log=True, limit=False):
-    return Field(default, ge=0, allow_inf_nan=False, json_schema_extra=tunable(low, high, log=log, limit=limit))
 
 
 class CfPIDGains(BaseModel):
@@ -60,35 +56,35 @@ class CfPIDGains(BaseModel):
 
     model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
 
-    pos_kp_xy: float = _gain(2.0, 0.2, 20.0)
-    pos_ki_xy: float = _gain(0.0, 0.0, 5.0, log=False)
-    pos_kd_xy: float = _gain(0.0, 0.0, 5.0, log=False)
-    pos_kp_z: float = _gain(2.0, 0.2, 20.0)
-    pos_ki_z: float = _gain(0.5, 0.01, 10.0)
-    pos_kd_z: float = _gain(0.0, 0.0, 5.0, log=False)
-    vel_kp_xy: float = _gain(25.0, 2.0, 200.0)
-    vel_ki_xy: float = _gain(1.0, 0.01, 50.0)
-    vel_kd_xy: float = _gain(0.0, 0.0, 20.0, log=False)
-    vel_kp_z: float = _gain(25.0, 2.0, 200.0)
-    vel_ki_z: float = _gain(15.0, 0.5, 150.0)
-    vel_kd_z: float = _gain(0.0, 0.0, 20.0, log=False)
-    att_kp_rp: float = _gain(6.0, 0.5, 50.0)
-    att_ki_rp: float = _gain(3.0, 0.01, 30.0)
-    att_kd_rp: float = _gain(0.0, 0.0, 2.0, log=False)
-    att_kp_yaw: float = _gain(6.0, 0.5, 50.0)
-    att_ki_yaw: float = _gain(1.0, 0.01, 20.0)
-    att_kd_yaw: float = _gain(0.35, 0.01, 5.0)
-    rate_kp_rp: float = _gain(250.0, 20.0, 2000.0)
-    rate_ki_rp: float = _gain(500.0, 5.0, 5000.0)
-    rate_kd_rp: float = _gain(2.5, 0.05, 25.0)
-    rate_kp_yaw: float = _gain(120.0, 10.0, 1000.0)
-    rate_ki_yaw: float = _gain(16.7, 0.5, 200.0)
-    rate_kd_yaw: float = _gain(0.0, 0.0, 5.0, log=False)
-    posvel_ilimit: float = _gain(5000.0, 1.0, 5000.0, limit=True)
-    att_ilimit_rp: float = _gain(20.0, 1.0, 200.0, limit=True)
-    att_ilimit_yaw: float = _gain(360.0, 10.0, 3600.0, limit=True)
-    rate_ilimit_rp: float = _gain(33.3, 1.0, 300.0, limit=True)
-    rate_ilimit_yaw: float = _gain(166.7, 5.0, 1500.0, limit=True)
+    pos_kp_xy: float = gain(2.0, 0.2, 20.0)
+    pos_ki_xy: float = gain(0.0, 0.0, 5.0, log=False)
+    pos_kd_xy: float = gain(0.0, 0.0, 5.0, log=False)
+    pos_kp_z: float = gain(2.0, 0.2, 20.0)
+    pos_ki_z: float = gain(0.5, 0.01, 10.0)
+    pos_kd_z: float = gain(0.0, 0.0, 5.0, log=False)
+    vel_kp_xy: float = gain(25.0, 2.0, 200.0)
+    vel_ki_xy: float = gain(1.0, 0.01, 50.0)
+    vel_kd_xy: float = gain(0.0, 0.0, 20.0, log=False)
+    vel_kp_z: float = gain(25.0, 2.0, 200.0)
+    vel_ki_z: float = gain(15.0, 0.5, 150.0)
+    vel_kd_z: float = gain(0.0, 0.0, 20.0, log=False)
+    att_kp_rp: float = gain(6.0, 0.5, 50.0)
+    att_ki_rp: float = gain(3.0, 0.01, 30.0)
+    att_kd_rp: float = gain(0.0, 0.0, 2.0, log=False)
+    att_kp_yaw: float = gain(6.0, 0.5, 50.0)
+    att_ki_yaw: float = gain(1.0, 0.01, 20.0)
+    att_kd_yaw: float = gain(0.35, 0.01, 5.0)
+    rate_kp_rp: float = gain(250.0, 20.0, 2000.0)
+    rate_ki_rp: float = gain(500.0, 5.0, 5000.0)
+    rate_kd_rp: float = gain(2.5, 0.05, 25.0)
+    rate_kp_yaw: float = gain(120.0, 10.0, 1000.0)
+    rate_ki_yaw: float = gain(16.7, 0.5, 200.0)
+    rate_kd_yaw: float = gain(0.0, 0.0, 5.0, log=False)
+    posvel_ilimit: float = gain(5000.0, 1.0, 5000.0, limit=True)
+    att_ilimit_rp: float = gain(20.0, 1.0, 200.0, limit=True)
+    att_ilimit_yaw: float = gain(360.0, 10.0, 3600.0, limit=True)
+    rate_ilimit_rp: float = gain(33.3, 1.0, 300.0, limit=True)
+    rate_ilimit_yaw: float = gain(166.7, 5.0, 1500.0, limit=True)
     tilt_limit: float = Field(20.0, gt=0, lt=90.0, allow_inf_nan=False,
                               json_schema_extra=tunable(5.0, 60.0, log=False, limit=True))  # deg
     vel_max_xy: float = Field(1.0, gt=0, allow_inf_nan=False, json_schema_extra=tunable(0.2, 5.0, limit=True))
@@ -277,7 +273,7 @@ def cf_pid_kernel(t, x, xc, r, g, u, dxc, aux):
     aux[1] = -pitch_des / _DEG
 
 
-class CfPID(KernelController):
+class CfPID(FirmwareController):
     """The Crazyflie firmware's cascaded PID (module docstring; docs/controllers.md).
 
     Parameters
@@ -295,22 +291,6 @@ class CfPID(KernelController):
     kernel = staticmethod(cf_pid_kernel)
     gains_class = CfPIDGains
     state_names = STATE_NAMES
-    c_float_accurate = False  # integer PWM counts: one count apart in single precision
-
-    def __init__(self, gains: CfPIDGains | None = None, hardware: CrazyflieHardware | None = None,
-                 period: float = TICK):
-        self.gains = self.make_gains(gains)
-        self.hardware = hardware if hardware is not None else CrazyflieHardware()
-        self._period = check_period(self.name, period)
-
-    @property
-    def period(self) -> float:
-        """The call period [s] (contract rule 6)."""
-        return self._period
-
-    def with_period(self, period: float) -> "CfPID":
-        """This controller called every ``period`` [s] (a whole fraction of the 1 ms tick)."""
-        return self if float(period) == self._period else type(self)(self.gains, self.hardware, period)
 
     def hover_integral(self, hw_vec) -> float:
         """The z-velocity integral [m] that holds the hover count: thrust ``T_h + 0.5`` at rest."""
@@ -324,24 +304,6 @@ class CfPID(KernelController):
         hw = hardware_vector(self.hardware, vehicle, self._period)
         return np.concatenate([model_vector(vehicle), pack_fields(self.gains),
                                element_vector(self.gains, self.hover_integral(hw)), hw])
-
-    def initial_state(self, x0, r0, vehicle):
-        """The state after one firmware step from the hovering zero state (:meth:`c_init_recipe`): previous
-        measurements on the first ones, held outputs at the first outputs."""
-        return _relaxed(self, x0, r0, vehicle)
-
-    def c_init_recipe(self):
-        """One pass from the zero state, then ``xc += period * dxc`` on every entry."""
-        return InitRecipe(passes=1, relax=tuple(range(self.state_size)), gain=self._period)
-
-
-def _relaxed(ctrl, x0, r0, vehicle) -> np.ndarray:
-    """One step from the zero state, as the C recipe ``InitRecipe(passes=1, relax=all, gain=period)`` does."""
-    xc = np.zeros(ctrl.state_size)
-    _, dxc, _ = ctrl.compute(0.0, x0, xc, r0, vehicle)
-    for i in range(ctrl.state_size):
-        xc[i] += ctrl.period * dxc[i]
-    return xc
 
 
 __all__ = ["CfPID", "CfPIDGains", "ELEMENTS", "EP", "ES", "S", "STATE_NAMES", "cf_pid_kernel", "pid_element"]

@@ -48,11 +48,13 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import jit_helper, sincos
+from ..actuators.motors import _clip as clamp
 from ..actuators.thrust_map import FIRMWARE_MAPS, PWM_MAX, ThrustMap, compensated_pwm, motor_thrust
 from ..errors import InputError
-from ..params import segments
+from ..params import segments, tunable
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, PHI, THETA
 from ..plant.vehicle import PRESETS
+from .base import InitRecipe, KernelController
 
 #: The firmware's tick [s] (1 kHz, sheet 1.1).
 TICK = 1e-3
@@ -145,16 +147,6 @@ def biquad(v, w1, w2, b0, b1, b2, a1, a2):
 def trunc(v):
     """``v`` rounded toward zero (a C cast to an integer type)."""
     return math.floor(v) if v >= 0.0 else math.ceil(v)
-
-
-@jit_helper
-def clamp(v, lo, hi):
-    """``v`` within ``[lo, hi]``."""
-    if v < lo:
-        return lo
-    if v > hi:
-        return hi
-    return v
 
 
 @jit_helper
@@ -354,6 +346,55 @@ def hardware_vector(hw: CrazyflieHardware, vehicle, period: float) -> np.ndarray
     return v
 
 
+def gain(default, low, high, log=True, limit=False):
+    """A non-negative gains field with its search range (``tunable``)."""
+    return Field(default, ge=0, allow_inf_nan=False, json_schema_extra=tunable(low, high, log=log, limit=limit))
+
+
+class FirmwareController(KernelController):
+    """What ``cf-pid`` and ``cf-mellinger`` share: gains, hardware, the call period, the initial state.
+
+    Parameters
+    ----------
+    gains : the law's gains model, optional
+        Defaults are the firmware's.
+    hardware : CrazyflieHardware, optional
+        Thrust map, battery, firmware build options and the reference vehicle (default: the
+        stock vehicle, the ``crazyflie`` preset as reference).
+    period : float
+        Call period [s]: the firmware's 1 ms tick or a whole fraction of it.
+    """
+
+    c_float_accurate = False  # integer PWM counts: one count apart in single precision
+
+    def __init__(self, gains=None, hardware: CrazyflieHardware | None = None, period: float = TICK):
+        self.gains = self.make_gains(gains)
+        self.hardware = hardware if hardware is not None else CrazyflieHardware()
+        self._period = check_period(self.name, period)
+
+    @property
+    def period(self) -> float:
+        """The call period [s] (contract rule 6)."""
+        return self._period
+
+    def with_period(self, period: float) -> "FirmwareController":
+        """This controller called every ``period`` [s] (a whole fraction of the 1 ms tick)."""
+        return self if float(period) == self._period else type(self)(self.gains, self.hardware, period)
+
+    def initial_state(self, x0, r0, vehicle):
+        """The state after one firmware step from the hovering zero state (:meth:`c_init_recipe`): previous
+        measurements on the first ones, held outputs at the first outputs."""
+        xc = np.zeros(self.state_size)
+        _, dxc, _ = self.compute(0.0, x0, xc, r0, vehicle)
+        for i in range(self.state_size):
+            xc[i] += self._period * dxc[i]
+        return xc
+
+    def c_init_recipe(self):
+        """One pass from the zero state, then ``xc += period * dxc`` on every entry."""
+        return InitRecipe(passes=1, relax=tuple(range(self.state_size)), gain=self._period)
+
+
 def check_period(name: str, period: float) -> float:
     """``period`` [s] if the firmware's 1 kHz tick is a whole number of calls, else InputError."""
     q = TICK / period
@@ -363,6 +404,6 @@ def check_period(name: str, period: float) -> float:
     return float(period)
 
 
-__all__ = ["ATT_DIVIDER", "CrazyflieHardware", "GRAVITY", "H", "INT16_MAX", "POS_DIVIDER", "TICK", "biquad",
+__all__ = ["ATT_DIVIDER", "CrazyflieHardware", "FirmwareController", "GRAVITY", "gain", "H", "INT16_MAX", "POS_DIVIDER", "TICK", "biquad",
            "body_rates", "check_period", "clamp", "firmware_inputs", "gyro_filter", "hardware_vector", "held_int",
            "hover_count", "lowpass_coefficients", "motor_forces", "motor_pwm", "phase", "trunc"]
