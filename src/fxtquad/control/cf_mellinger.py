@@ -38,7 +38,7 @@ from ..params import field_layout, pack_fields, segments, tunable
 from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
 from .crazyflie import (ATT_DIVIDER, GRAVITY, H, TICK, FirmwareController, clamp, firmware_inputs, gain,
-                        gyro_filter, hardware_vector, held_int, phase, trunc)
+                        gyro_filter, hardware_vector, held_outputs, phase, trunc)
 from .se3 import _cross, attitude_error, zyx_angles, zyx_matrix
 
 #: |F_d| [N] and |z_d x x_c| below which the degenerate branches are taken.
@@ -236,10 +236,7 @@ def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
         dxc[i] = 0.0
     wp, wq, wr = gyro_filter(x, xc, dxc, S.gyro, tick, g, hw)
     t_h = g[hw + H.t_hover]
-    t_int = t_h + held_int(xc[S.thrust])
-    c_r = held_int(xc[S.roll])
-    c_p = held_int(xc[S.pitch])
-    c_y = held_int(xc[S.yaw])
+    t_int, c_r, c_p, c_y = held_outputs(xc, S.thrust, t_h)  # thrust, roll, pitch, yaw: consecutive states
     aux[0] = xc[S.phi_d]
     aux[1] = xc[S.theta_d]
     if att > 0.0:  # the whole law on the 500 Hz ticks; its outputs held in between
@@ -250,14 +247,7 @@ def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
 class CfMellinger(FirmwareController):
     """The Crazyflie firmware's Mellinger controller (module docstring; docs/controllers.md).
 
-    Parameters
-    ----------
-    gains : CfMellingerGains, optional
-        Defaults are the firmware's.
-    hardware : CrazyflieHardware, optional
-        As :class:`~fxtquad.control.cf_pid.CfPID`'s.
-    period : float
-        Call period [s]: the firmware's 1 ms tick or a whole fraction of it.
+    Parameters as :class:`~fxtquad.control.crazyflie.FirmwareController`'s (gains: :class:`CfMellingerGains`).
     """
 
     name = "cf-mellinger"

@@ -38,7 +38,7 @@ from ..params import field_layout, pack_fields, segments, tunable
 from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
 from .crazyflie import (H, INT16_MAX, TICK, FirmwareController, clamp, firmware_inputs, gain, gyro_filter,
-                        hardware_vector, held_int, lowpass_coefficients, phase, trunc)
+                        hardware_vector, held_outputs, lowpass_coefficients, phase, trunc)
 
 _DEG = 180.0 / math.pi
 
@@ -227,10 +227,7 @@ def cf_pid_kernel(t, x, xc, r, g, u, dxc, aux):
     t_h = g[hw + H.t_hover]
     roll_des = xc[S.roll_des]
     pitch_des = xc[S.pitch_des]
-    t_int = t_h + held_int(xc[S.thrust])
-    c_r = held_int(xc[S.roll])
-    c_p = held_int(xc[S.pitch])
-    c_y = held_int(xc[S.yaw])
+    t_int, c_r, c_p, c_y = held_outputs(xc, S.thrust, t_h)  # thrust, roll, pitch, yaw: consecutive states
     if pos > 0.0:  # position and velocity loops, 100 Hz, in the frame of the estimated yaw
         sp, cp = sincos(x[PSI])
         xb_sp = cp * r[0] + sp * r[1]
@@ -276,15 +273,7 @@ def cf_pid_kernel(t, x, xc, r, g, u, dxc, aux):
 class CfPID(FirmwareController):
     """The Crazyflie firmware's cascaded PID (module docstring; docs/controllers.md).
 
-    Parameters
-    ----------
-    gains : CfPIDGains, optional
-        Defaults are the firmware's.
-    hardware : CrazyflieHardware, optional
-        Thrust map, battery, firmware build options and the reference vehicle (default: the
-        stock vehicle, the ``crazyflie`` preset as reference).
-    period : float
-        Call period [s]: the firmware's 1 ms tick or a whole fraction of it.
+    Parameters as :class:`~fxtquad.control.crazyflie.FirmwareController`'s (gains: :class:`CfPIDGains`).
     """
 
     name = "cf-pid"

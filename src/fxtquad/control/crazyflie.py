@@ -156,6 +156,13 @@ def held_int(v):
 
 
 @jit_helper
+def held_outputs(xc, k, t_hover):
+    """The held firmware outputs ``(thrust count, roll, pitch, yaw)``: ``xc[k]`` (the thrust as an offset from
+    ``t_hover``) and the three torques after it."""
+    return t_hover + held_int(xc[k]), held_int(xc[k + 1]), held_int(xc[k + 2]), held_int(xc[k + 3])
+
+
+@jit_helper
 def phase(t, g, o):
     """``(tick, attitude, position)`` of a call at ``t`` [s], each 1.0 or 0.0: whether it is a firmware
     tick, an attitude/rate (500 Hz) update, a position/velocity (100 Hz) update."""
@@ -406,4 +413,4 @@ def check_period(name: str, period: float) -> float:
 
 __all__ = ["ATT_DIVIDER", "CrazyflieHardware", "FirmwareController", "GRAVITY", "gain", "H", "INT16_MAX", "POS_DIVIDER", "TICK", "biquad",
            "body_rates", "check_period", "clamp", "firmware_inputs", "gyro_filter", "hardware_vector", "held_int",
-           "hover_count", "lowpass_coefficients", "motor_forces", "motor_pwm", "phase", "trunc"]
+           "held_outputs", "hover_count", "lowpass_coefficients", "motor_forces", "motor_pwm", "phase", "trunc"]
