@@ -191,7 +191,7 @@ def test_cf_pid_lags_a_circle_as_its_position_gain_predicts_and_the_mellinger_do
     feeds the velocity and acceleration forward."""
     R, w, kp = 1.0, 0.5, 2.0
     pid = _circle_error("cf-pid", R, w)
-    assert pid == pytest.approx(R * w / math.hypot(w, kp), rel=0.25)
+    assert pid == pytest.approx(R * w / math.hypot(w, kp), rel=0.1)  # 0.247 m against 0.243 m
     assert _circle_error("cf-mellinger", R, w) < 0.25 * pid
 
 
