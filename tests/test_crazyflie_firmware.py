@@ -60,6 +60,14 @@ def test_hover_count_and_similarity_scaling():
     assert p[H.t_hover] == v[H.t_hover] and p[H.s_f] == PAPER.m / CF.m and p[H.s_x] == PAPER.Jx / CF.Jx
     with pytest.raises(InputError, match="less than the reference vehicle's weight"):
         hardware_vector(CrazyflieHardware(mass=0.2), CF, 1e-3)
+    # an identified vehicle brings its own map (10 % stronger motors): no scaling, ~10 % fewer counts to hover,
+    # while the firmware still compensates with its compiled-in map
+    fw = FIRMWARE_MAPS["2.1+"]
+    strong = fw.model_copy(update={k: 1.1 * getattr(fw, k) for k in ("c0", "c1", "c2", "c3")})
+    heavy = CF.model_copy(update={"m": 0.045})
+    w = hardware_vector(CrazyflieHardware.of(heavy, thrust_map=strong, battery_voltage=3.9), heavy, 1e-3)
+    assert w[H.s_f] == w[H.s_x] == 1.0 and list(w[H.fw:H.fw + 4]) == list(fw.coefficients())
+    assert w[H.t_hover] == pytest.approx(0.045 * 9.81 / 4 / 0.12 * 65535 / 1.1, abs=2.0)
 
 
 @pytest.mark.parametrize("name", NAMES)
