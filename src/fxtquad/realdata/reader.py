@@ -27,6 +27,7 @@ one vehicle: a flight whose PWM is invented cannot be scored on its position eit
 from __future__ import annotations
 
 import gzip
+import hashlib
 import io
 import lzma
 import math
@@ -121,6 +122,8 @@ class RealFlight:
         Runs of the file's rows that are not real: ``(start_row, end_row, reason)``, end exclusive.
     real_fraction : float
         Share of the file's rows kept [-].
+    digest : str
+        SHA-256 of the file's (decompressed) bytes: two names of one flight share it.
     """
 
     file: str
@@ -148,6 +151,7 @@ class RealFlight:
     landing_index: int | None = None
     cuts: list = field(default_factory=list)
     real_fraction: float = 1.0
+    digest: str = ""
 
     @property
     def n(self) -> int:
@@ -228,8 +232,18 @@ def _parse(data: bytes, name: str) -> tuple[list[str], np.ndarray]:
     body = [ln for ln in lines[1:] if ln.strip()]
     if not body:
         raise InputError(f"{name}: no data rows")
+    ncol = len(header)
     try:
-        table = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", dtype=float, ndmin=2)
+        # fast path: every cell a number (split, then one conversion); else loadtxt names the problem
+        cells = ",".join(body).split(",")
+        if len(cells) != ncol * len(body):
+            raise ValueError("ragged")
+        table = np.array(cells, dtype=float).reshape(len(body), ncol)
+    except ValueError:
+        table = None
+    try:
+        if table is None:
+            table = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", dtype=float, ndmin=2)
     except ValueError as err:
         for i, ln in enumerate(body):  # name the first bad line
             cells = ln.split(",")
@@ -384,7 +398,8 @@ def read_flight(path: str | Path, name: str | None = None) -> RealFlight:
     path = Path(path)
     hint = controller_hint(name if name is not None else str(path))
     name = name or path.name
-    header, table = _parse(_read_bytes(path, name), name)
+    data = _read_bytes(path, name)
+    header, table = _parse(data, name)
     col = {h: i for i, h in enumerate(header)}
     n = table.shape[0]
     t_raw = table[:, col["t"]]
@@ -429,7 +444,7 @@ def read_flight(path: str | Path, name: str | None = None) -> RealFlight:
                       "pid_controller_cmd_thrust"),
         controller_hint=hint,
         metadata=_metadata(path), rows=rows, n_rows=n, takeoff_index=takeoff, landing_index=landing,
-        cuts=cuts, real_fraction=rows.size / n)
+        cuts=cuts, real_fraction=rows.size / n, digest=hashlib.sha256(data).hexdigest())
 
 
 def _airborne(z: np.ndarray) -> tuple[int | None, int | None]:
