@@ -17,6 +17,7 @@ from typing import Optional
 import typer
 from typer.core import TyperGroup
 
+from .bench.suite import DEFAULT_SUITE
 from .errors import InputError, one_line
 
 
@@ -434,7 +435,7 @@ bench_app = typer.Typer(no_args_is_help=True, help="The benchmark suite: a score
 app.add_typer(bench_app, name="bench")
 _BENCH_WORKERS = typer.Option(None, "--workers", "-j", min=1, help="Local processes (default: all cores).")
 _BENCH_DASK = typer.Option(None, "--dask", help="Address of a dask.distributed scheduler.")
-_BENCH_SUITE = typer.Option("fxtquad-1", "--suite", help="Shipped suite name or TOML file.")
+_BENCH_SUITE = typer.Option(DEFAULT_SUITE, "--suite", help="Shipped suite name or TOML file.")
 _BENCH_GAINS = typer.Option(None, "--gains", help="A flat gains TOML file, or 'tuned' (each vehicle's shipped track-real set).")
 
 
@@ -458,8 +459,10 @@ def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Co
         _state["interrupted"] = True
         raise typer.Exit(res.exit_status or 130)
     card = res.scorecard
-    typer.echo(f"{res.flown} flights flown in {res.seconds:.1f} s; summary score {card['score']['value']:.3g} "
-               f"({card['score']['definition']}); scorecard: {out / 'scorecard.json'}, .md, .html")
+    from .bench.render import score_text, tracking_text
+
+    typer.echo(f"{res.flown} flights flown in {res.seconds:.1f} s; success score {score_text(card)}, tracking score "
+               f"{tracking_text(card)}; scorecard: {out / 'scorecard.json'}, .md, .html")
 
 
 def _stage_progress(bar, name: str):
@@ -512,6 +515,9 @@ def bench_replay(ctx: typer.Context,
 def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root", help="Where each controller's "
                                                 "bench directory goes (resumed)."),
                       out: Path = typer.Option(Path("docs/leaderboard.md"), "--out", "-o", help="The Markdown file."),
+                      json_out: Path = typer.Option(Path("docs/data/leaderboard.json"), "--json", help="The ranking "
+                                                    "as data (rows, score and rank intervals; the README's copy is "
+                                                    "generated from it)."),
                       controllers: Optional[list[str]] = typer.Option(None, "--controller", "-c", help="Only these "
                                                                        "(default: every built-in controller)."),
                       gains: str = typer.Option("both", "--gains", help="Rows: both (default gains, and the "
@@ -526,7 +532,8 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
 
     names = list(controllers) if controllers else list(builtin_names())
     cmd = "fxtquad bench leaderboard" + "".join(f" -c {c}" for c in (controllers or [])) + (
-        " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + f" --root {root} --out {out}"
+        " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + (
+        f" --suite {suite}" if suite != DEFAULT_SUITE else "") + f" --root {root} --out {out} --json {json_out}"
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         stages: dict = {}
 
@@ -534,10 +541,11 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
             stages.setdefault(c, _stage_progress(bar, c))(stage, done, total)
 
         md, times = leaderboard(names, root, out, suite=suite, quick=quick, workers=workers, dask=dask, gains=gains,
-                                progress=None if bar.progress is None else progress, command=cmd)  # -q: no bars
+                                progress=None if bar.progress is None else progress, command=cmd,
+                                json_path=json_out)  # -q: no bars
     for c, t in times:
         typer.echo(f"{c}: {t:.1f} s")
-    typer.echo(f"leaderboard: {md}")
+    typer.echo(f"leaderboard: {md}, {json_out}")
 
 
 @app.command("export-c")

@@ -45,6 +45,8 @@ class JobSet:
     gains: tuple
     name: str = "bench"
     plugins: tuple = ()
+    #: FlightSet rule 6: a flight the law refuses is a failed flight (status ``refused``).
+    refusals: str = "fail"
 
     @classmethod
     def of(cls, jobs, name: str = "bench") -> "JobSet":
@@ -81,18 +83,6 @@ class JobSet:
         """The controllers, in order of first appearance."""
         return tuple(dict.fromkeys(c for _, c, _ in self.entries))
 
-    @property
-    def seed(self) -> int:
-        """The suite's root seed."""
-        return self.suite.seed
-
-    @property
-    def samples(self) -> int:
-        """Flights per (controller, grid point): all of them, as one list."""
-        return self.size
-
-    n_points = 1
-
     @cached_property
     def data(self) -> dict:
         """What the store records: the suite's identity and every flight's id, controller and gains."""
@@ -117,10 +107,6 @@ class JobSet:
             raise InputError(f"--sample: {k} is not a flight of this set (0..{self.size - 1})")
         return self.controllers.index(self.entries[k][1]), 0, k
 
-    def grid_labels(self, point: int) -> dict:
-        """No grid: every flight is labelled by its job id instead (:meth:`sample`)."""
-        return {}
-
     def job(self, k: int):
         """The :class:`~fxtquad.bench.suite.Job` of flight ``k``."""
         job_id, controller, g = self.entries[k]
@@ -144,13 +130,14 @@ class Interrupted(KeyboardInterrupt):
 
 
 def run_jobs(jobs, out_dir, *, workers: int | None = None, dask: str | None = None, progress=None,
-             name: str = "bench"):
-    """:func:`fly_jobs` into ``out_dir``, also returning the runner's outcome (``(rows, outcome)``)."""
+             name: str = "bench", pool=None):
+    """:func:`fly_jobs` into ``out_dir``, also returning the runner's outcome (``(rows, outcome)``);
+    ``pool``: a :class:`~fxtquad.campaign.runner.WorkerPool` kept across calls."""
     from ..campaign.runner import run_campaign
     from ..campaign.store import Store
 
     js = JobSet.of(jobs, name)
-    outcome = run_campaign(js, out_dir, workers=workers, dask=dask, progress=progress)
+    outcome = run_campaign(js, out_dir, workers=workers, dask=dask, progress=progress, pool=pool)
     if outcome.interrupted:
         raise Interrupted(outcome)
     st = Store.open(out_dir)

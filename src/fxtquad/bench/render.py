@@ -1,49 +1,60 @@
-"""Scorecards as Markdown and as an offline HTML page; several side by side (``bench compare``).
+"""Scorecards as reports: ``scorecard.md`` and ``scorecard.html``, and several side by side (``bench compare``).
 
-``scorecard.md`` is the scorecard's tables; ``scorecard.html`` is the same text in the page
-shell every fxtquad report shares (:mod:`fxtquad.reporting.document`: markdown-it-py, jinja2),
-with its figures inlined as SVG (no external asset, no script): the success heat map
-(condition x vehicle, the mean over tasks), the margins as bars and the distribution of the
-tracking RMS per condition. Numbers and tables go through :mod:`fxtquad.reporting.format`.
-The summary score is always printed above the table it summarises.
+A scorecard's report is a :class:`~fxtquad.reporting.document.Document` built from
+:data:`SCORECARD_SECTIONS`, the chapters in order, each a
+:class:`~fxtquad.experiments.base.Section` whose ``content(card, card)`` returns its blocks
+(headings, :class:`~fxtquad.reporting.format.Table` s) from the scorecard alone and whose
+figures (the success heat map, the margins as bars, the spread of the tracking RMS) are drawn
+by :mod:`fxtquad.reporting.figures`; the one renderer (:mod:`fxtquad.reporting.document`)
+writes it as Markdown and as an offline page with the figures inlined as SVG (no external
+asset, no script). Numbers go through :mod:`fxtquad.reporting.format`. The two scores are
+always printed, with their intervals, above the tables they summarise.
 """
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..experiments.base import FigureJob, Outcome, Section
+from ..reporting.document import Chapter, Document, Figure, Heading, Markdown, render_html, render_markdown
+from ..reporting.format import Cell, Table, interval, num
+from . import score as S
+from .ranking import check_comparable, label
 
 
 def fmt(v, digits: int = 3) -> str:
     """A table cell in the reports' number format (``digits`` significant figures; inf as the
     reports show it; ``"inf"`` as stored in a scorecard, too)."""
-    from ..reporting.format import num
-
     if isinstance(v, str):
         return {"inf": num(math.inf), "-inf": num(-math.inf)}.get(v, v)
     return num(v, f".{digits}g")
 
 
-def _pct(rate) -> str:
-    from ..reporting.format import num
-
-    return num(rate, ".0f", 100.0) + ("" if rate is None or (isinstance(rate, float) and math.isnan(rate)) else " %")
-
-
-def _table(head: list, rows: list) -> str:
-    from ..reporting.format import Table
-
-    return Table(head, [[str(c) for c in r] for r in rows]).markdown() + "\n"
+def pct(rate) -> str:
+    """A rate in [0, 1] as a whole percentage (``n/a`` for none)."""
+    text = num(rate, ".0f", 100.0)
+    return text if rate is None or (isinstance(rate, float) and math.isnan(rate)) else text + " %"
 
 
-def _rate_ci(c: dict) -> str:
-    lo, hi = c["success_ci"]
-    return f"{_pct(c['success_rate'])} [{_pct(lo)}, {_pct(hi)}]"
+def _ci(stat: dict, key: str, digits: int = 3) -> str:
+    lo, hi = stat.get(f"{key}_ci", [None, None])
+    return interval(stat[key], lo, hi, f".{digits}g")
+
+
+def score_text(card: dict) -> str:
+    """``score [lo, hi]`` of the success score."""
+    s = card["score"]
+    lo, hi = s.get("ci", [None, None])
+    return interval(s["value"], lo, hi, ".3g")
+
+
+def tracking_text(card: dict) -> str:
+    """``score [lo, hi]`` of the tracking score."""
+    s = card["tracking_score"]
+    return interval(s["value"], *s["ci"], ".3g")
 
 
 def heat(card: dict) -> tuple[list, list, np.ndarray]:
@@ -58,141 +69,154 @@ def heat(card: dict) -> tuple[list, list, np.ndarray]:
     return conds, vehs, rate
 
 
-def _margin_text(m: dict) -> str:
-    if m["status"] == "fails at lo":
-        return f"fails at {fmt(m['range'][0])}"
-    if m["status"] == "above range":
-        return f">= {fmt(m['range'][1])}"
-    return fmt(m["margin"])
+def margin_text(m: dict) -> str:
+    """A margin in words (:func:`fxtquad.bench.score.margin_text`)."""
+    return m.get("text") or S.margin_text(m)
 
 
-def scorecard_markdown(card: dict) -> str:
-    """``scorecard.md``: head, summary score, then every table behind it."""
+def _flights(ids) -> str:
+    return " ".join(f"`{i}`" for i in ids) or "\u2014"
+
+
+# --- the chapters ------------------------------------------------------------------------------------
+def _by_condition(card: dict, _=None) -> list:
+    conds, vehs, rate = heat(card)
+    return [Table(["condition"] + vehs + ["all"],
+                  [[c] + [pct(rate[i, j]) for j in range(len(vehs))] + [pct(card["by_condition"][c]["success_rate"])]
+                   for i, c in enumerate(conds)], right=tuple(range(1, len(vehs) + 2)))]
+
+
+def _by_task(card: dict, _=None) -> list:
+    return [Table(["task", "cells", "flights", "success"],
+                  [[t, str(d["cells"]), str(d["flights"]), pct(d["success_rate"])] for t, d in card["by_task"].items()],
+                  right=(1, 2, 3))]
+
+
+def _margins(card: dict, _=None) -> list:
+    rows = [[m["stress"], m["vehicle"], m["quantity"], Cell(margin_text(m), None if m["status"] == "bracketed"
+                                                            else "warn"),
+             "[" + ", ".join("\u2014" if b is None else fmt(b) for b in m["bracket"]) + "]" + (
+                 "" if m["unit"] == "1" else f" {m['unit']}"),
+             fmt(m["resolution"]), str(m["rounds"]), str(m["samples"]), _flights(m["passing"]), _flights(m["failing"])]
+            for m in card["margins"]]
+    return [Markdown("The largest value at which every sample succeeds, found by bisection on a grid of the stated "
+                     "resolution; the bracket is the last passing and the first failing value tried (the true limit "
+                     "lies between them), and its flights replay with `fxtquad bench replay`."),
+            Table(["stress", "vehicle", "quantity", "margin", "bracket", "resolution", "rounds", "samples",
+                   "passing flight", "failing flight"], rows)]
+
+
+def _cells(card: dict, _=None) -> list:
+    w = card["interval_widths"]
+    widths = "; ".join(f"n = {n}: median {fmt(d['median'], 2)}, max {fmt(d['max'], 2)}" for n, d in w.items())
+    rows = []
+    for c in card["cells"]:
+        m = c["metrics"]
+        reason = (c.get("refused") or {}).get("reason")
+        fail = f"refused ({c['refused']['flights']}): {reason}" if reason else _flights(c["failing"][:1])
+        lo, hi = c["success_ci"]
+        rows.append([c["task"], c["vehicle"], c["condition"], str(c["n"]),
+                     Cell(interval(c["success_rate"], lo, hi, ".0f", 100.0, "%"),
+                          "ok" if c["success_rate"] == 1 else ("bad" if c["success_rate"] == 0 else None)),
+                     fmt(100.0 * c["tracking"]["value"]),
+                     _ci(m["position_rms"], "median"), _ci(m["position_rms"], "p90"),
+                     _ci(m["control_effort"], "median"), _ci(m["max_tilt"], "median"),
+                     fmt(m["recovery_time"]["median"]) + (" (required)" if c["recovery_required"] else ""), fail])
+    return [Markdown("Per task x vehicle x condition: success rate [Wilson 95 %]; tracking value (100 / (1 + m / "
+                     f"{fmt(S.RMS_SCALE)} m), m the median RMS of the successful flights); then median and 90th "
+                     "percentile [bootstrap 95 %] over the flights with a finite value. RMS: position error [m]; "
+                     "effort: sum of squared motor forces integrated [N^2 s]; tilt: maximum tilt [rad]; recovery "
+                     f"[s]. Success interval widths by number of samples: {widths}."),
+            Table(["task", "vehicle", "condition", "n", "success [95 %]", "tracking", "RMS median [95 %]",
+                   "RMS p90 [95 %]", "effort median [95 %]", "tilt median [95 %]", "recovery median",
+                   "a failing flight"], rows, right=(3, 5))]
+
+
+def _fig_heat(card):
+    from ..reporting.figures import fig_success_heat
+
+    conds, vehs, rate = heat(card)
+    return fig_success_heat(conds, vehs, rate, f"{card['controller']}: success by condition and vehicle")
+
+
+def _fig_margins(card):
+    from ..reporting.figures import fig_margins
+
+    return fig_margins(card["margins"], card["vehicles"]) if card["margins"] else None
+
+
+def _fig_rms(card):
+    from ..reporting.figures import fig_cell_rms
+
+    conds = card["conditions"]
+    return fig_cell_rms(conds, [[c["metrics"]["position_rms"]["median"] for c in card["cells"]
+                                 if c["condition"] == cond and c["metrics"]["position_rms"]["n"]] for cond in conds])
+
+
+def _stored(inputs):  # a scorecard's chapters are rendered from the scorecard; nothing to fly
+    return Outcome(inputs.result())
+
+
+#: The scorecard's chapters, in order (rendered by :func:`scorecard_document`).
+SCORECARD_SECTIONS = (
+    Section("by-condition", "Success by condition and vehicle (mean over tasks)", "by-condition", _stored,
+            _by_condition, lambda card: [FigureJob("heat-map", _fig_heat, (card,), "Success rate by condition and vehicle, the mean "
+                                          "over the tasks (each cell of the table weighs the same).")]),
+    Section("by-task", "Success by task", "by-task", _stored, _by_task),
+    Section("margins", "Margins (stress tests)", "margins", _stored, _margins,
+            lambda card: [FigureJob("margins", _fig_margins, (card,), "Margins per stress test and vehicle; the whisker is one grid "
+                           "step (the resolution): the true limit lies below the bar's top plus it.")]),
+    Section("cells", "Cells", "cells", _stored, _cells,
+            lambda card: [FigureJob("rms", _fig_rms, (card,), "Distribution over tasks and vehicles of each cell's median position "
+                           "RMS, per condition (log scale).")]),
+)
+
+
+def _intro(card: dict) -> list:
     su, g = card["suite"], card["gains"]
     src = g["source"] + (f" ({g['file']}, sha256 {g['sha256'][:12]})" if g.get("file") else "")
     if g.get("objective"):
         prov = next(iter(g.get("provenance", {}).values()), {})
         src += (f" (the shipped `{g['objective']}` set of each vehicle, budget {prov.get('budget')} trials, "
                 f"seed {prov.get('seed')}; docs/tuning.md)")
-    lines = [f"# Scorecard: {card['controller']} on {su['name']}{' (quick)' if su['quick'] else ''}", "",
-             f"Suite {su['name']} (version {su['version']}, hash `{su['hash'][:16]}`), split {su['split']}; "
-             f"fxtquad {card['fxtquad_version']}; {card['flights']} flights; gains: {src}.", "",
-             f"**Summary score: {fmt(card['score']['value'], 3)}** ({card['score']['definition']}); "
-             "the tables below are what it summarises.", "",
-             f"Success rule: {card['success_rule']}.", "",
-             "## Success by condition and vehicle (mean over tasks)", ""]
-    conds, vehs, rate = heat(card)
-    lines.append(_table(["condition"] + vehs + ["all"],
-                        [[c] + [_pct(rate[i, j]) for j in range(len(vehs))]
-                         + [_pct(card["by_condition"][c]["success_rate"])] for i, c in enumerate(conds)]))
-    lines += ["## Success by task", "",
-              _table(["task"] + ["cells", "flights", "success"],
-                     [[t, d["cells"], d["flights"], _pct(d["success_rate"])] for t, d in card["by_task"].items()])]
-    lines += ["## Margins (stress tests)", "",
-              "The largest value at which every sample succeeds, found by bisection on a grid of the "
-              "stated resolution; the bracketing flights replay with `fxtquad bench replay`.", "",
-              _table(["stress", "vehicle", "quantity", "margin", "unit", "bracket", "resolution", "rounds", "samples",
-                      "passing flight", "failing flight"],
-                     [[m["stress"], m["vehicle"], m["quantity"], _margin_text(m), m["unit"],
-                       "[" + ", ".join("\u2014" if b is None else fmt(b) for b in m["bracket"]) + "]",
-                       fmt(m["resolution"]), m["rounds"], m["samples"],
-                       " ".join(f"`{i}`" for i in m["passing"]) or "\u2014",
-                       " ".join(f"`{i}`" for i in m["failing"]) or "\u2014"] for m in card["margins"]])]
-    w = card["interval_widths"]
-    lines += ["## Cells", "",
-              "Per task x vehicle x condition: success rate [Wilson 95 %], then median / p95 over the flights with "
-              "a finite value. RMS and peak: position error [m]; recovery [s]; effort: sum of squared motor forces "
-              "integrated [N^2 s]; saturation: share of steps with a motor command outside its limits. Interval "
-              "widths by number of samples: " + "; ".join(f"n = {n}: median {fmt(d['median'], 2)}, max "
-                                                       f"{fmt(d['max'], 2)}" for n, d in w.items()) + ".", ""]
-    rows = []
-    for c in card["cells"]:
-        m = c["metrics"]
-        rows.append([c["task"], c["vehicle"], c["condition"], c["n"], _rate_ci(c),
-                     f"{fmt(m['position_rms']['median'])} / {fmt(m['position_rms']['p95'])}",
-                     f"{fmt(m['max_position_error']['median'])} / {fmt(m['max_position_error']['p95'])}",
-                     f"{fmt(m['recovery_time']['median'])}" + (" (required)" if c["recovery_required"] else ""),
-                     fmt(m["control_effort"]["median"]), fmt(m["saturation_share"]["median"]),
-                     " ".join(f"`{i}`" for i in c["failing"][:1]) or "\u2014"])
-    lines.append(_table(["task", "vehicle", "condition", "n", "success [95 %]", "RMS med / p95", "peak med / p95",
-                         "recovery med", "effort med", "saturation med", "a failing flight"], rows))
-    return "\n".join(lines)
+    blocks = [Markdown(f"Suite {su['name']} (version {su['version']}, hash `{su['hash'][:16]}`), split {su['split']}"
+                       f"{', quick subset' if su['quick'] else ''}; fxtquad {card['fxtquad_version']}; "
+                       f"{card['flights']} flights; gains: {src}."),
+              Markdown(f"**Success score: {score_text(card)}** ({card['score']['definition']}); **tracking score: "
+                       f"{tracking_text(card)}** ({card['tracking_score']['definition']}). Intervals: 95 %, "
+                       f"bootstrap over cells and flights ({card['bootstrap']['resamples']} resamples). The tables "
+                       "below are what they summarise."),
+              Markdown(f"Success rule: {card['success_rule']}.")]
+    if card.get("refused"):
+        bad = [c for c in card["cells"] if c.get("refused")]
+        blocks.append(Markdown(f"**{card['refused']} flights in {len(bad)} cells were refused by the law** (they "
+                               f"count as failed): {bad[0]['refused']['reason']} (first: {bad[0]['task']} / "
+                               f"{bad[0]['vehicle']} / {bad[0]['condition']}).", css="note"))
+    return blocks
 
 
-# --- figures -----------------------------------------------------------------------------------------
-def _svg(fig) -> str:
-    buf = io.StringIO()
-    fig.savefig(buf, format="svg", metadata={"Date": None})
-    text = buf.getvalue()
-    return text[text.index("<svg"):]
+def scorecard_document(card: dict, with_figures: bool = True) -> tuple[Document, dict]:
+    """The scorecard as a document and its figures (``{stem: Figure}``, SVG inlined)."""
+    from ..reporting.figures import svg_text
+
+    chapters, figures = [], {}
+    for sec in SCORECARD_SECTIONS:
+        stems = []
+        for job in (sec.figures(card) if with_figures else []):
+            fig = job.draw(*job.args)
+            if fig is not None:
+                figures[job.stem] = Figure(job.stem, job.caption, html=svg_text(fig))
+                stems.append(job.stem)
+        chapters.append(Chapter(sec.anchor, sec.title, sec.content(card, card), stems))
+    title = f"Scorecard: {card['controller']} on {card['suite']['name']}{' (quick)' if card['suite']['quick'] else ''}"
+    return Document(title, _intro(card), chapters, page_title=f"fxtquad scorecard: {card['controller']} on "
+                                                                 f"{card['suite']['name']}"), figures
 
 
-def figures(card: dict) -> list[dict]:
-    """The page's figures: ``{"id", "svg", "caption"}`` each (success heat map, margins, RMS spread)."""
-    from ..reporting import figures as F
-
-    out = []
-    conds, vehs, rate = heat(card)
-    with F._style():
-        fig = F._new_figure(1.6 + 1.3 * len(vehs), 0.9 + 0.32 * len(conds))
-        ax = fig.add_subplot()
-        im = ax.imshow(rate, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
-        ax.set_xticks(range(len(vehs)), vehs)
-        ax.set_yticks(range(len(conds)), conds)
-        ax.grid(False)
-        for i in range(len(conds)):
-            for j in range(len(vehs)):
-                ax.text(j, i, _pct(rate[i, j]), ha="center", va="center", fontsize=8)
-        fig.colorbar(im, ax=ax, label="success rate")
-        ax.set_title(f"{card['controller']}: success by condition and vehicle")
-        out.append({"id": "heat-map", "svg": _svg(fig), "caption": "Success rate by condition and vehicle, the mean "
-                    "over the tasks (each cell of the table above weighs the same)."})
-        ms = card["margins"]
-        stresses = list(dict.fromkeys(m["stress"] for m in ms))
-        if ms:
-            fig = F._new_figure(2.4 * len(stresses) + 1.0, 2.6)
-            axs = fig.subplots(1, len(stresses), squeeze=False)[0]
-            colors = F.controller_colors(vehs)
-            for ax, s in zip(axs, stresses):
-                sel = [m for m in ms if m["stress"] == s]
-                for k, m in enumerate(sel):
-                    v = m["margin"] if m["margin"] is not None else 0.0
-                    ax.bar(k, v, color=colors[vehs.index(m["vehicle"])] if m["vehicle"] in vehs else "grey")
-                    ax.errorbar(k, v, yerr=[[0.0], [m["resolution"]]], color="black", capsize=3, lw=0.8)
-                    if m["status"] != "bracketed":
-                        ax.text(k, v, "fails at lo" if m["status"] == "fails at lo" else ">= hi", ha="center",
-                                va="bottom", fontsize=7)
-                ax.set_xticks(range(len(sel)), [m["vehicle"] for m in sel], rotation=30, ha="right", fontsize=7)
-                ax.set_title(s)
-                ax.set_ylabel(f"{sel[0]['quantity']} [{sel[0]['unit']}]", fontsize=7)
-            out.append({"id": "margins", "svg": _svg(fig), "caption": "Margins per stress test and vehicle; the "
-                        "whisker is one grid step (the resolution): the true limit lies below the bar's top plus it."})
-        fig = F._new_figure(max(5.0, 0.55 * len(conds) + 1.5), 3.0)
-        ax = fig.add_subplot()
-        data = [[c["metrics"]["position_rms"]["median"] for c in card["cells"] if c["condition"] == cond
-                 and c["metrics"]["position_rms"]["n"]] for cond in conds]
-        keep = [(d, c) for d, c in zip(data, conds) if d]
-        if keep:
-            ax.boxplot([d for d, _ in keep], showfliers=True, flierprops={"markersize": 2})
-            ax.set_xticks(range(1, len(keep) + 1), [c for _, c in keep], rotation=30, ha="right", fontsize=7)
-            ax.set_yscale("log")
-        ax.set_ylabel("position RMS, cell median [m]")
-        ax.set_title("Tracking RMS by condition (over tasks and vehicles)")
-        out.append({"id": "rms", "svg": _svg(fig), "caption": "Distribution over tasks and vehicles of each cell's "
-                    "median position RMS, per condition (log scale)."})
-    return out
-
-
-def html_page(title: str, markdown: str, figs: list) -> str:
-    """An offline HTML page in the reports' shared shell: ``markdown`` (its first ``#`` line is the
-    title) then a chapter of the figures, inlined as SVG."""
-    from ..reporting.document import Chapter, Document, Figure, Markdown, render_html
-
-    body = markdown.split("\n", 1)[1] if markdown.startswith("# ") else markdown
-    figures = {f["id"]: Figure(f["id"], f["caption"], html=f["svg"]) for f in figs}
-    doc = Document(title, [Markdown(body)], [Chapter("figures", "Figures", [], list(figures))] if figs else [],
-                   page_title=title)
-    return render_html(doc, figures)
+def scorecard_markdown(card: dict) -> str:
+    """``scorecard.md``: head, the two scores, then every table behind them."""
+    doc, _ = scorecard_document(card, with_figures=False)
+    return render_markdown(doc)
 
 
 def write_reports(out_dir, card: dict) -> tuple[Path, Path]:
@@ -200,82 +224,71 @@ def write_reports(out_dir, card: dict) -> tuple[Path, Path]:
     from .run import _write
 
     out = Path(out_dir)
-    md = scorecard_markdown(card)
-    _write(out / "scorecard.md", md + "\n")
-    html = html_page(f"fxtquad scorecard: {card['controller']} on {card['suite']['name']}", md, figures(card))
-    _write(out / "scorecard.html", html)
+    doc, figures = scorecard_document(card)
+    _write(out / "scorecard.md", render_markdown(doc))
+    _write(out / "scorecard.html", render_html(doc, figures))
     return out / "scorecard.md", out / "scorecard.html"
 
 
 # --- several scorecards --------------------------------------------------------------------------------
-def check_comparable(cards: list, names: list) -> None:
-    """Refuse scorecards of different suites (name, version or hash) or quick with full, in one line."""
-    ref = cards[0]["suite"]
-    for card, name in zip(cards[1:], names[1:]):
-        s = card["suite"]
-        for key in ("name", "version", "hash", "quick"):
-            if s[key] != ref[key]:
-                raise InputError(f"bench compare: {name} is a scorecard of suite {s['name']} v{s['version']} "
-                                 f"(hash {str(s['hash'])[:12]}{', quick' if s['quick'] else ''}), {names[0]} of "
-                                 f"{ref['name']} v{ref['version']} (hash {str(ref['hash'])[:12]}"
-                                 f"{', quick' if ref['quick'] else ''}): only scorecards of one suite compare")
+def _paired_blocks(p: dict) -> list:
+    o = p["overall"]
+    blocks = [Markdown(f"B = {p['b']} against A = {p['a']}, paired over the same flights and seeds ({p['method']}; "
+                       f"level {fmt(p['alpha'])}):"),
+              Markdown(f"- {o['score']['words']};\n- {o['tracking_score']['words']};\n- cells where B differs: "
+                       f"{p['cells_differing']['success']} in success, {p['cells_differing']['tracking']} in "
+                       f"tracking, of {len(p['cells'])}.")]
+    diff = [c for c in p["cells"] if c["success"]["verdict"] != "no difference"
+            or c["tracking"]["verdict"] != "no difference"]
+    if diff:
+        blocks.append(Table(["task", "vehicle", "condition", "n", "success A / B", "success (sign test p)",
+                             "tracking (sign test p)"],
+                            [[c["task"], c["vehicle"], c["condition"], str(c["n"]),
+                              f"{pct(c['success']['a'])} / {pct(c['success']['b'])}",
+                              f"{c['success']['verdict']} ({fmt(c['success']['p'], 2)})",
+                              f"{c['tracking']['verdict']} ({fmt(c['tracking']['p'], 2)})"] for c in diff]))
+    return blocks
 
 
-def _label(card: dict) -> str:
-    return card["controller"] + ("" if card["gains"]["source"] == "default" else f" ({card['gains']['source']})")
+def compare_document(cards: list, pairs: list) -> tuple[Document, dict]:
+    """Side by side (scores, success per condition, vehicle and task, margins), then each paired comparison."""
+    from ..reporting.figures import fig_success_lines, svg_text
 
-
-def compare_markdown(cards: list) -> str:
-    """Side by side: summary scores, success per condition, margins (one column per scorecard)."""
-    labels = [_label(c) for c in cards]
+    labels = [label(c) for c in cards]
     su = cards[0]["suite"]
-    lines = [f"# Scorecards on {su['name']}{' (quick)' if su['quick'] else ''}", "",
-             f"Suite hash `{su['hash'][:16]}`. Summary score: {cards[0]['score']['definition']}; the tables below "
-             "are what it summarises.", "",
-             _table(["", *labels], [["summary score", *[fmt(c["score"]["value"], 3) for c in cards]],
-                                    ["flights", *[c["flights"] for c in cards]]]),
-             "## Success by condition (mean over tasks and vehicles)", ""]
+    intro = [Markdown(f"Suite {su['name']} (version {su['version']}, hash `{su['hash'][:16]}`). Success score: "
+                      f"{cards[0]['score']['definition']}; tracking score: "
+                      f"{cards[0]['tracking_score']['definition']}; 95 % intervals. The tables below are what they "
+                      "summarise."),
+             Table(["", *labels], [["success score", *[score_text(c) for c in cards]],
+                                   ["tracking score", *[tracking_text(c) for c in cards]],
+                                   ["flights", *[str(c["flights"]) for c in cards]]])]
     conds = cards[0]["conditions"]
-    lines.append(_table(["condition", *labels],
-                        [[k, *[_pct(c["by_condition"].get(k, {}).get("success_rate")) for c in cards]] for k in conds]))
-    lines += ["## Success by vehicle", "",
-              _table(["vehicle", *labels], [[v, *[_pct(c["by_vehicle"].get(v, {}).get("success_rate")) for c in cards]]
-                                            for v in cards[0]["vehicles"]])]
-    lines += ["## Success by task", "",
-              _table(["task", *labels], [[t, *[_pct(c["by_task"].get(t, {}).get("success_rate")) for c in cards]]
-                                         for t in cards[0]["tasks"]])]
-    keys = [(m["stress"], m["vehicle"]) for m in cards[0]["margins"]]
+    chapters = [Chapter("paired", f"Paired: {p['b']} against {p['a']}", _paired_blocks(p)) for p in pairs]
+    chapters.append(Chapter("by-condition", "Success by condition (mean over tasks and vehicles)",
+                            [Table(["condition", *labels], [[k, *[pct(c["by_condition"].get(k, {}).get("success_rate"))
+                                                                  for c in cards]] for k in conds])], ["by-condition"]))
+    chapters.append(Chapter("by-vehicle", "Success by vehicle", [Table(["vehicle", *labels], [
+        [v, *[pct(c["by_vehicle"].get(v, {}).get("success_rate")) for c in cards]] for v in cards[0]["vehicles"]])]))
+    chapters.append(Chapter("by-task", "Success by task", [Table(["task", *labels], [
+        [t, *[pct(c["by_task"].get(t, {}).get("success_rate")) for c in cards]] for t in cards[0]["tasks"]])]))
     rows = []
-    for s, v in keys:
-        row = [s, v]
-        for c in cards:
-            m = next((m for m in c["margins"] if (m["stress"], m["vehicle"]) == (s, v)), None)
-            row.append("\u2014" if m is None else f"{_margin_text(m)} {m['unit'] if m['unit'] != '1' else ''}".strip())
-        rows.append(row)
-    lines += ["## Margins", "", _table(["stress", "vehicle", *labels], rows)]
-    return "\n".join(lines)
+    for s, v in [(m["stress"], m["vehicle"]) for m in cards[0]["margins"]]:
+        ms = [next((m for m in c["margins"] if (m["stress"], m["vehicle"]) == (s, v)), None) for c in cards]
+        rows.append([s, v, *["\u2014" if m is None else margin_text(m) for m in ms]])
+    chapters.append(Chapter("margins", "Margins", [Table(["stress", "vehicle", *labels], rows)]))
+    fig = fig_success_lines([f"{lab} ({fmt(c['score']['value'], 3)})" for lab, c in zip(labels, cards)], conds,
+                            [[c["by_condition"].get(k, {}).get("success_rate", np.nan) for k in conds] for c in cards])
+    figures = {"by-condition": Figure("by-condition", "Success by condition, the mean over tasks and vehicles; the "
+                                      "success score of each scorecard in the legend.", html=svg_text(fig))}
+    title = f"Scorecards on {su['name']}{' (quick)' if su['quick'] else ''}"
+    return Document(title, intro, chapters, page_title=f"fxtquad: scorecards on {su['name']}"), figures
 
 
-def compare_figures(cards: list) -> list[dict]:
-    """Summary scores as bars and success per condition, one line per scorecard."""
-    from ..reporting import figures as F
-
-    labels = [_label(c) for c in cards]
-    colors = F.controller_colors(labels)
-    conds = cards[0]["conditions"]
-    with F._style():
-        fig = F._new_figure(max(6.0, 0.6 * len(conds) + 2.5), 3.2)
-        ax = fig.add_subplot()
-        for lab, col, c in zip(labels, colors, cards):
-            ax.plot(range(len(conds)), [c["by_condition"].get(k, {}).get("success_rate", np.nan) for k in conds],
-                    marker="o", color=col, label=f"{lab} ({fmt(c['score']['value'], 3)})")
-        ax.set_xticks(range(len(conds)), conds, rotation=30, ha="right", fontsize=7)
-        ax.set_ylim(-0.03, 1.03)
-        ax.set_ylabel("success rate")
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), title="controller (score)")
-        return [{"id": "by-condition", "svg": _svg(fig), "caption": "Success by condition, the mean over tasks and "
-                 "vehicles; the summary score of each scorecard in the legend."}]
+def compare_markdown(cards: list, pairs: list = ()) -> str:
+    """``compare.md`` (:func:`compare_document`)."""
+    return render_markdown(compare_document(cards, list(pairs))[0])
 
 
-__all__ = ["scorecard_markdown", "write_reports", "html_page", "figures", "compare_markdown", "compare_figures",
-           "check_comparable", "heat"]
+__all__ = ["SCORECARD_SECTIONS", "scorecard_document", "scorecard_markdown", "write_reports", "compare_document",
+           "compare_markdown", "check_comparable", "heat", "fmt", "pct", "margin_text", "score_text", "tracking_text"]

@@ -250,7 +250,7 @@ def run_bench(controller: str, out_dir, *, suite: str = DEFAULT_SUITE, gains=Non
 
 def fly_bench(plan: BenchPlan, *, workers: int | None = None, dask: str | None = None, progress=None) -> BenchOutcome:
     """Fly a checked bench (:func:`plan_bench`); arguments and result as :func:`run_bench`'s."""
-    from .flights import Interrupted
+    from ..campaign.runner import WorkerPool
 
     t0 = time.perf_counter()
     su, controller, g, quick, out, spec = plan.suite, plan.controller, plan.gains, plan.quick, plan.out, plan.spec
@@ -266,6 +266,28 @@ def fly_bench(plan: BenchPlan, *, workers: int | None = None, dask: str | None =
     rows: dict = {}
     timing, flown, stage = [], 0, 0
     stage_jobs = list(cells)
+    with WorkerPool(workers, dask) as pool:  # one pool for the cells and every stress round
+        card = _fly_stages(plan, su, controller, g, quick, out, vehicles, cells, found, rows, timing, stage_jobs,
+                           pool, progress, t0)
+    if isinstance(card, BenchOutcome):
+        return card
+    _write(out / SCORECARD, json.dumps(json_safe(card), indent=1, allow_nan=False) + "\n")
+    total = time.perf_counter() - t0
+    _write(out / TIMING, json.dumps({"seconds": total, "stages": timing, "workers": workers, "dask": dask,
+                                     "flights": len(rows)}, indent=1) + "\n")
+    from .render import write_reports
+
+    write_reports(out, card)
+    return BenchOutcome(out, card, sum(t["flown"] for t in timing), total)
+
+
+def _fly_stages(bench, su, controller, g, quick, out, vehicles, cells, found, rows, timing, stage_jobs, pool,
+                progress, t0):
+    """Fly stage after stage on ``pool`` until every stress search is over; the scorecard, or the
+    :class:`BenchOutcome` of an interrupted bench."""
+    from .flights import Interrupted
+
+    flown, stage = 0, 0
     while True:
         plan = [(s, n) for s in found for n in s.next_points()]
         for s, n in plan:
@@ -276,15 +298,16 @@ def fly_bench(plan: BenchPlan, *, workers: int | None = None, dask: str | None =
         ts = time.perf_counter()
         cb = None if progress is None else (lambda done, total, _s=stage: progress(_s, done, total))
         try:
-            got, o = run_jobs(stage_jobs, out / FLIGHTS_DIR / f"stage-{stage:02d}", workers=workers, dask=dask,
-                              progress=cb, name=f"bench {su.name} {controller} stage {stage}")
+            got, o = run_jobs(stage_jobs, out / FLIGHTS_DIR / f"stage-{stage:02d}", progress=cb,
+                              name=f"bench {su.name} {controller} stage {stage}", pool=pool)
         except Interrupted as err:
             o = err.outcome
             return BenchOutcome(out, None, flown + o.flown, time.perf_counter() - t0, True,
                                 getattr(o, "reason", "Ctrl-C"), getattr(o, "exit_status", 130))
         flown += o.flown
         rows.update(got)
-        timing.append({"stage": stage, "flights": len(stage_jobs), "seconds": time.perf_counter() - ts,
+        timing.append({"stage": stage, "flights": len(stage_jobs), "flown": o.flown,
+                       "seconds": time.perf_counter() - ts,
                        "worker_seconds": float(sum(r["wall_time"] for r in got.values()))})
         for s, n in plan:
             ids = [j.id for j in su.stress_jobs(s.stress, s.vehicle, s.value(n), controller, None, quick)]
@@ -295,15 +318,7 @@ def fly_bench(plan: BenchPlan, *, workers: int | None = None, dask: str | None =
                 s.rounds += 1
         stage += 1
         stage_jobs = []
-    card = scorecard(su, controller, g, quick, vehicles, cells, found, rows)
-    _write(out / SCORECARD, json.dumps(json_safe(card), indent=1, allow_nan=False) + "\n")
-    total = time.perf_counter() - t0
-    _write(out / TIMING, json.dumps({"seconds": total, "stages": timing, "workers": workers, "dask": dask,
-                                     "flights": len(rows)}, indent=1) + "\n")
-    from .render import write_reports
-
-    write_reports(out, card)
-    return BenchOutcome(out, card, flown, total)
+    return scorecard(su, controller, g, quick, vehicles, cells, found, rows)
 
 
 def scorecard(su, controller, gains: dict, quick: bool, vehicles, cells, found, rows) -> dict:
@@ -319,6 +334,7 @@ def scorecard(su, controller, gains: dict, quick: bool, vehicles, cells, found, 
                    for j in su.stress_jobs(s.stress, s.vehicle, s.value(n), controller, None, quick)]
                for n in s.results}
         margins.append(S.margin_summary(su, s, ids))
+    score, tracking = S.scores(summaries, su.hash)
     return {
         "schema": S.SCHEMA,
         "suite": {"name": su.name, "version": su.version, "hash": su.hash, "split": SPLIT, "quick": bool(quick)},
@@ -336,7 +352,10 @@ def scorecard(su, controller, gains: dict, quick: bool, vehicles, cells, found, 
         "by_condition": S.pooled(summaries, "condition"),
         "margins": margins,
         "interval_widths": S.interval_widths(summaries),
-        "score": {"value": S.summary_score(summaries), "definition": S.SCORE_DEFINITION},
+        "score": score,
+        "tracking_score": tracking,
+        "bootstrap": {"resamples": S.BOOTSTRAP, "confidence": S.CONFIDENCE},
+        "refused": sum((c["refused"] or {}).get("flights", 0) for c in summaries),
     }
 
 

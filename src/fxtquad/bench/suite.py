@@ -8,9 +8,11 @@ table; docs/benchmark.md)::
 
     [suite]       name ("fxtquad-1"), version (int), seed (root of every draw), description
     [set]         paths set for every flight ("scenario.dt" = 0.001)
+    [random]      path = {uniform|normal|choice} drawn for every flight (its initial state)
     [vehicles.NAME]            paths for that vehicle ("vehicle.preset", "aero.drag")
     [tasks.NAME]  recovery (bool: success needs a recovery after an event), quick (bool),
-                  set = {paths}, test = {paths}, train = {paths} (the split's own parameters)
+                  set = {paths}, test = {paths}, train = {paths} (the split's own parameters),
+                  random = {...} (drawn for every flight of the task)
     [conditions.NAME]  samples (flights per task x vehicle), quick_samples, quick (bool),
                   event (bool: it has a gust, a force step, a fault or a payload),
                   set = {paths}, random = {path = {uniform|normal|choice}}
@@ -20,10 +22,16 @@ table; docs/benchmark.md)::
     [quick]       what ``--quick`` flies: tasks, vehicles (lists of names); conditions with
                   ``quick = true`` fly ``quick_samples`` flights
 
-Values relative to the flown vehicle: a one-key table ``{times_weight = x}`` is ``x * m * g``
-[N], ``{times_mass = x}`` is ``x * m`` [kg], ``{times_arm = x}`` is ``x * l`` [m] (``x`` a
-number or a list), ``{one_minus = x}`` is ``1 - x``; ``"@value"`` is the stress test's
-number. They are resolved after every path is set, innermost first.
+Paths, distributions, variables and values relative to the flown vehicle are the scenario
+patch language (:mod:`fxtquad.scenario.patch`): a one-key table ``{times_weight = x}`` is
+``x * m * g`` [N], ``{times_mass = x}`` is ``x * m`` [kg], ``{times_arm = x}`` is ``x * l`` [m]
+(``x`` a number or a list), ``{one_minus = x}`` is ``1 - x``; a ``random`` entry whose path is
+a variable (``"@t0" = {uniform = [2.0, 4.0]}``) binds a number that the ``set`` values use
+wherever they write ``"@t0"`` (a gust's start inside its list of gusts), and ``"@value"`` is the
+stress test's number. They are resolved after every path is set, innermost first.
+
+Draws. A flight's draws come from one generator, the suite's ``[random]`` first, then its
+task's, then its condition's (or stress test's), each in file order.
 
 Splits. ``test`` is what ``fxtquad bench run`` flies; ``train`` is for tuning. They differ in
 their task parameters (each task's ``test``/``train`` table) and in their random numbers:
@@ -50,22 +58,23 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..scenario.patch import (apply, check_path, is_variable, parse_dist, resolve, substitute, variables,
+                              vehicle_scales)
 
 #: The splits, in seed order.
 SPLITS = ("test", "train")
 #: The suite ``fxtquad bench run`` flies by default.
-DEFAULT_SUITE = "fxtquad-1"
+DEFAULT_SUITE = "fxtquad-2"
 #: Where the bisected number goes in a stress test's paths.
 VALUE = "@value"
 _SHIPPED_DIR = "data"
-_TOP = {"suite", "set", "vehicles", "tasks", "conditions", "stress", "quick"}
+_TOP = {"suite", "set", "random", "vehicles", "tasks", "conditions", "stress", "quick"}
 _HEAD = {"name", "version", "seed", "description"}
-_TASK_KEYS = {"recovery", "quick", "set", "test", "train", "doc"}
+_TASK_KEYS = {"recovery", "quick", "set", "test", "train", "doc", "random"}
 _COND_KEYS = {"samples", "quick_samples", "quick", "event", "set", "random", "doc"}
 _STRESS_KEYS = {"task", "samples", "quick_samples", "lo", "hi", "resolution", "quick_resolution", "unit",
                 "quantity", "set", "random", "doc", "points", "event"}
 _QUICK_KEYS = {"tasks", "vehicles"}
-_TRANSFORMS = ("times_weight", "times_mass", "times_arm", "one_minus")
 
 
 @dataclass(frozen=True)
@@ -78,6 +87,7 @@ class Task:
     recovery: bool
     quick: bool
     doc: str = ""
+    random: tuple = ()  # scenario.patch.Dist, ... (drawn for every flight of the task)
 
 
 @dataclass(frozen=True)
@@ -86,7 +96,7 @@ class Condition:
 
     name: str
     settings: dict
-    random: tuple  # campaign Dist, ...
+    random: tuple  # scenario.patch.Dist, ...
     samples: int
     quick_samples: int
     quick: bool
@@ -205,6 +215,7 @@ class Suite:
     quick_tasks: tuple
     quick_vehicles: tuple
     base_dir: str
+    random: tuple = ()  # scenario.patch.Dist, ... drawn for every flight (the suite's [random])
 
     # -- identity -------------------------------------------------------------------------
     @cached_property
@@ -320,25 +331,27 @@ class Suite:
         InputError
             ``<job id>: <field>: <problem>`` (a suite or gains that do not fit).
         """
-        from ..campaign.spec import _apply
         from ..scenario.config import parse_scenario
 
         task = self.tasks[job.task]
+        draws = job.draws
+        bound = {k: v for k, v in draws.items() if is_variable(k)}
         changes = list(self.settings.items()) + list(self.vehicles[job.vehicle].items())
         changes += list(task.settings.items()) + list(task.splits.get(job.split, {}).items())
         if job.stress is not None:
             st = self.stress[job.stress]
-            changes += [(p, _substitute(v, job.value)) for p, v in st.settings.items()]
+            bound[VALUE] = job.value
+            changes += list(st.settings.items())
         else:
             changes += list(self.conditions[job.condition].settings.items())
-        changes += list(job.draws.items())
+        changes += [(p, v) for p, v in draws.items() if not is_variable(p)]
         changes += [("scenario.seed", job.seed), ("scenario.name", job.id), ("controller.name", job.controller),
                     ("controller.gains", dict(job.gains))]
         data: dict = {}
         for path, value in changes:
-            _apply(data, path, copy.deepcopy(value))
+            apply(data, path, substitute(copy.deepcopy(value), bound))
         try:
-            data = _resolve(data, _vehicle_scales(data))
+            data = resolve(data, vehicle_scales(data))
             return parse_scenario(data, base_dir=self.base_dir)
         except InputError as err:
             raise InputError(f"{job.id}: {err}") from None
@@ -352,7 +365,8 @@ class Suite:
         return (s, 0, list(self.tasks).index(job.task), v, list(self.conditions).index(job.condition), job.sample)
 
     def _draws(self, job: Job) -> dict:
-        dists = self.stress[job.stress].random if job.stress is not None else self.conditions[job.condition].random
+        own = self.stress[job.stress].random if job.stress is not None else self.conditions[job.condition].random
+        dists = self.random + self.tasks[job.task].random + own
         if not dists:
             return {}
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(self.seed, spawn_key=self._spawn_key(job)
@@ -407,81 +421,44 @@ def _named_files(data) -> set:
     return out
 
 
-def _substitute(value, x: float):
-    if isinstance(value, str) and value == VALUE:
-        return x
-    if isinstance(value, dict):
-        return {k: _substitute(v, x) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_substitute(v, x) for v in value]
-    return value
-
-
-def _vehicle_scales(data: dict) -> dict:
-    """``weight`` [N], ``mass`` [kg], ``arm`` [m] of the vehicle a scenario mapping names."""
-    from ..plant.vehicle import get_vehicle
-
-    veh = dict(data.get("vehicle", {}))
-    preset = veh.pop("preset", "paper")
-    v = get_vehicle(preset, **{k: val for k, val in veh.items() if val is not None})
-    return {"times_weight": v.m * v.g, "times_mass": v.m, "times_arm": v.l}
-
-
-def _resolve(value, scales: dict):
-    """Replace the one-key relative tables (module docstring) by their numbers, innermost first."""
-    if isinstance(value, list):
-        return [_resolve(v, scales) for v in value]
-    if not isinstance(value, dict):
-        return value
-    inner = {k: _resolve(v, scales) for k, v in value.items()}
-    if len(inner) == 1:
-        (key, x), = inner.items()
-        if key in _TRANSFORMS:
-            if key == "one_minus":
-                return _elementwise(lambda a: 1.0 - a, x, key)
-            return _elementwise(lambda a: a * scales[key], x, key)
-    return inner
-
-
-def _elementwise(fn, x, key):
-    if isinstance(x, list):
-        return [_elementwise(fn, a, key) for a in x]
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-        raise InputError(f"{{{key} = ...}}: expected a number or a list of numbers, got {x!r}")
-    return fn(float(x))
-
-
 # --- parsing ---------------------------------------------------------------------------------
 def _fail(where: str, msg: str):
     raise InputError(f"suite: {where}: {msg}")
 
 
 def _paths(where: str, table) -> dict:
-    from ..campaign.spec import _check_path
-
     if not isinstance(table, dict):
         _fail(where, "must be a table of scenario paths")
     for p in table:
         try:
-            _check_path(where, p)
+            check_path(where, p)
         except InputError as err:
             _fail(where, str(err).split(": ", 1)[-1])
     return dict(table)
 
 
 def _random(where: str, table) -> tuple:
-    from ..campaign.spec import _parse_dist
-
+    """A ``random`` table: scenario paths or variables (``"@name"``) -> distributions."""
     if not isinstance(table, dict):
         _fail(where, "must be a table of path = {uniform|normal|choice}")
-    _paths(where, table)
+    _paths(where, {p: v for p, v in table.items() if not is_variable(p)})
     out = []
     for p, spec in table.items():
+        if p == VALUE:
+            _fail(f"{where}.{p}", f"{VALUE!r} is the stress test's number; name the variable otherwise")
         try:
-            out.append(_parse_dist(p, spec))
+            out.append(parse_dist(p, spec))
         except InputError as err:
             _fail(f"{where}.{p}", str(err).split(": ", 1)[-1])
     return tuple(out)
+
+
+def _check_bound(where: str, settings: dict, dists: tuple, extra=()) -> None:
+    """Every variable the ``set`` values use is drawn (by the suite, the task or here) or is ``extra``."""
+    have = {d.path for d in dists if is_variable(d.path)} | set(extra)
+    for p, v in settings.items():
+        for name in sorted(variables(v) - have):
+            _fail(f"{where}.{p}", f"uses {name!r}, which no random table draws")
 
 
 def _count(where: str, v, lo: int = 1) -> int:
@@ -543,24 +520,31 @@ def suite_from_data(data: dict, base_dir: str | Path = ".") -> Suite:
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
         _fail("suite.seed", f"expected an integer in 0..2^63-1 (got {seed!r})")
     settings = _paths("set", data.get("set", {}))
+    everywhere = _random("random", data.get("random", {}))
+    _check_bound("set", settings, everywhere)
     vehicles = {n: _paths(f"vehicles.{n}", t) for n, t in _named("vehicles", data.get("vehicles")).items()}
     tasks = {}
     for n, t in _named("tasks", data.get("tasks")).items():
         w = f"tasks.{n}"
         _keys(w, t, _TASK_KEYS)
+        own = _random(f"{w}.random", t.get("random", {}))
         tasks[n] = Task(n, _paths(f"{w}.set", t.get("set", {})),
                         {s: _paths(f"{w}.{s}", t.get(s, {})) for s in SPLITS},
                         _flag(f"{w}.recovery", t.get("recovery", False)), _flag(f"{w}.quick", t.get("quick", True)),
-                        str(t.get("doc", "")))
+                        str(t.get("doc", "")), own)
+        for part in ("set", *SPLITS):
+            _check_bound(f"{w}.{part}", t.get(part, {}), everywhere + own)
     conditions = {}
     for n, c in _named("conditions", data.get("conditions")).items():
         w = f"conditions.{n}"
         _keys(w, c, _COND_KEYS)
         samples = _count(f"{w}.samples", c.get("samples", 1))
-        conditions[n] = Condition(n, _paths(f"{w}.set", c.get("set", {})), _random(f"{w}.random", c.get("random", {})),
+        own = _random(f"{w}.random", c.get("random", {}))
+        conditions[n] = Condition(n, _paths(f"{w}.set", c.get("set", {})), own,
                                   samples, _count(f"{w}.quick_samples", c.get("quick_samples", min(samples, 3))),
                                   _flag(f"{w}.quick", c.get("quick", True)), _flag(f"{w}.event", c.get("event", False)),
                                   str(c.get("doc", "")))
+        _check_bound(f"{w}.set", conditions[n].settings, everywhere + own)
     stress = {}
     for n, s in (data.get("stress") or {}).items():
         w = f"stress.{n}"
@@ -580,8 +564,9 @@ def suite_from_data(data: dict, base_dir: str | Path = ".") -> Suite:
         if VALUE not in json.dumps(sets):
             _fail(f"{w}.set", f"must place the bisected number somewhere ({VALUE!r})")
         samples = _count(f"{w}.samples", s.get("samples", 1))
-        stress[n] = StressTest(n, s["task"], str(s["quantity"]), str(s["unit"]), sets,
-                               _random(f"{w}.random", s.get("random", {})), samples,
+        own = _random(f"{w}.random", s.get("random", {}))
+        _check_bound(f"{w}.set", sets, everywhere + own, (VALUE,))
+        stress[n] = StressTest(n, s["task"], str(s["quantity"]), str(s["unit"]), sets, own, samples,
                                _count(f"{w}.quick_samples", s.get("quick_samples", min(samples, 2))), lo, hi, res, qres,
                                _count(f"{w}.points", s.get("points", 1)), _flag(f"{w}.event", s.get("event", False)),
                                str(s.get("doc", "")))
@@ -593,7 +578,7 @@ def suite_from_data(data: dict, base_dir: str | Path = ".") -> Suite:
             if n not in reg:
                 _fail(f"quick.{what}", f"unknown name {n!r}")
     suite = Suite(name, version, seed, str(head.get("description", "")), data, settings, vehicles, tasks, conditions,
-                  stress, qt, qv, str(base_dir))
+                  stress, qt, qv, str(base_dir), everywhere)
     suite.hash  # every named file must be readable
     for t in tasks:
         for v in vehicles:

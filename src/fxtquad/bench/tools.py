@@ -2,15 +2,18 @@
 
 * :func:`replay`: fly one flight of a bench again, alone, with its full time series, and check
   its metrics against the store bit for bit (as ``campaign replay``);
-* :func:`compare`: several scorecards of one suite side by side (``compare.md``,
-  ``compare.html``), refusing scorecards of different suites;
+* :func:`compare`: several scorecards of one suite side by side, each paired with the first
+  over the same flights (``compare.md``, ``compare.html``, ``compare.json``), refusing
+  scorecards of different suites;
 * :func:`leaderboard`: every built-in controller's scorecard, one bench directory each, and
-  the ranking as Markdown (``docs/leaderboard.md``).
+  the ranking with score and rank intervals as Markdown (``docs/leaderboard.md``) and as data
+  (``leaderboard.json``).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,10 +41,8 @@ def replay(bench_dir, job_id: str, run_dir=None, *, force: bool = False,
     InputError
         Not a bench directory, or an id that is not one of its suite's flights.
     """
-    from ..campaign.runner import same_value
-    from ..campaign.spec import metric_names
+    from ..campaign.runner import replay_flight
     from ..campaign.store import Store
-    from ..simulation import simulate
     from .suite import load_suite
 
     bench = Path(bench_dir)
@@ -67,74 +68,151 @@ def replay(bench_dir, job_id: str, run_dir=None, *, force: bool = False,
             st.close()
         if stored is not None:
             break
-    res = simulate(job.scenario, job.controller, online_metrics=True)  # the store's metrics, bit for bit
-    differ = [] if stored is None else [m for m in metric_names() if not same_value(res.metrics[m], stored[m])]
-    if run_dir is not None:
-        res.save(run_dir, force=force, command=command)
+    res, differ = replay_flight(job.scenario, job.controller, stored, run_dir, force=force, command=command)
     return BenchReplay(job, res, stored, differ)
 
 
 def compare(bench_dirs, out_dir, *, force: bool = False, command: str = "fxtquad.bench.compare") -> Path:
-    """Write ``compare.md`` and ``compare.html`` for several bench directories into ``out_dir``.
+    """Write ``compare.md``, ``compare.html`` and ``compare.json`` for several bench directories into ``out_dir``.
+
+    The first directory is A; every other one is compared with it, paired over the same flights
+    and seeds (:func:`fxtquad.bench.ranking.paired`: per cell and overall, in words and in
+    ``compare.json``).
 
     Raises
     ------
     InputError
         Fewer than two directories, a missing scorecard, or scorecards of different suites.
     """
+    from ..jsonsafe import json_safe
     from ..outputs import staged_output
-    from .render import check_comparable, compare_figures, compare_markdown, html_page
+    from .ranking import check_comparable, paired
+    from .render import compare_document, render_html, render_markdown
 
     dirs = [Path(d) for d in bench_dirs]
     if len(dirs) < 2:
         raise InputError("bench compare: give at least two bench directories")
     cards = [read_scorecard(d) for d in dirs]
     check_comparable(cards, [str(d) for d in dirs])
-    md = compare_markdown(cards)
+    pairs = [paired(cards[0], c) for c in cards[1:]]
+    doc, figures = compare_document(cards, pairs)
     with staged_output(out_dir, command=command, force=force) as tmp:
-        (tmp / "compare.md").write_text(md + "\n", encoding="utf-8")
-        (tmp / "compare.html").write_text(html_page(f"fxtquad: scorecards on {cards[0]['suite']['name']}", md,
-                                                    compare_figures(cards)), encoding="utf-8")
+        (tmp / "compare.md").write_text(render_markdown(doc), encoding="utf-8")
+        (tmp / "compare.html").write_text(render_html(doc, figures), encoding="utf-8")
+        (tmp / "compare.json").write_text(json.dumps(json_safe({"schema": COMPARE_SCHEMA, "benches": [str(d) for d in dirs],
+                                                                "pairs": pairs}), indent=1, allow_nan=False) + "\n",
+                                          encoding="utf-8")
     return Path(out_dir) / "compare.md"
 
 
-def leaderboard_markdown(cards: list, command: str) -> str:
-    """The ranking table (by summary score), with what each column is and the command that regenerates it."""
-    from .render import _margin_text, _pct, fmt
+#: Layout of ``compare.json`` (docs/benchmark.md).
+COMPARE_SCHEMA = "fxtquad-compare/1"
+#: Layout of ``leaderboard.json`` (docs/benchmark.md).
+LEADERBOARD_SCHEMA = "fxtquad-leaderboard/1"
 
+
+def leaderboard_data(cards: list, command: str) -> dict:
+    """``leaderboard.json``: the suite, the version, the rows in rank order with their intervals.
+
+    Raises
+    ------
+    InputError
+        Scorecards of different suites (never ranked together).
+    """
+    from .. import __version__
+    from .ranking import check_comparable, rank_rows
+
+    check_comparable(cards, [label_of(c) for c in cards], "bench leaderboard")
     su = cards[0]["suite"]
-    ranked = sorted(cards, key=lambda c: (-(c["score"]["value"] if c["score"]["value"] is not None else -1),
-                                          c["controller"]))
+    rows = rank_rows(cards)
     stresses = list(dict.fromkeys(m["stress"] for m in cards[0]["margins"]))
-    head = ["rank", "controller", "gains", "score", *[f"success: {c}" for c in cards[0]["conditions"]],
-            *[f"margin: {s} (median over vehicles)" for s in stresses]]
-    rows = []
-    for i, c in enumerate(ranked, 1):
-        row = [i, f"`{c['controller']}`", c["gains"]["source"], fmt(c["score"]["value"], 3)]
-        row += [_pct(c["by_condition"][k]["success_rate"]) for k in cards[0]["conditions"]]
-        for s in stresses:
-            ms = [m for m in c["margins"] if m["stress"] == s]
-            vals = sorted(m["margin"] if m["margin"] is not None else float("-inf") for m in ms)
-            med = vals[len(vals) // 2] if vals else None
-            unit = ms[0]["unit"] if ms and ms[0]["unit"] != "1" else ""
-            row.append("fails at lo" if med == float("-inf") else f"{fmt(med)} {unit}".strip())
-        rows.append(row)
-    from .render import _table
+    out_rows = []
+    for r in rows:
+        c = r.pop("card")
+        margins = {}
+        for st in stresses:
+            ms = [m for m in c["margins"] if m["stress"] == st]
+            vals = sorted((m["margin"] if m["margin"] is not None else -math.inf, m) for m in ms)
+            margins[st] = vals[len(vals) // 2][1] if vals else None
+        r["success_by_condition"] = {k: c["by_condition"][k]["success_rate"] for k in c["conditions"]}
+        r["margins"] = {st: None if m is None else {"margin": m["margin"], "text": m.get("text"), "vehicle": m["vehicle"],
+                                                    "bracket": m["bracket"]}
+                        for st, m in margins.items()}
+        r["refused"] = c.get("refused", 0)
+        out_rows.append(r)
+    flights = sorted({r["flights"] for r in out_rows})
+    return {"schema": LEADERBOARD_SCHEMA, "fxtquad_version": __version__,
+            "suite": {k: su[k] for k in ("name", "version", "hash", "split", "quick")},
+            "flights_per_row": flights[0] if len(flights) == 1 else flights,
+            "cell_flights": sum(c["n"] for c in cards[0]["cells"]), "cells": len(cards[0]["cells"]),
+            "conditions": cards[0]["conditions"], "stresses": stresses,
+            "score_definition": cards[0]["score"]["definition"],
+            "tracking_definition": cards[0]["tracking_score"]["definition"],
+            "resamples": cards[0]["bootstrap"]["resamples"], "command": command, "rows": out_rows}
 
+
+def label_of(card: dict) -> str:
+    """A row's label (controller and gains source)."""
+    from .ranking import label
+
+    return label(card)
+
+
+def leaderboard_caption(data: dict) -> str:
+    """One line: what a leaderboard table ranks (suite, version, split, rows and flights)."""
+    su = data["suite"]
+    per = data["flights_per_row"]
+    per = per if isinstance(per, int) else f"{min(per)}-{max(per)}"
+    return (f"Suite {su['name']} (version {su['version']}, {su['split']} split{', quick subset' if su['quick'] else ''}"
+            f"), fxtquad {data['fxtquad_version']}: {len(data['rows'])} rows, {per} flights per row "
+            f"({data['cell_flights']} in {data['cells']} cells, the rest stress tests); 95 % intervals over "
+            f"{data['resamples']} bootstrap resamples of cells and flights.")
+
+
+def leaderboard_table(data: dict, full: bool = True):
+    """The ranking as a :class:`~fxtquad.reporting.format.Table` (``full``: with success per condition and margins)."""
+    from ..reporting.format import Table, interval
+    from .render import fmt, pct
+
+    head = ["rank", "controller", "gains", "success score [95 %]", "tracking score [95 %]", "rank interval"]
+    if full:
+        head += [f"success: {c}" for c in data["conditions"]]
+        head += [f"margin: {s} (median over vehicles)" for s in data["stresses"]]
+    rows = []
+    for r in data["rows"]:
+        a, b = r["rank_interval"]
+        row = [r["shown"], f"`{r['controller']}`", r["gains"], interval(r["score"], *r["score_ci"], ".3g"),
+               interval(r["tracking_score"], *r["tracking_ci"], ".3g"), str(a) if a == b else f"{a}-{b}"]
+        if full:
+            row += [pct(r["success_by_condition"][c]) for c in data["conditions"]]
+            row += ["\u2014" if r["margins"][s] is None else r["margins"][s]["text"] or fmt(r["margins"][s]["margin"])
+                    for s in data["stresses"]]
+        rows.append(row)
+    return Table(head, rows)
+
+
+def leaderboard_markdown(data: dict) -> str:
+    """``docs/leaderboard.md``: the ranking (from :func:`leaderboard_data`), what each column is, and the command."""
+    su = data["suite"]
     lines = [f"# Leaderboard ({su['name']}{', quick subset' if su['quick'] else ''})", "",
-             f"Every built-in controller on the benchmark suite {su['name']} (hash `{su['hash'][:16]}`, test split), "
-             f"fxtquad {cards[0]['fxtquad_version']}. Score: {cards[0]['score']['definition']}; the columns after it "
-             "are what it summarises (success per condition: the mean over tasks and vehicles), then each stress "
+             leaderboard_caption(data), "",
+             f"Every built-in controller on the benchmark suite {su['name']} (hash `{su['hash'][:16]}`, {su['split']} "
+             f"split), fxtquad {data['fxtquad_version']}. Success score: {data['score_definition']}; tracking score: "
+             f"{data['tracking_definition']}. Rows are ordered by success score, then tracking score. A rank is shown "
+             "where the paired bootstrap separates a row from both its neighbours (the 95 % interval of the score "
+             "difference excludes 0); "tied (a-b)" marks rows that it does not separate, a-b the ranks they share. "
+             "The rank interval holds the middle 95 % of the row's ranks over the resamples. The columns after it are "
+             "what the score summarises (success per condition: the mean over tasks and vehicles), then each stress "
              "test's margin (the median over the vehicles). Definitions: docs/benchmark.md; each controller's full "
-             "scorecard is in its bench directory.", "",
+             "scorecard is in its bench directory; `docs/data/leaderboard.json` holds these rows with their "
+             "intervals.", "",
              "Gains: `default` -- each controller's hand-picked defaults (how each was chosen: docs/controllers.md); "
              "`tuned` -- its shipped `track-real` set for each vehicle, every controller tuned by the same procedure "
-             "at the same budget on the suite's train split (docs/tuning.md), so this test-split ranking is on "
-             "flights none was tuned on.", "",
-             *(["This is the suite's **quick** subset (`--quick`: the hover and medium figure-eight tasks under "
-                "four conditions, coarser stress tests; docs/benchmark.md, \"Quick\"), a first look: the full "
-                "suite is the same command without `--quick`.", ""] if su["quick"] else []),
-             _table(head, rows), "", f"Regenerate with: `{command}`"]
+             "at the same budget on the train split of fxtquad-1's quick subset (docs/tuning.md), so this ranking is "
+             "on flights none was tuned on.", "",
+             *(["This is the suite's **quick** subset (`--quick`), a first look: the full suite is the same command "
+                "without `--quick`.", ""] if su["quick"] else []),
+             leaderboard_table(data).markdown(), "", f"Regenerate with: `{data['command']}`"]
     return "\n".join(lines) + "\n"
 
 
@@ -165,9 +243,10 @@ def leaderboard_entries(controllers, gains: str, vehicles) -> list[tuple[str, st
 
 def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: bool = False,
                 workers: int | None = None, dask: str | None = None, gains: str | None = "both", progress=None,
-                command: str = "fxtquad bench leaderboard") -> tuple[Path, list]:
+                command: str = "fxtquad bench leaderboard", json_path=None) -> tuple[Path, list]:
     """Bench every controller into ``root/<controller>`` and ``root/<controller>@tuned`` (resuming), then
-    write the ranking to ``md_path``.
+    write the ranking to ``md_path`` and its data to ``json_path`` (default: ``leaderboard.json`` beside
+    ``md_path``).
 
     Parameters
     ----------
@@ -200,11 +279,18 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
         cards.append(o.scorecard)
         times.append((name, time.perf_counter() - t0))
     md = Path(md_path)
+    from ..jsonsafe import json_safe
     from .run import _write
 
+    data = leaderboard_data(cards, command)
     md.parent.mkdir(parents=True, exist_ok=True)
-    _write(md, leaderboard_markdown(cards, command))
+    jp = Path(json_path) if json_path is not None else md.with_suffix(".json")
+    jp.parent.mkdir(parents=True, exist_ok=True)
+    _write(jp, json.dumps(json_safe(data), indent=1, allow_nan=False) + "\n")
+    _write(md, leaderboard_markdown(data))
     return md, times
 
 
-__all__ = ["replay", "BenchReplay", "LEADERBOARD_GAINS", "compare", "leaderboard", "leaderboard_entries", "leaderboard_markdown"]
+__all__ = ["replay", "BenchReplay", "LEADERBOARD_GAINS", "COMPARE_SCHEMA", "LEADERBOARD_SCHEMA", "compare", "leaderboard",
+           "leaderboard_entries", "leaderboard_data", "leaderboard_markdown", "leaderboard_table",
+           "leaderboard_caption"]

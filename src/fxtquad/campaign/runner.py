@@ -23,6 +23,7 @@ from .. import __version__
 from .._parallel import cores
 from ..errors import InputError
 from ..lifeline import deferred_interrupts, exit_status, process_pool, signal_name, terminate_as_interrupt
+from .flightset import REFUSED
 from .spec import Campaign, campaign_from_data, metric_names
 from .store import STORE_NAME, Store, store_path
 
@@ -35,18 +36,47 @@ LOCAL_CHUNK = 20
 
 
 def _row(camp: Campaign, s, res, campaign_hash: str) -> dict:
-    m = res.metrics
     row = {"sample": s.index, "campaign_hash": campaign_hash, "controller": s.controller, "point": s.point,
-           "grid": json.dumps(s.grid), "params": json.dumps(s.params), "seed": s.seed, "status": res.status.value,
-           "message": res.message}
+           "grid": json.dumps(s.grid), "params": json.dumps(s.params), "seed": s.seed}
+    if isinstance(res, InputError):  # refused (FlightSet rule 6): a failed flight with the law's reason
+        row.update(status=REFUSED, message=str(res))
+        row.update({name: (1.0 if name == "failed" else math.nan) for name in metric_names()})
+        row["version"], row["wall_time"] = __version__, 0.0
+        return row
+    m = res.metrics
+    row.update(status=res.status.value, message=res.message)
     row.update({name: m[name] for name in metric_names()})
     row["version"] = __version__
     row["wall_time"] = res.wall_time
     return row
 
 
+def fly_or_refuse(pairs) -> list:
+    """Fly ``(scenario, controller)`` pairs in one batch; a flight whose wiring the law refuses
+    (an :class:`~fxtquad.errors.InputError` for its gains on its vehicle) gives that error in
+    its place, the others their results (the batch is flown again flight by flight only then)."""
+    from ..simulation.batch import fly_batch
+
+    pairs = list(pairs)
+    try:
+        return fly_batch(pairs)
+    except InputError:
+        out = []
+        for p in pairs:
+            try:
+                out += fly_batch([p])
+            except InputError as err:
+                out.append(err)
+        return out
+
+
 def fly_chunk(camp: Campaign, ks, campaign_hash: str | None = None) -> list[dict]:
-    """Fly the flights ``ks`` in one batch (:func:`fxtquad.simulation.batch.fly_batch`); their store rows."""
+    """Fly the flights ``ks`` in one batch (:func:`fxtquad.simulation.batch.fly_batch`); their store rows.
+
+    A flight the law refuses stops the run (an :class:`InputError`) unless the set says
+    ``refusals = "fail"`` (:mod:`fxtquad.campaign.flightset`, rule 6): then its row has status
+    ``refused``, ``failed = 1`` and NaN metrics.
+    """
     from ..control.plugins import adopt
     from ..simulation.batch import fly_batch
 
@@ -56,7 +86,8 @@ def fly_chunk(camp: Campaign, ks, campaign_hash: str | None = None) -> list[dict
     t0 = time.perf_counter()
     samples = [camp.sample(int(k)) for k in ks]
     draw = (time.perf_counter() - t0) / max(1, len(samples))
-    results = fly_batch([(s.scenario, s.controller) for s in samples])
+    pairs = [(s.scenario, s.controller) for s in samples]
+    results = fly_or_refuse(pairs) if getattr(camp, "refusals", "raise") == "fail" else fly_batch(pairs)
     rows = [_row(camp, s, r, h) for s, r in zip(samples, results)]
     for row in rows:
         row["wall_time"] += draw
@@ -260,16 +291,29 @@ def same_value(a, b) -> bool:
     return (math.isnan(a) and math.isnan(b)) or a == b
 
 
-def replay(out_dir, k: int, run_dir=None, *, force: bool = False,
-           command: str = "fxtquad.campaign.replay") -> Replay:
-    """Fly flight K of the campaign stored in ``out_dir`` again, alone, with its full time series.
+def replay_flight(scenario, controller, stored: dict | None, run_dir=None, *, force: bool = False,
+                  command: str = "fxtquad.campaign.replay"):
+    """Fly one stored flight again, alone, with its full time series; ``(result, metrics that differ)``.
 
-    Written to ``run_dir`` like ``fxtquad run`` (timeseries.csv, metrics.json, scenario.toml,
-    manifest.json; ``force`` as :meth:`SimulationResult.save`) when given; the replayed
-    metrics are compared with the stored row.
+    The one replay of the campaign and bench stores: the flight is flown with the metrics
+    accumulated online (as the store's were, so equal bit for bit), compared with the stored
+    row when there is one (``differ``: the metrics that are not bit-identical), and written
+    to ``run_dir`` like ``fxtquad run`` when given (``force`` as
+    :meth:`SimulationResult.save`).
     """
     from ..simulation import simulate
 
+    res = simulate(scenario, controller, online_metrics=True)  # the store's metrics, bit for bit
+    differ = [] if stored is None else [m for m in metric_names() if not same_value(res.metrics[m], stored[m])]
+    if run_dir is not None:
+        res.save(run_dir, force=force, command=command)
+    return res, differ
+
+
+def replay(out_dir, k: int, run_dir=None, *, force: bool = False,
+           command: str = "fxtquad.campaign.replay") -> Replay:
+    """Fly flight K of the campaign stored in ``out_dir`` again, alone, with its full time series
+    (:func:`replay_flight`)."""
     camp, st = load_stored_campaign(out_dir)
     try:
         camp.decode(k)
@@ -277,13 +321,8 @@ def replay(out_dir, k: int, run_dir=None, *, force: bool = False,
     finally:
         st.close()
     s = camp.sample(k)
-    res = simulate(s.scenario, s.controller, online_metrics=True)  # the store's metrics, bit for bit
     stored = found[0] if found else None
-    differ = []
-    if stored is not None:
-        differ = [m for m in metric_names() if not same_value(res.metrics[m], stored[m])]
-    if run_dir is not None:
-        res.save(run_dir, force=force, command=command)
+    res, differ = replay_flight(s.scenario, s.controller, stored, run_dir, force=force, command=command)
     return Replay(s, res, stored, differ)
 
 
@@ -292,7 +331,8 @@ def _chunks(todo, size):
 
 
 def run_campaign(camp: Campaign, out_dir, *, workers: int | None = None, chunk: int | None = None,
-                 dask: str | None = None, new: bool = False, force: bool = False, progress=None) -> RunOutcome:
+                 dask: str | None = None, new: bool = False, force: bool = False, progress=None,
+                 pool=None) -> RunOutcome:
     """Fly every flight of ``camp`` that ``out_dir``'s store lacks, committing chunk by chunk.
 
     Parameters
@@ -313,6 +353,9 @@ def run_campaign(camp: Campaign, out_dir, *, workers: int | None = None, chunk: 
         Accept a directory holding other files (:func:`check_campaign_dir`).
     progress : callable, optional
         ``progress(done, total)`` after each committed chunk.
+    pool : WorkerPool, optional
+        A pool the caller keeps across several calls (:class:`WorkerPool`: one start, one
+        compilation, for a bench's stress rounds); ``workers`` and ``dask`` are then its own.
 
     Returns
     -------
@@ -331,11 +374,17 @@ def run_campaign(camp: Campaign, out_dir, *, workers: int | None = None, chunk: 
     t0 = time.perf_counter()
     check_campaign_dir(out_dir, force)
     check_store(camp, out_dir, new)
+    shared = pool
+    if shared is not None:
+        workers, dask = shared.workers, shared.dask
     if dask is not None or (workers or cores()) > 1:
         from ..control.plugins import check_sendable
 
         check_sendable(camp.plugins)  # a run-time controller must reach the workers (before any work)
-    pool = _executor(workers, dask) if dask is not None else None  # an unreachable scheduler fails before the store
+    if shared is not None:
+        pool = None
+    else:
+        pool = _executor(workers, dask) if dask is not None else None  # an unreachable scheduler fails before the store
     fresh = Store.recorded_hash(out_dir) != camp.hash  # this call creates the store
     made = [p for p in [Path(out_dir), *Path(out_dir).parents] if not p.exists()]  # directories it creates
     st = open_store(camp, out_dir, new=new)
@@ -363,6 +412,8 @@ def run_campaign(camp: Campaign, out_dir, *, workers: int | None = None, chunk: 
                 if todo and dask is None and (workers or cores()) == 1:
                     for ks in _chunks(todo, chunk or LOCAL_CHUNK):
                         commit(fly_chunk(camp, ks, h))
+                elif todo and shared is not None:
+                    stop = _run_pool(camp, todo, h, commit, shared.executor(), chunk, dask, keep=True)
                 elif todo:
                     if pool is None:
                         from .._jit import warm
@@ -412,8 +463,59 @@ def _executor(workers, dask):
     return process_pool(n, preload=[__name__]), None, n
 
 
-def _run_pool(camp, todo, h, commit, pool, chunk, dask):
-    """Fly ``todo`` on the pool, committing each chunk; ``None``, or ``(reason, exit status)`` if stopped."""
+class WorkerPool:
+    """Worker processes (or a Dask client) kept across several :func:`run_campaign` calls.
+
+    A bench flies its cells and then round after round of stress values, each round decided by
+    the one before; one pool serves them all, so the workers start and load the compiled
+    kernels once. Use as a context manager; it starts on first use. ``workers=1`` (no Dask)
+    flies in the calling process and starts nothing.
+    """
+
+    def __init__(self, workers: int | None = None, dask: str | None = None):
+        self.workers, self.dask = workers, dask
+        self._pool = None
+
+    @property
+    def local(self) -> bool:
+        """Whether flights fly in this process (one worker, no Dask)."""
+        return self.dask is None and (self.workers or cores()) == 1
+
+    def executor(self):
+        """``(executor, client, n)``, started (and the kernels compiled) on first call."""
+        if self._pool is None:
+            if self.dask is None:
+                from .._jit import warm
+
+                warm()  # compile what is missing once, on every core, before the workers load it
+            self._pool = _executor(self.workers, self.dask)
+        return self._pool
+
+    def close(self) -> None:
+        """Shut the workers down."""
+        if self._pool is not None:
+            ex, client, _ = self._pool
+            self._pool = None
+            if client is None:
+                ex.shutdown(wait=True, cancel_futures=True)
+            else:
+                ex.shutdown(wait=True)
+                client.close()
+
+    def __enter__(self):
+        if self.dask is not None:
+            self.executor()  # an unreachable scheduler fails now, before any work
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _run_pool(camp, todo, h, commit, pool, chunk, dask, keep: bool = False):
+    """Fly ``todo`` on the pool, committing each chunk; ``None``, or ``(reason, exit status)`` if stopped.
+
+    ``keep``: the pool belongs to the caller (:class:`WorkerPool`) and stays up."""
     from concurrent.futures.process import BrokenProcessPool
 
     ex, client, n = pool
@@ -446,14 +548,17 @@ def _run_pool(camp, todo, h, commit, pool, chunk, dask):
                         "are not stored", 1)
                 pending, running = [], set()
     finally:
-        if client is None:
+        if keep:
+            cf.wait(running)  # nothing of this call left running on the caller's pool
+        elif client is None:
             ex.shutdown(wait=True, cancel_futures=True)
         else:  # Dask's executor takes no cancel_futures
             ex.shutdown(wait=True)
-        if client is not None:
+        if client is not None and not keep:
             client.close()
     return stop
 
 
-__all__ = ["run_campaign", "replay", "Replay", "same_value", "fly_sample", "fly_chunk", "open_store", "load_stored_campaign", "stored_rows", "RunOutcome",
+__all__ = ["run_campaign", "replay", "replay_flight", "Replay", "WorkerPool", "fly_or_refuse", "REFUSED", "same_value",
+           "fly_sample", "fly_chunk", "open_store", "load_stored_campaign", "stored_rows", "RunOutcome",
            "STORE_NAME"]

@@ -12,9 +12,10 @@ A campaign file (TOML; every table but ``[campaign]`` optional)::
     [random]     dotted paths -> {uniform = [lo, hi]} | {normal = {mean, std}} |
                  {choice = [...]}; drawn independently per sample (scalars or vectors)
 
-A path ``"table.key"`` sets one key of a scenario table; a bare ``"table"`` sets the whole
-table: a table value replaces it, ``"off"`` removes it (the table's default: no sensors,
-no wind), and for ``"actuators"`` a vehicle preset name takes that preset's motors.
+Paths and distributions are the scenario patch language (:mod:`fxtquad.scenario.patch`): a path
+``"table.key"`` sets one key of a scenario table; a bare ``"table"`` sets the whole table: a
+table value replaces it, ``"off"`` removes it (the table's default: no sensors, no wind), and
+for ``"actuators"`` a vehicle preset name takes that preset's motors.
 
 Flight numbering: flight ``K = (c * n_points + g) * samples + s`` for controller ``c``,
 grid point ``g`` (row-major over the ``[grid]`` axes in file order) and sample ``s``.
@@ -41,6 +42,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..scenario.config import MAX_SEED, Scenario, load_scenario, parse_scenario
+from ..scenario.patch import Dist, apply, check_path, parse_dist  # noqa: F401  (Dist: what [random] entries are)
 from ..validation import MAX_CAMPAIGN_BYTES, looks_like_path, read_text_file
 
 #: Metrics the summary shows when the file names none.
@@ -64,35 +66,6 @@ JOINT_TABLES = (frozenset({"scenario", "output", "wind", "disturbance", "sensors
 INDEPENDENT_KEYS = frozenset({"vehicle", "limits", "aero", "initial"})
 _TOP = {"campaign", "set", "grid", "random"}
 _KEYS = {"name", "base", "controllers", "samples", "seed", "metrics"}
-_TABLE_OFF = "off"
-
-
-@dataclass(frozen=True)
-class Dist:
-    """One ``[random]`` entry: ``kind`` in uniform/normal/choice and its arguments."""
-
-    path: str
-    kind: str
-    a: object
-    b: object = None
-
-    def draw(self, rng: np.random.Generator):
-        """One draw (a float, a list of floats, or one of the choices)."""
-        if self.kind == "choice":
-            return self.a[int(rng.integers(len(self.a)))]
-        lo, hi = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused by the field's range
-            v = np.asarray(rng.uniform(lo, hi) if self.kind == "uniform" else rng.normal(lo, hi))
-        return float(v) if v.ndim == 0 else [float(x) for x in v]
-
-    def bounds(self):
-        """What a draw can be, without drawing: every choice, or ``[lo, hi]`` of a uniform
-        (``lo + (hi - lo) u`` with ``0 <= u < 1``); None for a normal (unbounded support)."""
-        if self.kind == "choice":
-            return list(self.a)
-        if self.kind == "uniform":
-            return [self.a, self.b]
-        return None
 
 
 @dataclass(frozen=True)
@@ -145,6 +118,8 @@ class Campaign:
     random: tuple  # Dist, ...
     #: (name, factory) of the controllers registered at run time or by plugins, for worker processes
     plugins: tuple = field(default=(), compare=False)
+    #: FlightSet rule 6 (:mod:`fxtquad.campaign.flightset`): a flight the law refuses is bad input
+    refusals = "raise"
 
     @property
     def shape(self) -> tuple:
@@ -218,7 +193,7 @@ class Campaign:
         changes += list(params.items())
         changes.append(("scenario.seed", seed))
         for path, value in changes:
-            _apply(data, path, value)
+            apply(data, path, value)
         ctrl = data.get("controller") or {}
         if ctrl.get("name") not in (None, self.controllers[c]):
             data["controller"] = {**ctrl, "name": None, "gains": {}}  # its gains belong to another law
@@ -246,69 +221,8 @@ def flight_seed(seed: int, k: int) -> int:
     return int(word >> np.uint64(1))
 
 
-def _apply(data: dict, path: str, value) -> None:
-    """Set a dotted scenario path in a scenario mapping (see the module docstring)."""
-    keys = path.split(".")
-    if len(keys) == 1:
-        if value == _TABLE_OFF:
-            data.pop(path, None)
-        elif path == "actuators" and isinstance(value, str):
-            from ..plant.vehicle import get_vehicle
-
-            data["actuators"] = get_vehicle(value).actuators.model_dump()
-        else:
-            data[path] = value
-        return
-    node = data
-    for key in keys[:-1]:
-        if not isinstance(node.get(key), dict):
-            node[key] = {}
-        node = node[key]
-    node[keys[-1]] = value
-
-
 def _fail(where: str, msg: str):
     raise InputError(f"{where}: {msg}")
-
-
-def _number_or_vector(v) -> bool:
-    if isinstance(v, bool):
-        return False
-    if isinstance(v, (int, float)):
-        return math.isfinite(v)
-    return isinstance(v, list) and len(v) > 0 and all(_number_or_vector(x) and not isinstance(x, list) for x in v)
-
-
-def _parse_dist(path: str, spec) -> Dist:
-    where = f"random.{path}"
-    if not isinstance(spec, dict) or len(spec) != 1:
-        _fail(where, "expected one of {uniform = [lo, hi]}, {normal = {mean, std}}, {choice = [...]}")
-    (kind, arg), = spec.items()
-    if kind == "choice":
-        if not isinstance(arg, list) or not arg:
-            _fail(where, "choice needs a non-empty list")
-        return Dist(path, "choice", tuple(arg))
-    if kind == "uniform":
-        if not isinstance(arg, list) or len(arg) != 2 or not all(_number_or_vector(x) for x in arg):
-            _fail(where, "uniform needs [lo, hi] (numbers or equal-length lists)")
-        lo, hi = arg
-    elif kind == "normal":
-        if not isinstance(arg, dict) or set(arg) != {"mean", "std"} or not all(map(_number_or_vector, arg.values())):
-            _fail(where, "normal needs {mean = ..., std = ...} (numbers or equal-length lists)")
-        lo, hi = arg["mean"], arg["std"]
-    else:
-        _fail(where, f"unknown distribution {kind!r}; choose uniform, normal or choice")
-    if np.shape(lo) != np.shape(hi):
-        _fail(where, f"{kind} arguments differ in length ({np.size(lo)} and {np.size(hi)})")
-    if kind == "uniform" and np.any(np.asarray(hi, float) < np.asarray(lo, float)):
-        _fail(where, "uniform needs lo <= hi")
-    with np.errstate(over="ignore"):
-        width = np.asarray(hi, float) - np.asarray(lo, float)
-    if kind == "uniform" and not np.all(np.isfinite(width)):
-        _fail(where, f"uniform needs hi - lo to be a finite float (got [{lo}, {hi}])")
-    if kind == "normal" and np.any(np.asarray(hi, float) < 0):
-        _fail(where, "normal needs std >= 0")
-    return Dist(path, kind, lo, hi)
 
 
 def _label(v) -> str:
@@ -330,12 +244,6 @@ def _parse_axis(path: str, vals) -> tuple:
     if len(set(labels)) != len(labels):
         _fail(where, "values must be distinct")
     return items
-
-
-def _check_path(where: str, path) -> None:
-    fields = set(Scenario.model_fields) - {"base_dir"}
-    if not isinstance(path, str) or not path or path.split(".")[0] not in fields or "" in path.split("."):
-        _fail(where, f"{path!r} is not a scenario path (table.key, tables: {', '.join(sorted(fields))})")
 
 
 def campaign_from_data(data: dict, base_dir: str | Path = ".", base: Scenario | None = None, *,
@@ -400,15 +308,15 @@ def campaign_from_data(data: dict, base_dir: str | Path = ".", base: Scenario | 
             _fail(table, "must be a table")
     settings = dict(data.get("set", {}))
     for path in settings:
-        _check_path(f"set.{path}", path)
+        check_path(f"set.{path}", path)
     axes = []
     for path, vals in data.get("grid", {}).items():
-        _check_path(f"grid.{path}", path)
+        check_path(f"grid.{path}", path)
         axes.append((path, _parse_axis(path, vals)))
     dists = []
     for path, spec in data.get("random", {}).items():
-        _check_path(f"random.{path}", path)
-        dists.append(_parse_dist(path, spec))
+        check_path(f"random.{path}", path)
+        dists.append(parse_dist(path, spec))
     n = len(ctrls) * math.prod(len(vals) for _, vals in axes) * samples  # Python ints: no overflow
     if n > MAX_FLIGHTS:
         _fail("campaign.samples" if not axes else "grid",

@@ -705,6 +705,91 @@ def fig_compute_time(rows, paper: dict | None = None) -> Figure:
     return fig
 
 
+# -- the benchmark's scorecards ------------------------------------------------------------
+def fig_success_heat(conditions, vehicles, rate, title: str) -> Figure:
+    """Success rate by condition (rows) and vehicle (columns), ``rate`` of shape (conditions, vehicles) in [0, 1]."""
+    from .format import num
+
+    rate = np.asarray(rate, dtype=float)
+    with _style():
+        fig = _new_figure(1.6 + 1.3 * len(vehicles), 0.9 + 0.32 * len(conditions))
+        ax = fig.add_subplot()
+        im = ax.imshow(rate, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
+        ax.set_xticks(range(len(vehicles)), vehicles)
+        ax.set_yticks(range(len(conditions)), conditions)
+        ax.grid(False)
+        for i in range(len(conditions)):
+            for j in range(len(vehicles)):
+                ax.text(j, i, num(rate[i, j], ".0f", 100.0) + " %", ha="center", va="center", fontsize=8)
+        fig.colorbar(im, ax=ax, label="success rate")
+        ax.set_title(title)
+    return fig
+
+
+def fig_margins(margins, vehicles) -> Figure:
+    """Stress margins as bars, one panel per stress test, one bar per vehicle; the whisker is one
+    grid step. ``margins``: the scorecard's ``margins`` entries."""
+    stresses = list(dict.fromkeys(m["stress"] for m in margins))
+    with _style():
+        fig = _new_figure(2.4 * len(stresses) + 1.0, 2.6)
+        axs = fig.subplots(1, len(stresses), squeeze=False)[0]
+        colors = controller_colors(vehicles)
+        for ax, s in zip(axs, stresses):
+            sel = [m for m in margins if m["stress"] == s]
+            for k, m in enumerate(sel):
+                v = m["margin"] if m["margin"] is not None else 0.0
+                ax.bar(k, v, color=colors[vehicles.index(m["vehicle"])] if m["vehicle"] in vehicles else "grey")
+                ax.errorbar(k, v, yerr=[[0.0], [m["resolution"]]], color="black", capsize=3, lw=0.8)
+                if m["status"] != "bracketed":
+                    ax.text(k, v, "< lowest" if m["status"] == "fails at lo" else "> highest", ha="center",
+                            va="bottom", fontsize=7)
+            ax.set_xticks(range(len(sel)), [m["vehicle"] for m in sel], rotation=30, ha="right", fontsize=7)
+            ax.set_title(s)
+            ax.set_ylabel(f"{sel[0]['quantity']} [{sel[0]['unit']}]", fontsize=7)
+    return fig
+
+
+def fig_cell_rms(conditions, values) -> Figure:
+    """Box plots per condition of the cells' median position RMS [m] (``values[i]``: condition ``i``'s cells)."""
+    with _style():
+        fig = _new_figure(max(5.0, 0.55 * len(conditions) + 1.5), 3.0)
+        ax = fig.add_subplot()
+        keep = [(d, c) for d, c in zip(values, conditions) if d]
+        if keep:
+            ax.boxplot([d for d, _ in keep], showfliers=True, flierprops={"markersize": 2})
+            ax.set_xticks(range(1, len(keep) + 1), [c for _, c in keep], rotation=30, ha="right", fontsize=7)
+            ax.set_yscale("log")
+        ax.set_ylabel("position RMS, cell median [m]")
+        ax.set_title("Tracking RMS by condition (over tasks and vehicles)")
+    return fig
+
+
+def fig_success_lines(labels, conditions, rates, legend: str = "controller (score)") -> Figure:
+    """Success rate per condition, one line per label (``rates[i][j]``: label ``i``, condition ``j``)."""
+    colors = controller_colors(labels)
+    with _style():
+        fig = _new_figure(max(6.0, 0.6 * len(conditions) + 2.5), 3.2)
+        ax = fig.add_subplot()
+        for lab, col, r in zip(labels, colors, rates):
+            ax.plot(range(len(conditions)), r, marker="o", color=col, label=lab)
+        ax.set_xticks(range(len(conditions)), conditions, rotation=30, ha="right", fontsize=7)
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_ylabel("success rate")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), title=legend)
+    return fig
+
+
+def svg_text(fig: Figure) -> str:
+    """A figure as an inline ``<svg>`` element (no XML prologue, no date: the same figure, the same text)."""
+    import io
+
+    buf = io.StringIO()
+    with _style():
+        fig.savefig(buf, format="svg", metadata={"Date": None})
+    text = buf.getvalue()
+    return text[text.index("<svg"):]
+
+
 # -- writing ----------------------------------------------------------------------------
 def save(fig: Figure, out_dir: str | Path, stem: str) -> Path:
     """Write ``out_dir/<stem>.png`` and ``out_dir/<stem>.svg``; return the PNG path."""

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..campaign.flightset import REFUSED  # a flight the law refused to fly: a failed flight
+
 #: The indicators kept of every flight (the objective's cost and constraints are added).
 KEPT = ("position_rms", "position_rms_after", "max_position_error", "saturation_share", "infeasible_command_share",
         "max_tilt", "failed", "survival_time")
@@ -27,9 +29,6 @@ class FlightOutcome:
     wall_time: float
 
 
-#: Status of a flight the law refused to fly (its gains are impossible for that flight's vehicle,
-#: e.g. a ``-sat`` law's ``thrust_share`` that leaves no upward acceleration): a failed flight.
-REFUSED = "refused"
 
 
 def fly_flights(controller: str, gains: dict, scenarios, keep=KEPT) -> list[FlightOutcome]:
@@ -39,21 +38,13 @@ def fly_flights(controller: str, gains: dict, scenarios, keep=KEPT) -> list[Flig
     flight whose wiring the law refuses (an :class:`~fxtquad.errors.InputError` for these gains
     on that flight's vehicle) is returned with status :data:`REFUSED`, 0 steps and NaN indicators.
     """
+    from ..campaign.runner import fly_or_refuse
     from ..control import make_controller
     from ..errors import InputError
-    from ..simulation.batch import fly_batch
 
     ctrl = make_controller(controller, gains)
-    try:
-        res = fly_batch([(sc, ctrl) for sc in scenarios])
-    except InputError:  # find the flights the law refuses, fly the others
-        res = []
-        for sc in scenarios:
-            try:
-                res += fly_batch([(sc, ctrl)])
-            except InputError:
-                res.append(None)
-    return [FlightOutcome(REFUSED, 0, {k: float("nan") for k in keep}, 0.0) if r is None else
+    res = fly_or_refuse([(sc, ctrl) for sc in scenarios])
+    return [FlightOutcome(REFUSED, 0, {k: float("nan") for k in keep}, 0.0) if isinstance(r, InputError) else
             FlightOutcome(r.status.value, r.steps, {k: r.metrics[k] for k in keep}, r.wall_time) for r in res]
 
 
