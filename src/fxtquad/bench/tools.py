@@ -200,7 +200,7 @@ def leaderboard_markdown(data: dict) -> str:
              f"split), fxtquad {data['fxtquad_version']}. Success score: {data['score_definition']}; tracking score: "
              f"{data['tracking_definition']}. Rows are ordered by success score, then tracking score. A rank is shown "
              "where the paired bootstrap separates a row from both its neighbours (the 95 % interval of the score "
-             "difference excludes 0); "tied (a-b)" marks rows that it does not separate, a-b the ranks they share. "
+             "difference excludes 0); 'tied (a-b)' marks rows that it does not separate, a-b the ranks they share. "
              "The rank interval holds the middle 95 % of the row's ranks over the resamples. The columns after it are "
              "what the score summarises (success per condition: the mean over tasks and vehicles), then each stress "
              "test's margin (the median over the vehicles). Definitions: docs/benchmark.md; each controller's full "
