@@ -329,7 +329,16 @@ def test_compare_puts_scorecards_side_by_side_and_refuses_other_suites(mini_benc
     r = CliRunner().invoke(app, ["bench", "compare", str(out), str(other), "--out", str(tmp_path / "cmp")])
     assert r.exit_code == 0, r.output
     md = (tmp_path / "cmp" / "compare.md").read_text()
-    assert "| summary score |" in md and "pid" in md and "smc" in md
+    assert "| success score |" in md and "| tracking score |" in md and "pid" in md and "smc" in md
+    got = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    (pair,) = got["pairs"]
+    assert pair["a"] == "pid" and pair["b"] == "smc" and pair["overall"]["score"]["words"] in md
+    a, b = (json.loads((d / "scorecard.json").read_text()) for d in (out, other))
+    assert pair["overall"]["score"]["difference"] == pytest.approx(b["score"]["value"] - a["score"]["value"])
+    for c, ca, cb in zip(pair["cells"], a["cells"], b["cells"]):  # the counts of the sign test, recounted
+        assert c["success"]["b_only"] == sum(
+            x == "0" and y == "1" for x, y in zip(ca["outcomes"], cb["outcomes"]))
+        assert c["success"]["a_only"] == sum(x == "1" and y == "0" for x, y in zip(ca["outcomes"], cb["outcomes"]))
     card = json.loads((other / "scorecard.json").read_text())
     card["suite"]["hash"] = "0" * 64
     (other / "scorecard.json").write_text(json.dumps(card))
@@ -383,8 +392,14 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
                             workers=1, gains="default", command="fxtquad bench leaderboard --suite mini")
     text = md.read_text()
     cards = [read_scorecard(tmp_path / "lb" / c) for c in ("pid", "smc")]
-    first = max(cards, key=lambda c: (c["score"]["value"], c["controller"] == "pid"))["controller"]
-    row1 = next(line for line in text.splitlines() if line.startswith("| 1 |"))
+    first = max(cards, key=lambda c: (c["score"]["value"], c["tracking_score"]["value"]))["controller"]
+    data = json.loads((tmp_path / "leaderboard.json").read_text())
+    assert [r["controller"] for r in data["rows"]][0] == first and data["suite"]["name"] == "mini-1"
+    for r in data["rows"]:
+        assert set(r) >= {"controller", "gains", "score", "score_ci", "rank_interval"}
+        lo, hi = r["score_ci"]
+        assert lo <= r["score"] <= hi and 1 <= r["rank_interval"][0] <= r["rank"] <= r["rank_interval"][1] <= 2
+    row1 = next(line for line in text.splitlines() if line.startswith(f"| {data['rows'][0]['shown']} |"))
     assert f"`{first}`" in row1 and "fxtquad bench leaderboard --suite mini" in text
     # the command, quiet (no progress bars to draw): the same ranking from the resumed benches
     from typer.testing import CliRunner

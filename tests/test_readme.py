@@ -40,7 +40,7 @@ def test_readme_starts_with_exactly_two_set_up_commands_and_ci_runs_the_second()
 
 def test_every_generated_block_is_what_headline_json_and_the_leaderboard_give():
     h = readme.load_headline(ROOT / readme.HEADLINE)
-    lb = (ROOT / readme.LEADERBOARD).read_text(encoding="utf-8")
+    lb = ((ROOT / readme.LEADERBOARD).read_text(encoding="utf-8"), readme.load_leaderboard_data(ROOT / readme.LEADERBOARD_DATA))
     text = _readme()
     names = [m.group("name") for m in readme._MARK.finditer(text)]
     assert set(names) == set(readme.BLOCKS), "every block the module makes appears once in the README"
@@ -49,7 +49,9 @@ def test_every_generated_block_is_what_headline_json_and_the_leaderboard_give():
 
 
 def test_the_check_command_fails_on_a_stale_readme(tmp_path):
-    for rel in (readme.HEADLINE, readme.LEADERBOARD, readme.README):
+    for rel in (readme.HEADLINE, readme.LEADERBOARD, readme.README, readme.LEADERBOARD_DATA):
+        if not (ROOT / rel).exists():
+            continue
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
     assert readme.main(["--root", str(tmp_path), "--check"]) == 0
@@ -59,7 +61,8 @@ def test_the_check_command_fails_on_a_stale_readme(tmp_path):
     broken = text[:m.start(2)] + str((int(m.group(2)) + 1) % 10) + text[m.end(2):]
     (tmp_path / "README.md").write_text(broken)
     assert readme.stale_blocks(broken, readme.load_headline(tmp_path / readme.HEADLINE),
-                               (tmp_path / readme.LEADERBOARD).read_text()) == ["table2"]
+                               ((tmp_path / readme.LEADERBOARD).read_text(),
+                                readme.load_leaderboard_data(tmp_path / readme.LEADERBOARD_DATA))) == ["table2"]
     assert readme.main(["--root", str(tmp_path), "--check"]) == 1
     # and the refresh writes it back
     assert readme.main(["--root", str(tmp_path)]) == 0
@@ -169,3 +172,51 @@ def test_the_python_quick_start_runs_and_prints_what_its_comment_says(capsys):
     exec(compile(block, "README.md", "exec"), {})
     first = capsys.readouterr().out.splitlines()[0].split()
     assert first[0] == "completed" and f"{float(first[1]):.3g}" == "0.0198"
+
+
+def _leaderboard_data(version="9.9", flights=5460):
+    row = lambda c, g, s, r, shown: {  # noqa: E731
+        "controller": c, "gains": g, "score": s, "score_ci": [s - 2, s + 2], "tracking_score": 50.0,
+        "tracking_ci": [48.0, 52.0], "rank": r, "rank_interval": [r, r + 1], "shown": shown, "flights": flights,
+        "success_by_condition": {"nominal": 1.0}, "margins": {"delay": {"margin": 0.05, "text": "0.05 s"}}}
+    return {"schema": "fxtquad-leaderboard/1", "fxtquad_version": version,
+            "suite": {"name": "fxtquad-2", "version": 2, "hash": "ab" * 32, "split": "test", "quick": False},
+            "flights_per_row": flights, "cell_flights": 4620, "cells": 231, "conditions": ["nominal"],
+            "stresses": ["delay"], "resamples": 1000, "score_definition": "...", "tracking_definition": "...",
+            "command": "fxtquad bench leaderboard", "rows": [row("indi", "tuned", 90.0, 1, "tied (1-2)"),
+                                                             row("pid", "default", 89.0, 2, "tied (1-2)")]}
+
+
+def test_the_leaderboard_block_is_rendered_from_its_data_with_a_caption_that_says_what_it_ranks():
+    data = _leaderboard_data()
+    block = readme.leaderboard_block("", data)
+    caption = block.splitlines()[0]
+    for part in ("fxtquad-2", "version 2", "test split", "fxtquad 9.9", "2 rows", "5460 flights per row",
+                 "4620 in 231 cells"):
+        assert part in caption, part
+    assert "| tied (1-2) | `indi` | tuned | 90 [88, 92] |" in block
+    # a row more, another flight count or another suite version: another caption, a stale README
+    text = "<!-- generated:leaderboard -->\n" + block + "\n<!-- /generated:leaderboard -->\n"
+    for edit in (lambda d: d["suite"].update(version=3), lambda d: d.update(flights_per_row=5000),
+                 lambda d: d["rows"].pop()):
+        other = copy.deepcopy(data)
+        edit(other)
+        assert readme.stale_blocks(text, {}, ("", other)) == ["leaderboard"]
+
+
+def test_the_shipped_leaderboard_page_readme_and_data_agree():
+    """docs/leaderboard.md, the README's copy and docs/data/leaderboard.json say the same suite,
+    version, split, rows and flights (the page's caption is the README's), and the page names the
+    fxtquad that flew it."""
+    data = readme.load_leaderboard_data(ROOT / readme.LEADERBOARD_DATA)
+    if data is None:
+        pytest.skip("no docs/data/leaderboard.json yet (fxtquad bench leaderboard writes it)")
+    from fxtquad.reporting.leaderboard import leaderboard_caption
+
+    caption = leaderboard_caption(data)
+    page = (ROOT / readme.LEADERBOARD).read_text(encoding="utf-8")
+    assert caption in page.splitlines()[:4], "docs/leaderboard.md is not the page of docs/data/leaderboard.json"
+    assert f"fxtquad {data['fxtquad_version']}" in page.split("|", 1)[0]
+    block = next(m.group("body") for m in readme._MARK.finditer(_readme()) if m.group("name") == "leaderboard")
+    assert block.splitlines()[0] == caption
+    assert len([line for line in block.splitlines() if line.startswith("| ") and "`" in line]) == len(data["rows"])

@@ -18,6 +18,7 @@ import typer
 from typer.core import TyperGroup
 
 from .bench.suite import DEFAULT_SUITE
+from .bench.tools import LEADERBOARD_PAGE
 from .errors import InputError, one_line
 
 
@@ -514,10 +515,11 @@ def bench_replay(ctx: typer.Context,
 @bench_app.command("leaderboard")
 def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root", help="Where each controller's "
                                                 "bench directory goes (resumed)."),
-                      out: Path = typer.Option(Path("docs/leaderboard.md"), "--out", "-o", help="The Markdown file."),
-                      json_out: Path = typer.Option(Path("docs/data/leaderboard.json"), "--json", help="The ranking "
-                                                    "as data (rows, score and rank intervals; the README's copy is "
-                                                    "generated from it)."),
+                      out: Path = typer.Option(LEADERBOARD_PAGE, "--out", "-o", help="The Markdown file."),
+                      json_out: Optional[Path] = typer.Option(None, "--json", help="The ranking as data (rows, "
+                                                              "score and rank intervals; the README's copy is "
+                                                              "generated from it); default: docs/data/leaderboard.json "
+                                                              "for the default --out, else beside --out."),
                       controllers: Optional[list[str]] = typer.Option(None, "--controller", "-c", help="Only these "
                                                                        "(default: every built-in controller)."),
                       gains: str = typer.Option("both", "--gains", help="Rows: both (default gains, and the "
@@ -527,8 +529,10 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                       quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
     """Bench every built-in controller, with its default gains and its shipped tuned sets, and write the
     ranking (docs/leaderboard.md)."""
-    from .bench.tools import leaderboard
+    from .bench.tools import leaderboard, leaderboard_json_path
     from .control import builtin_names
+
+    json_out = json_out or leaderboard_json_path(out)
 
     names = list(controllers) if controllers else list(builtin_names())
     cmd = "fxtquad bench leaderboard" + "".join(f" -c {c}" for c in (controllers or [])) + (

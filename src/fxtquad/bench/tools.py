@@ -132,8 +132,8 @@ def leaderboard_data(cards: list, command: str) -> dict:
         margins = {}
         for st in stresses:
             ms = [m for m in c["margins"] if m["stress"] == st]
-            vals = sorted((m["margin"] if m["margin"] is not None else -math.inf, m) for m in ms)
-            margins[st] = vals[len(vals) // 2][1] if vals else None
+            vals = sorted(ms, key=lambda m: m["margin"] if m["margin"] is not None else -math.inf)
+            margins[st] = vals[len(vals) // 2] if vals else None
         r["success_by_condition"] = {k: c["by_condition"][k]["success_rate"] for k in c["conditions"]}
         r["margins"] = {st: None if m is None else {"margin": m["margin"], "text": m.get("text"), "vehicle": m["vehicle"],
                                                     "bracket": m["bracket"]}
@@ -158,41 +158,10 @@ def label_of(card: dict) -> str:
     return label(card)
 
 
-def leaderboard_caption(data: dict) -> str:
-    """One line: what a leaderboard table ranks (suite, version, split, rows and flights)."""
-    su = data["suite"]
-    per = data["flights_per_row"]
-    per = per if isinstance(per, int) else f"{min(per)}-{max(per)}"
-    return (f"Suite {su['name']} (version {su['version']}, {su['split']} split{', quick subset' if su['quick'] else ''}"
-            f"), fxtquad {data['fxtquad_version']}: {len(data['rows'])} rows, {per} flights per row "
-            f"({data['cell_flights']} in {data['cells']} cells, the rest stress tests); 95 % intervals over "
-            f"{data['resamples']} bootstrap resamples of cells and flights.")
-
-
-def leaderboard_table(data: dict, full: bool = True):
-    """The ranking as a :class:`~fxtquad.reporting.format.Table` (``full``: with success per condition and margins)."""
-    from ..reporting.format import Table, interval
-    from .render import fmt, pct
-
-    head = ["rank", "controller", "gains", "success score [95 %]", "tracking score [95 %]", "rank interval"]
-    if full:
-        head += [f"success: {c}" for c in data["conditions"]]
-        head += [f"margin: {s} (median over vehicles)" for s in data["stresses"]]
-    rows = []
-    for r in data["rows"]:
-        a, b = r["rank_interval"]
-        row = [r["shown"], f"`{r['controller']}`", r["gains"], interval(r["score"], *r["score_ci"], ".3g"),
-               interval(r["tracking_score"], *r["tracking_ci"], ".3g"), str(a) if a == b else f"{a}-{b}"]
-        if full:
-            row += [pct(r["success_by_condition"][c]) for c in data["conditions"]]
-            row += ["\u2014" if r["margins"][s] is None else r["margins"][s]["text"] or fmt(r["margins"][s]["margin"])
-                    for s in data["stresses"]]
-        rows.append(row)
-    return Table(head, rows)
-
-
 def leaderboard_markdown(data: dict) -> str:
     """``docs/leaderboard.md``: the ranking (from :func:`leaderboard_data`), what each column is, and the command."""
+    from ..reporting.leaderboard import leaderboard_caption, leaderboard_table
+
     su = data["suite"]
     lines = [f"# Leaderboard ({su['name']}{', quick subset' if su['quick'] else ''})", "",
              leaderboard_caption(data), "",
@@ -214,6 +183,18 @@ def leaderboard_markdown(data: dict) -> str:
                 "without `--quick`.", ""] if su["quick"] else []),
              leaderboard_table(data).markdown(), "", f"Regenerate with: `{data['command']}`"]
     return "\n".join(lines) + "\n"
+
+
+#: The leaderboard's page and its data in the repository (``fxtquad bench leaderboard``'s defaults).
+LEADERBOARD_PAGE = Path("docs/leaderboard.md")
+LEADERBOARD_JSON = Path("docs/data/leaderboard.json")
+
+
+def leaderboard_json_path(md_path) -> Path:
+    """Where the data of the page ``md_path`` goes: :data:`LEADERBOARD_JSON` for the repository's page,
+    else ``leaderboard.json`` beside it."""
+    md = Path(md_path)
+    return LEADERBOARD_JSON if md == LEADERBOARD_PAGE else md.with_suffix(".json")
 
 
 #: What ``leaderboard(gains=...)`` accepts: the rows it benches.
@@ -284,7 +265,7 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
 
     data = leaderboard_data(cards, command)
     md.parent.mkdir(parents=True, exist_ok=True)
-    jp = Path(json_path) if json_path is not None else md.with_suffix(".json")
+    jp = Path(json_path) if json_path is not None else leaderboard_json_path(md)
     jp.parent.mkdir(parents=True, exist_ok=True)
     _write(jp, json.dumps(json_safe(data), indent=1, allow_nan=False) + "\n")
     _write(md, leaderboard_markdown(data))
@@ -292,5 +273,4 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
 
 
 __all__ = ["replay", "BenchReplay", "LEADERBOARD_GAINS", "COMPARE_SCHEMA", "LEADERBOARD_SCHEMA", "compare", "leaderboard",
-           "leaderboard_entries", "leaderboard_data", "leaderboard_markdown", "leaderboard_table",
-           "leaderboard_caption"]
+           "leaderboard_entries", "leaderboard_data", "leaderboard_markdown"]

@@ -6,8 +6,10 @@ The README's tables live between markers ``<!-- generated:NAME -->`` and
 * ``docs/data/headline.json``: the numbers of a reproduction that the README quotes,
   extracted from its ``results.json`` by :func:`headline` (deterministic numbers only: no
   timings, so the same code gives the same file on every machine), and
-* ``docs/leaderboard.md``: the benchmark's leaderboard (``fxtquad bench leaderboard``), whose
-  first table is copied.
+* ``docs/data/leaderboard.json``: the benchmark's leaderboard (``fxtquad bench leaderboard``),
+  whose rows are rendered with the caption that says what they rank (suite, version, split,
+  flights; :mod:`fxtquad.reporting.leaderboard`, as ``docs/leaderboard.md`` is); without it, the
+  first table of ``docs/leaderboard.md`` is copied.
 
 Commands (from the repository root)::
 
@@ -34,6 +36,7 @@ from .format import MISSING, Table, num
 #: The repository's files this module reads and writes (relative to the repository root).
 HEADLINE = Path("docs/data/headline.json")
 LEADERBOARD = Path("docs/leaderboard.md")
+LEADERBOARD_DATA = Path("docs/data/leaderboard.json")
 README = Path("README.md")
 
 _MARK = re.compile(r"(<!-- generated:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
@@ -198,8 +201,13 @@ def real_motors_block(h: dict) -> str:
     return Table(["controller", *[f"`{p}`" for p in presets]], rows).markdown()
 
 
-def leaderboard_block(text: str) -> str:
-    """The first table of ``docs/leaderboard.md``."""
+def leaderboard_block(text: str, data: dict | None = None) -> str:
+    """The leaderboard's caption and ranking from its data; without data, the first table of ``text``
+    (``docs/leaderboard.md``)."""
+    if data is not None:
+        from .leaderboard import leaderboard_caption, leaderboard_table
+
+        return leaderboard_caption(data) + "\n\n" + leaderboard_table(data, full=False).markdown()
     lines = text.splitlines()
     start = next((i for i, line in enumerate(lines) if line.startswith("|")), None)
     if start is None:
@@ -208,6 +216,12 @@ def leaderboard_block(text: str) -> str:
     while end < len(lines) and lines[end].startswith("|"):
         end += 1
     return "\n".join(lines[start:end])
+
+
+def load_leaderboard_data(path) -> dict | None:
+    """``leaderboard.json`` (:data:`LEADERBOARD_DATA`), or None when there is none."""
+    p = Path(path)
+    return revive(json.loads(p.read_text())) if p.is_file() else None
 
 
 def _arrow(a, b, fmt=".3g") -> str:
@@ -261,22 +275,23 @@ def claims_tuned_block(h: dict) -> str:
     return Table(["claim of the paper", "default gains", "tuned gains"], rows).markdown()
 
 
-#: Block name -> how it is made from (headline, leaderboard text).
+#: Block name -> how it is made from (headline, leaderboard: its text and its data).
 BLOCKS = {
     "table2": lambda h, lb: table2_block(h),
     "fig13": lambda h, lb: fig13_block(h),
     "claims": lambda h, lb: claims_block(h),
     "fixed-time": lambda h, lb: fixed_time_block(h),
     "real-motors": lambda h, lb: real_motors_block(h),
-    "leaderboard": lambda h, lb: leaderboard_block(lb),
+    "leaderboard": lambda h, lb: leaderboard_block(*lb) if isinstance(lb, tuple) else leaderboard_block(lb),
     "tuning": lambda h, lb: tuning_block(h),
     "tuning-real": lambda h, lb: tuning_real_block(h),
     "claims-tuned": lambda h, lb: claims_tuned_block(h),
 }
 
 
-def render(readme: str, h: dict, leaderboard: str = "") -> str:
-    """``readme`` with every generated block rewritten from the headline and the leaderboard.
+def render(readme: str, h: dict, leaderboard="") -> str:
+    """``readme`` with every generated block rewritten from the headline and the leaderboard
+    (``docs/leaderboard.md``'s text, or ``(text, leaderboard.json data)``).
 
     Raises
     ------
@@ -289,7 +304,7 @@ def render(readme: str, h: dict, leaderboard: str = "") -> str:
     return _MARK.sub(repl, readme)
 
 
-def stale_blocks(readme: str, h: dict, leaderboard: str = "") -> list[str]:
+def stale_blocks(readme: str, h: dict, leaderboard="") -> list[str]:
     """Names of the generated blocks whose text differs from what they would be now."""
     fresh = {m.group("name"): m.group("body") for m in _MARK.finditer(render(readme, h, leaderboard))}
     return [m.group("name") for m in _MARK.finditer(readme) if m.group("body") != fresh[m.group("name")]]
@@ -314,7 +329,8 @@ def main(argv=None) -> int:
         (root / HEADLINE).parent.mkdir(parents=True, exist_ok=True)
         (root / HEADLINE).write_text(json.dumps(json_safe(h), indent=1, allow_nan=False) + "\n")
     h = load_headline(root / HEADLINE)
-    lb = (root / LEADERBOARD).read_text() if (root / LEADERBOARD).exists() else ""
+    lb = ((root / LEADERBOARD).read_text() if (root / LEADERBOARD).exists() else "",
+          load_leaderboard_data(root / LEADERBOARD_DATA))
     text = (root / README).read_text()
     if args.check:
         stale = stale_blocks(text, h, lb)
