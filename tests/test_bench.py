@@ -93,6 +93,69 @@ def test_shipped_suite_covers_what_it_promises():
     assert peak[0] < peak[1] < peak[2]  # three speeds
 
 
+def test_fxtquad_1_is_the_same_suite_and_the_same_flights():
+    """fxtquad-1 stays runnable and byte-identical: its hash, and its flights' draws and seeds as the
+    code before the randomised fxtquad-2 drew them."""
+    su = load_suite("fxtquad-1")
+    assert su.hash == "e58b4f9baf6c1ddfb21a7ad0dd3906d18dedf56473a135c3c6bdb8bc34742d3b"
+    j = su.job("test/hover/crazyflie/model-error/3", "pid")
+    assert j.seed == 6284699383015330743
+    assert j.draws == {"model.mass_scale": 1.071979191997625, "model.inertia_scale": 0.8445393877782021}
+    j = su.job("test/stress/delay/hummingbird/0.05/2", "pid")
+    assert j.seed == 3670243171925935308
+    assert j.draws == {"initial.position": [-0.10914289961747486, -0.1449010301266221, -0.10352488636051657]}
+    assert len(su.jobs("test", "pid")) == 2226
+
+
+def test_fxtquad_2_is_the_default_and_every_cell_holds_20_distinct_flights():
+    from fxtquad.bench import DEFAULT_SUITE
+
+    assert DEFAULT_SUITE == "fxtquad-2"
+    su = load_suite("fxtquad-2")
+    cells: dict = {}
+    for j in su.jobs("test", "pid"):
+        cells.setdefault((j.task, j.vehicle, j.condition), []).append(json.dumps(j.draws, sort_keys=True))
+    assert len(cells) == 7 * 3 * 11
+    for key, draws in cells.items():
+        assert len(draws) >= 20 and len(set(draws)) == len(draws), key  # every flight of a cell differs
+    # what each condition draws reaches the flown scenario
+    jobs = su.jobs("test", "pid", tasks=["hover"], vehicles=["crazyflie"])
+    by = {}
+    for j in jobs:
+        by.setdefault(j.condition, []).append(j.scenario)
+    assert len({sc.faults.motors[0] for sc in by["rotor-fault"]}) == 4  # which motor fails
+    assert len({sc.faults.start for sc in by["rotor-fault"]}) == 20 and all(2 <= sc.faults.start < 4
+                                                                          for sc in by["rotor-fault"])
+    assert len({tuple(sc.payload.offset) for sc in by["payload"]}) == 20  # where the payload sits
+    assert len({sc.wind.gusts[0].start for sc in by["gust"]}) == 20  # the gust's timing
+    assert len({sc.disturbance.force.value[0] for sc in by["force-step"]}) == 20  # the event's size
+    assert len({tuple(sc.initial.velocity) for sc in by["nominal"]}) == 20  # the initial state
+    assert len({sc.actuators.delay for sc in by["delay"]}) > 5
+
+
+@pytest.mark.parametrize("edit, where", [
+    (lambda d: d["conditions"]["push"]["set"]["disturbance.force"].update(start="@t9"), "uses '@t9'"),
+    (lambda d: d["conditions"]["wind"].update(random={"@value": {"uniform": [0, 1]}}), "stress test's number"),
+])
+def test_a_variable_no_random_table_draws_is_refused(edit, where):
+    data = copy.deepcopy(MINI)
+    edit(data)
+    with pytest.raises(InputError, match=where) as err:
+        suite_from_data(data)
+    assert "\n" not in str(err.value)
+
+
+def test_variables_put_draws_inside_lists_of_tables():
+    data = copy.deepcopy(MINI)
+    data["conditions"]["gust"] = {"samples": 2, "event": True, "random": {"@t0": {"uniform": [0.2, 0.6]}},
+                                  "set": {"wind": {"gusts": [{"start": "@t0", "duration": 0.3,
+                                                              "amplitude": [2.0, 0.0, 0.0]}]}}}
+    su = suite_from_data(data)
+    for j in su.jobs("test", "pid", tasks=["hover"], vehicles=["crazyflie"]):
+        if j.condition == "gust":
+            assert j.scenario.wind.gusts[0].start == j.draws["@t0"] and 0.2 <= j.draws["@t0"] < 0.6
+
+
 def test_train_and_test_differ_in_seeds_and_task_parameters():
     su = load_suite("fxtquad-1")
     test, train = su.jobs("test", "pid"), su.jobs("train", "pid")
@@ -246,6 +309,63 @@ def _keys(obj, out=None):
         for v in obj:
             _keys(v, out)
     return out
+
+
+def test_scores_and_intervals_are_what_the_cells_say(mini_bench):
+    from fxtquad.bench.score import RMS_SCALE, replicates
+
+    card = mini_bench[1].scorecard
+    track = []
+    for c in card["cells"]:
+        assert len(c["outcomes"]) == len(c["rms"]) == c["n"] and c["outcomes"].count("1") == c["successes"]
+        good = [r for r, o in zip(c["rms"], c["outcomes"]) if o == "1"]
+        assert all(r is not None for r in good) and all(r is None for r, o in zip(c["rms"], c["outcomes"]) if o == "0")
+        m = float(np.median(good)) if good else math.nan
+        assert (c["tracking"]["value"] == 0.0) if not good else c["tracking"]["value"] == pytest.approx(
+            1.0 / (1.0 + m / RMS_SCALE))
+        track.append(c["tracking"]["value"])
+        for name in ("position_rms", "control_effort", "max_tilt"):
+            st = c["metrics"][name]
+            if st["n"] > 1:
+                assert st["median_ci"][0] <= st["median"] <= st["median_ci"][1]
+                assert st["p90_ci"][0] <= st["p90"] <= st["p90_ci"][1]
+    assert card["tracking_score"]["value"] == pytest.approx(100.0 * np.mean(track))
+    for key in ("score", "tracking_score"):
+        lo, hi = card[key]["ci"]
+        assert lo <= card[key]["value"] <= hi
+    # resamples depend on the suite and the cells only: two scorecards of one suite are paired
+    a = replicates(card["cells"], card["suite"]["hash"])
+    b = replicates(card["cells"], card["suite"]["hash"])
+    assert np.array_equal(a["score"], b["score"])
+
+
+def test_margin_texts_say_where_a_margin_lies_outside_the_range():
+    from fxtquad.bench.score import margin_text
+
+    m = {"status": "fails at lo", "range": [0.05, 0.5], "unit": "s", "margin": None}
+    assert margin_text(m) == "below the lowest level tried (0.05 s)"
+    assert margin_text(m | {"status": "above range", "margin": 0.5}) == "above the highest level tried (0.5 s)"
+    assert margin_text(m | {"status": "bracketed", "margin": 0.07, "unit": "1"}) == "0.07"
+
+
+def test_a_gain_set_the_law_refuses_is_a_failed_cell_not_an_aborted_scorecard(mini_file, tmp_path):
+    """thrust_share = 0.3 leaves a -sat law no upward acceleration on these vehicles: every flight is
+    refused, and the bench still writes a scorecard whose cells fail with the law's reason."""
+    from typer.testing import CliRunner
+
+    g = tmp_path / "g.toml"
+    g.write_text("thrust_share = 0.3\n")
+    r = CliRunner().invoke(app, ["bench", "run", "-c", "fxt-ibs-sat", "--gains", str(g), "--suite", str(mini_file),
+                                 "-j", "1", "-q", "--out", str(tmp_path / "b")])
+    assert r.exit_code == 0, r.output
+    card = read_scorecard(tmp_path / "b")
+    assert card["refused"] == sum(c["n"] for c in card["cells"]) and card["score"]["value"] == 0.0
+    for c in card["cells"]:
+        assert c["statuses"] == {"refused": c["n"]} and c["success_rate"] == 0.0
+        assert "thrust_share: leaves no upward acceleration" in c["refused"]["reason"]
+    assert all(m["status"] == "fails at lo" and m["text"].startswith("below the lowest level tried")
+               for m in card["margins"])
+    assert "were refused by the law" in (tmp_path / "b" / "scorecard.md").read_text()
 
 
 def test_rerun_and_two_workers_give_the_same_scorecard_bytes(mini_bench, mini_file, tmp_path):
