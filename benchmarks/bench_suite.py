@@ -2,12 +2,22 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_suite.py [--controller fxt-ibs-sat] [--workers 2] [--repeat 3] [--skip-full]
+    python benchmarks/bench_suite.py [--controller fxt-ibs-sat] [--workers 2] [--repeat 3] [--skip-full] [--suite S]
+    python benchmarks/bench_suite.py --cpu-sample 10 [--controller fxt-ibs-sat] [--gains tuned]
+    python benchmarks/bench_suite.py --leaderboard --cpu-sample 50
 
-Targets (one controller, ``--workers 2``):
+Targets (one controller, ``--workers 2``, the default suite ``fxtquad-2``):
 
-* full suite (``fxtquad bench run``) <= 300 s, median of ``--repeat`` runs into fresh directories;
-* ``--quick`` <= 60 s, likewise;
+* full suite (``fxtquad bench run``) <= 60 s, median of ``--repeat`` runs into fresh directories;
+* ``--quick`` <= 20 s, likewise;
+* the whole leaderboard (every built-in controller, default and tuned) <= 20 min.
+
+On a loaded machine wall times say little; ``--cpu-sample N`` measures **CPU seconds** instead:
+it flies every N-th cell flight of the full suite in this process (the runner's chunks through
+the batch engine, :func:`fxtquad.campaign.runner.fly_or_refuse`), takes ``time.process_time``,
+and projects a row's CPU (the cells plus, per search, the stress flights a bench flies: 4
+samples x ~14 values) and its wall time on 2 cores (CPU / 2: the flights are independent).
+``--leaderboard`` does it for every row of ``fxtquad bench leaderboard`` and sums them.
 * a rerun on the same directory (nothing left to fly) and a run with 1 worker give a
   ``scorecard.json`` byte-identical to the 2-worker one (checked on the quick bench, and on
   the full one unless ``--skip-full``).
@@ -36,20 +46,82 @@ def one(controller: str, out: Path, quick: bool, workers: int) -> tuple[float, b
     return time.perf_counter() - t0, (out / "scorecard.json").read_bytes(), res.scorecard["flights"]
 
 
+#: Stress flights per search a bench flies beyond round 0 (4 samples x ~3 values x ~4 rounds), and at round 0.
+STRESS_FLIGHTS = 4 * 2 + 4 * 3 * 4
+
+
+def cpu_row(controller: str, gains, every: int, suite=None) -> dict:
+    """CPU seconds of every ``every``-th cell flight of one row, flown here, and the row's projection."""
+    import numpy as np
+
+    from fxtquad.bench import load_suite
+    from fxtquad.bench.run import SPLIT, resolve_gains
+    from fxtquad.campaign.runner import LOCAL_CHUNK, fly_or_refuse
+    from fxtquad.control import make_controller
+
+    su = load_suite(suite) if suite else load_suite()
+    g = resolve_gains(su, controller, gains)
+    jobs = [j for v in su.vehicles for j in su.jobs(SPLIT, controller, g["given"][v] or None, vehicles=[v])]
+    pick = jobs[::every]
+    ctrls = {v: make_controller(controller, g["given"][v] or None) for v in su.vehicles}
+    fly_or_refuse([(pick[0].scenario, ctrls[pick[0].vehicle])])  # compile outside the timing
+    c0, w0 = time.process_time(), time.perf_counter()
+    for i in range(0, len(pick), LOCAL_CHUNK):
+        chunk = pick[i:i + LOCAL_CHUNK]
+        fly_or_refuse([(j.scenario, ctrls[j.vehicle]) for j in chunk])
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    per = cpu / len(pick)
+    n_stress = len(su.stress) * len(su.vehicles) * STRESS_FLIGHTS
+    row_cpu = per * (len(jobs) + n_stress * float(np.mean([s.samples for s in su.stress.values()])) / 4)
+    return {"controller": controller, "gains": gains or "default", "sampled": len(pick), "cpu": cpu, "wall": wall,
+            "cpu_per_flight": per, "row_flights": len(jobs) + n_stress, "row_cpu": row_cpu, "row_wall_2": row_cpu / 2}
+
+
+def cpu_main(args) -> None:
+    rows = []
+    if args.leaderboard:
+        from fxtquad.bench import load_suite
+        from fxtquad.bench.tools import leaderboard_entries
+        from fxtquad.control import builtin_names
+
+        su = load_suite(args.suite) if args.suite else load_suite()
+        entries = [(c, g) for c, g, _ in leaderboard_entries(list(builtin_names()), "both", su.vehicles)]
+    else:
+        entries = [(args.controller, args.gains)]
+    print(f"load average before: {os.getloadavg()[0]:.2f}")
+    for c, g in entries:
+        r = cpu_row(c, g, args.cpu_sample, args.suite)
+        rows.append(r)
+        print(f"{c} ({r['gains']}): {r['sampled']} flights in {r['cpu']:.1f} CPU s ({r['wall']:.1f} s wall, load "
+              f"{os.getloadavg()[0]:.2f}); row of ~{r['row_flights']} flights: {r['row_cpu']:.0f} CPU s, "
+              f"{r['row_wall_2']:.0f} s on 2 cores (target <= 60 s: {'met' if r['row_wall_2'] <= 60 else 'NOT met'})")
+    if len(rows) > 1:
+        total = sum(r["row_cpu"] for r in rows)
+        print(f"leaderboard: {len(rows)} rows, {total:.0f} CPU s, {total / 2 / 60:.1f} min on 2 cores "
+              f"(target <= 20 min: {'met' if total / 2 <= 1200 else 'NOT met'})")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--controller", default="fxt-ibs-sat")
+    ap.add_argument("--gains", default=None, help="None (defaults), a gains file or 'tuned'.")
+    ap.add_argument("--suite", default=None, help="Default: the default suite.")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--skip-full", action="store_true", help="Only the quick bench.")
+    ap.add_argument("--cpu-sample", type=int, default=0, help="Measure CPU seconds on every N-th cell flight.")
+    ap.add_argument("--leaderboard", action="store_true", help="With --cpu-sample: every leaderboard row.")
     args = ap.parse_args()
+    if args.cpu_sample:
+        return cpu_main(args)
     from fxtquad.bench import load_suite
 
     load_suite()  # imports and the suite's own checks, outside the timings
     print(f"load average before: {os.getloadavg()[0]:.2f}")
     root = Path(tempfile.mkdtemp(prefix="bench-suite-"))
     try:
-        for quick, target in ((True, 60.0), (False, 300.0)):
+        for quick, target in ((True, 20.0), (False, 60.0)):
             if not quick and args.skip_full:
                 continue
             name = "quick" if quick else "full"

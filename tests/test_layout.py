@@ -29,6 +29,12 @@ FORBIDDEN = {
     "codegen": {"experiments", "reporting", "cli", "envs"},
     # the learning environments sit on the engine and the blocks, beside the campaigns
     "envs": {"experiments", "reporting", "cli"},
+    # campaigns and tuning sit below the benchmark: the suites and the patch language are scenario data
+    "campaign": {"bench", "tuning", "experiments", "cli", "envs"},
+    "tuning": {"bench", "experiments", "cli", "envs"},
+    "scenario.suite": {"bench", "campaign", "tuning", "experiments", "reporting", "cli", "envs"},
+    "scenario.patch": {"bench", "campaign", "tuning", "experiments", "reporting", "cli", "envs", "control",
+                       "simulation"},
 }
 
 
@@ -44,7 +50,7 @@ def _imports(path: Path, package: str):
 
 
 def _files(package: str):
-    mod = SRC / f"{package}.py"
+    mod = SRC / f"{package.replace('.', '/')}.py"
     return [mod] if mod.exists() else sorted((SRC / package).rglob("*.py"))
 
 

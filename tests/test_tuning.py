@@ -236,19 +236,19 @@ def test_bad_splits_are_one_line_errors():
         objective_from_data(data)
 
 
-def test_the_benchmark_suite_form_needs_fxtquad_bench():
-    import importlib.util
+def test_the_tuning_objective_reads_suites_from_below_not_from_the_bench():
+    """Layers point down: the suite split takes the suites from fxtquad.scenario.suite, never fxtquad.bench."""
+    import ast
 
-    data = _tiny()
-    data["train"] = {"suite": "fxtquad-1", "split": "train"}
-    if importlib.util.find_spec("fxtquad.bench") is not None:
-        pytest.skip("fxtquad.bench exists: the suite split is tested with it")
-    with pytest.raises(InputError, match="train.suite: needs the benchmark suite"):
-        objective_from_data(data)
+    src = Path(__file__).resolve().parents[1] / "src" / "fxtquad" / "tuning"
+    for path in src.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                assert not (node.module or "").startswith(("bench", "fxtquad.bench")), path
 
 
 class _FakeSuite:
-    """What the benchmark suite promises (``fxtquad.bench``): ``jobs(split, controller, ...)`` and ``hash``."""
+    """What a benchmark suite promises (``fxtquad.scenario.suite``): ``jobs(split, controller, ...)`` and ``hash``."""
 
     def __init__(self, name):
         self.name, self.hash, self.calls = name, f"hash-of-{name}", []
@@ -264,14 +264,10 @@ class _FakeSuite:
 
 
 def test_the_suite_form_flies_the_suites_split(monkeypatch, tmp_path):
-    import importlib.machinery
-    import types
+    import fxtquad.scenario.suite
 
-    fake = types.ModuleType("fxtquad.bench")
-    fake.__spec__ = importlib.machinery.ModuleSpec("fxtquad.bench", None)
     suites = {}
-    fake.load_suite = lambda name: suites.setdefault(name, _FakeSuite(name))
-    monkeypatch.setitem(sys.modules, "fxtquad.bench", fake)
+    monkeypatch.setattr(fxtquad.scenario.suite, "load_suite", lambda name: suites.setdefault(name, _FakeSuite(name)))
     data = _tiny(vehicles=["paper", "crazyflie"], controllers=["pid"])
     data["train"] = {"suite": "fxtquad-1", "split": "train", "tasks": ["hover"]}
     data["test"] = {"suite": "fxtquad-1"}

@@ -1,6 +1,7 @@
 """The benchmark: ``fxtquad bench``, one scorecard for any controller (docs/benchmark.md).
 
-The suite is versioned data (:func:`load_suite`, ``bench/data/fxtquad-1.toml``): tasks,
+The suite is versioned data (:func:`load_suite`, ``scenario/data/suites/fxtquad-2.toml``; the
+suites live with the scenarios, :mod:`fxtquad.scenario.suite`, below the bench and the tuner): tasks,
 vehicles, conditions with their seeds, a ``train``/``test`` split, and stress tests whose
 margins are found by bisection. Its flights go through the campaign runner (processes or
 Dask, a kill-safe store) and the batch engine.
@@ -8,7 +9,7 @@ Dask, a kill-safe store) and the batch engine.
 From Python (the same objects as the CLI)::
 
     from fxtquad.bench import load_suite, fly_jobs
-    suite = load_suite("fxtquad-1")
+    suite = load_suite("fxtquad-2")
     jobs = suite.jobs("train", "pid", gains={"kp_xy": 1.5})       # the tuner's training set
     rows = fly_jobs(jobs, "out/trial-0")                           # job id -> store row
     ok = [success(rows[j.id], needs_recovery(suite, j.task, j.condition)) for j in jobs]

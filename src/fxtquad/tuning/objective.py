@@ -38,7 +38,7 @@ the campaign seed ``flight_seed(s, g)``) or the benchmark suite's split::
     tasks = ["spiral", "step"]        # optional filters, passed to Suite.jobs
     quick = false
 
-(:func:`fxtquad.bench.load_suite`, imported when used). With ``vehicles`` every flight of a
+(:func:`fxtquad.scenario.suite.load_suite`: the suites are scenario data, below tuning and bench). With ``vehicles`` every flight of a
 study flies that preset (``vehicle.preset``; a group may not set it). The train and test
 flights of a study must be disjoint: no test flight may equal a training flight (the same
 scenario, and the same seed where the flight draws random numbers).
@@ -161,7 +161,7 @@ class CampaignSplit:
 
 @dataclass(frozen=True)
 class SuiteSplit:
-    """A split of the benchmark suite (``fxtquad.bench``): ``suite.jobs(split, controller, ...)``."""
+    """A split of a benchmark suite (:mod:`fxtquad.scenario.suite`): ``suite.jobs(split, controller, ...)``."""
 
     name: str
     suite: str
@@ -198,13 +198,8 @@ class SuiteSplit:
 
 
 def load_bench_suite(name: str, where: str):
-    """``fxtquad.bench.load_suite(name)``, or a one-line error when this fxtquad has no benchmark suite."""
-    import importlib.util
-
-    if importlib.util.find_spec("fxtquad.bench") is None:
-        _fail(where, "needs the benchmark suite (fxtquad.bench), which this fxtquad does not include; "
-                     "describe the flights as [[train.flights]] groups instead")
-    from ..bench import load_suite
+    """The benchmark suite ``name`` (:func:`fxtquad.scenario.suite.load_suite`; ``where``: the field that names it)."""
+    from ..scenario.suite import load_suite
 
     return load_suite(name)
 
