@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from ..reporting.format import num
 from . import score as S
 
 #: Level of every test.
@@ -149,11 +150,12 @@ def paired(a: dict, b: dict) -> dict:
         diff = b[key]["value"] - a[key]["value"]
         differs = ci[0] > 0.0 or ci[1] < 0.0
         word = "success score" if key == "score" else "tracking score"
+        span = f"[{num(ci[0], '.3g')}, {num(ci[1], '.3g')}]"
         if differs:
-            words = (f"B's {word} is {'higher' if diff > 0 else 'lower'} by {abs(diff):.3g} "
-                     f"(95 % interval of B - A: [{ci[0]:.3g}, {ci[1]:.3g}])")
+            words = (f"B's {word} is {'higher' if diff > 0 else 'lower'} by {num(abs(diff), '.3g')} "
+                     f"(95 % interval of B - A: {span})")
         else:
-            words = f"no difference in {word} (B - A = {diff:.3g}, 95 % interval [{ci[0]:.3g}, {ci[1]:.3g}] holds 0)"
+            words = f"no difference in {word} (B - A = {num(diff, '.3g')}, 95 % interval {span} holds 0)"
         overall[key] = {"a": a[key]["value"], "b": b[key]["value"], "difference": diff, "ci": ci,
                         "differs": bool(differs), "words": words}
     cells = []
