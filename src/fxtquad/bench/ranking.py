@@ -8,8 +8,9 @@ the same seeds, so flight ``i`` of a cell is the same flight in both.
   :func:`fxtquad.bench.score.replicates` (each resample draws the same cells and flights for
   every row; the rows are ranked in each resample; the rank interval holds the middle 95 % of
   a row's ranks). Two neighbours (by score) are **separated** when the 95 % interval of their
-  paired score difference excludes 0; a run of rows none of which is separated from the next is
-  shown as ``tied (a-b)``, ``a-b`` the ranks the run covers.
+  paired score difference excludes 0; a row separated from both neighbours shows its rank, any
+  other ``tied (a-b)``, ``a-b`` its rank interval widened to the ranks of the neighbours it is
+  tied with.
 * :func:`paired`: B against A, per cell and overall. Per cell: success by an exact sign test on
   the flights where exactly one of the two succeeds (McNemar's exact test), tracking by a sign
   test on the position RMS of the flights both fly successfully; overall: the paired bootstrap
@@ -92,25 +93,23 @@ def rank_rows(cards: list) -> list[dict]:
     for i in range(len(ranked) - 1):
         lo, hi = _ci(sc[i] - sc[i + 1])
         sep.append(lo > 0.0 or hi < 0.0)
-    rows, start = [], 0
-    groups = []
-    for i in range(len(ranked)):
-        if i == len(ranked) - 1 or sep[i]:
-            groups.append((start, i))
-            start = i + 1
-    shown = {}
-    for a, b in groups:
-        for i in range(a, b + 1):
-            shown[i] = str(i + 1) if a == b else f"tied ({a + 1}-{b + 1})"
+    rows = []
     for i, c in enumerate(ranked):
         r = np.sort(ranks[i])
         k = len(r)
         lo = int(r[int(math.floor(ALPHA / 2 * k))])
         hi = int(r[min(k - 1, int(math.ceil((1 - ALPHA / 2) * k)) - 1)])
+        tied_up = i > 0 and not sep[i - 1]
+        tied_down = i < len(sep) and not sep[i]
+        if tied_up or tied_down:  # the ranks it may hold: its interval, and the neighbours it is tied with
+            a, b = min(lo, i + 1 - tied_up), max(hi, i + 1 + tied_down)
+            shown = f"tied ({a}-{b})"
+        else:
+            shown = str(i + 1)
         rows.append({"controller": c["controller"], "gains": c["gains"]["source"], "score": c["score"]["value"],
                      "score_ci": c["score"].get("ci"), "tracking_score": c["tracking_score"]["value"],
                      "tracking_ci": c["tracking_score"].get("ci"), "rank": i + 1, "rank_interval": [lo, hi],
-                     "shown": shown[i], "separated_from_next": bool(sep[i]) if i < len(sep) else None,
+                     "shown": shown, "separated_from_next": bool(sep[i]) if i < len(sep) else None,
                      "flights": c["flights"], "card": c})
     return rows
 
