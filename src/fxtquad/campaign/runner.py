@@ -468,12 +468,13 @@ class WorkerPool:
 
     A bench flies its cells and then round after round of stress values, each round decided by
     the one before; one pool serves them all, so the workers start and load the compiled
-    kernels once. Use as a context manager; it starts on first use. ``workers=1`` (no Dask)
-    flies in the calling process and starts nothing.
+    kernels once (tuning's :class:`~fxtquad.tuning.evaluate.Evaluator` keeps one across its
+    trials). Use as a context manager; it starts on first use (``warm``: compiling every kernel
+    first, on every core). ``workers=1`` (no Dask) flies in the calling process and starts nothing.
     """
 
-    def __init__(self, workers: int | None = None, dask: str | None = None):
-        self.workers, self.dask = workers, dask
+    def __init__(self, workers: int | None = None, dask: str | None = None, warm: bool = True):
+        self.workers, self.dask, self.warm = workers, dask, warm
         self._pool = None
 
     @property
@@ -484,7 +485,7 @@ class WorkerPool:
     def executor(self):
         """``(executor, client, n)``, started (and the kernels compiled) on first call."""
         if self._pool is None:
-            if self.dask is None:
+            if self.dask is None and self.warm:
                 from .._jit import warm
 
                 warm()  # compile what is missing once, on every core, before the workers load it
@@ -498,8 +499,8 @@ class WorkerPool:
             self._pool = None
             if client is None:
                 ex.shutdown(wait=True, cancel_futures=True)
-            else:
-                ex.shutdown(wait=True)
+            else:  # Dask's executor has no cancel_futures; closing the client ends its work
+                ex.shutdown(wait=False)
                 client.close()
 
     def __enter__(self):

@@ -1,7 +1,7 @@
 """Flying a gain set on a list of flights: through the batch engine, on this process or a pool.
 
 A trial's flights are independent; :class:`Evaluator` spreads them over the campaign runner's
-worker pool (local processes or Dask, :func:`fxtquad.campaign.runner._executor`: the same pool,
+worker pool (local processes or Dask, :class:`fxtquad.campaign.runner.WorkerPool`: the same pool,
 so its workers die with their command whatever kills it, :mod:`fxtquad.lifeline`) in chunks
 balanced by steps, each chunk one :func:`~fxtquad.simulation.batch.fly_batch` call. A flight's
 numbers do not depend on the flights batched with it, so a trial costs the same, bit for bit,
@@ -75,14 +75,14 @@ class Evaluator:
 
     def __init__(self, workers: int | None = None, dask: str | None = None):
         from .._parallel import cores
+        from ..campaign.runner import WorkerPool
 
         self.workers = workers or cores()
         self.dask = dask
-        self._pool = None
+        self._pool = WorkerPool(self.workers, dask, warm=False)
 
     def __enter__(self):
-        if self.dask is not None:
-            self._start()  # an unreachable scheduler fails now, before any work
+        self._pool.__enter__()  # an unreachable scheduler fails now, before any work
         return self
 
     def __exit__(self, *exc):
@@ -90,11 +90,7 @@ class Evaluator:
         return False
 
     def _start(self):
-        if self._pool is None:
-            from ..campaign.runner import _executor
-
-            self._pool = _executor(self.workers, self.dask)
-        return self._pool
+        return self._pool.executor()
 
     @property
     def size(self) -> int:
@@ -127,14 +123,7 @@ class Evaluator:
 
     def close(self):
         """Shut the pool down (its workers exit)."""
-        if self._pool is not None:
-            ex, client, _ = self._pool
-            self._pool = None
-            if client is not None:  # Dask's executor has no cancel_futures; closing the client ends its work
-                ex.shutdown(wait=False)
-                client.close()
-            else:
-                ex.shutdown(wait=True, cancel_futures=True)
+        self._pool.close()
 
 
 __all__ = ["Evaluator", "FlightOutcome", "KEPT", "REFUSED", "balance", "fly_flights"]
