@@ -27,6 +27,33 @@ def cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def local_workers(requested: int | None = None, jobs: int | None = None) -> int:
+    """How many local worker processes to start: ``requested`` (default :func:`cores`), capped.
+
+    The flights are compute-bound, so processes beyond the cores this process may run on only
+    share them (and each costs its memory and start-up); none beyond the number of ``jobs``
+    either. ``-j 1000`` on two cores starts two. :func:`capped_note` says so in one line.
+
+    Parameters
+    ----------
+    requested : int, optional
+        What the user asked for (``--workers/-j``); None or 0 means every core.
+    jobs : int, optional
+        Independent jobs to spread (no cap when None).
+    """
+    n = cores() if not requested else int(requested)
+    cap = cores() if jobs is None else min(cores(), max(1, int(jobs)))
+    return max(1, min(n, cap))
+
+
+def capped_note(requested: int | None) -> str | None:
+    """One line saying that ``requested`` workers were capped at :func:`cores` (None when not capped)."""
+    if requested and int(requested) > cores():
+        return (f"note: -j {int(requested)}: {cores()} worker processes (the cores this process may run on; "
+                "more would only share them)")
+    return None
+
+
 def fork_map(fn, items, workers: int | None = None, on_result=None) -> list:
     """``[fn(item) for item in items]``, shared among forked worker processes.
 
@@ -43,7 +70,7 @@ def fork_map(fn, items, workers: int | None = None, on_result=None) -> list:
     """
     global _JOB
     items = list(items)
-    n = min(cores() if workers is None else workers, len(items))
+    n = local_workers(workers, len(items)) if items else 0
     out = []
     if (n <= 1 or "fork" not in multiprocessing.get_all_start_methods()
             or multiprocessing.current_process().daemon or _JOB is not None):
@@ -53,14 +80,21 @@ def fork_map(fn, items, workers: int | None = None, on_result=None) -> list:
                 on_result(out[-1])
         return out
     _JOB = (fn, items)
+    pool = None
     try:
-        from .lifeline import child_init  # Ctrl-C is the caller's; workers die with it (fxtquad.lifeline)
+        from .lifeline import child_init, deferred_interrupts  # Ctrl-C is the caller's (fxtquad.lifeline)
 
-        with multiprocessing.get_context("fork").Pool(n, initializer=child_init, initargs=(os.getpid(),)) as pool:
+        # a worker forked while a Ctrl-C is handled as usual would raise it (and print a traceback)
+        # before its initializer ignores it: fork them with Ctrl-C deferred (the parent acts after)
+        with deferred_interrupts():
+            pool = multiprocessing.get_context("fork").Pool(n, initializer=child_init, initargs=(os.getpid(),))
+        with pool:
             for res in pool.imap(_call, range(len(items)), chunksize=1):
                 out.append(res)
                 if on_result is not None:
                     on_result(res)
     finally:
         _JOB = None
+        if pool is not None:
+            pool.terminate()  # also when the deferred Ctrl-C arrived as the pool was made
     return out

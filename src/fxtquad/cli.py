@@ -105,6 +105,15 @@ def _command(ctx: typer.Context) -> str:
     return shlex.join(words)
 
 
+def _workers_note(workers, dask=None) -> None:
+    """Say on stderr, in one line, that ``-j`` was capped at the cores (:func:`fxtquad._parallel.local_workers`)."""
+    from ._parallel import capped_note
+
+    note = capped_note(workers) if dask is None else None
+    if note:
+        typer.echo(note, err=True)
+
+
 @contextmanager
 def _bad_input(what: str):
     """Turn InputError (and file-system errors, labelled ``what``) into one line and exit code 2."""
@@ -132,7 +141,7 @@ def run(ctx: typer.Context,
     from .outputs import check_target
     from .reporting.format import num
     from .scenario import load_scenario, with_gains_file
-    from .simulation import simulate
+    from .simulation import Status, simulate
 
     with _bad_input("--out"):
         check_target(out, force=force)
@@ -142,7 +151,11 @@ def run(ctx: typer.Context,
         result = simulate(sc, controller, python=python or None)
         result.save(out, force=force, command=_command(ctx))
     m = result.metrics
+    for w in result.warnings:  # an event the flight is too short to see (also in metrics.json)
+        typer.echo(f"warning: {one_line(w)}", err=True)
     typer.echo(f"{result.status.value}: {result.message}")
+    if result.status == Status.CONTROLLER_ERROR:  # the law's exception, one line, where errors go
+        typer.echo(f"warning: {one_line(result.message)}", err=True)
     typer.echo(f"rms error x {num(m['x_rms'])} m, y {num(m['y_rms'])} m, z {num(m['z_rms'])} m, "
                f"yaw {num(m['yaw_rms'])} rad; written to {out}")
 
@@ -217,11 +230,15 @@ def check_controller(controller: str = typer.Argument(..., metavar="NAME|MODULE:
                                                      "twin flights (the per-call checks only).")):
     """Run a controller through the contract every built-in passes; exit 0 only when every check passes.
 
-    Prints one line per check (pass/FAIL) with the first counter-example of each failure.
+    Prints one line per check (pass/FAIL) with the first counter-example of each failure. A module:attr
+    is first imported in a child process: a module that ends the process when imported is refused.
     """
     from .contract import check_controller as run_checks
+    from .control.plugins import is_reference, probe_import
 
     with _bad_input("controller"):
+        if is_reference(controller):
+            probe_import(controller)
         report = run_checks(controller, cases=cases, flights=not no_flights)
     for line in report.lines():
         typer.echo(line)
@@ -289,6 +306,7 @@ def campaign_run(campaign: str = typer.Argument(..., help="Campaign TOML file or
         check_campaign_dir(out, force)  # the campaign resumes into its own DIR (docs/outputs.md)
         camp = load_campaign(campaign, check=False)
         check_store(camp, out, new)  # a different campaign in --out is refused before any work
+        _workers_note(workers, dask)
         with _campaign_progress(quiet) as bar:
             check_flights(camp, bar.task("checking flights"))  # every flight valid before anything is written
             res = run_campaign(camp, out, workers=workers, chunk=chunk, dask=dask, new=new, force=force,
@@ -396,7 +414,7 @@ def tune(ctx: typer.Context,
          objective: str = typer.Option(..., "--objective", help="Shipped objective (track-ideal, track-real) or TOML file."),
          budget: int = typer.Option(..., "--budget", "-n", help="Trials per study (trial 0 flies the default gains)."),
          seed: int = typer.Option(0, "--seed", help="Root of the sampler's seeds."),
-         out: Path = typer.Option(..., "--out", "-o", help="Tuning directory (resumed if it holds these studies)."),
+         out: str = typer.Option(..., "--out", "-o", help="Tuning directory (resumed if it holds these studies)."),
          vehicle: Optional[str] = typer.Option(None, "--vehicle", help="Only this vehicle of the objective."),
          workers: Optional[int] = typer.Option(None, "--workers", "-j", min=1, help="Local processes (default: all cores)."),
          dask: Optional[str] = typer.Option(None, "--dask", help="Address of a dask.distributed scheduler."),
@@ -411,6 +429,7 @@ def tune(ctx: typer.Context,
         obj = load_objective(objective)
         names = select_controllers(obj, controller)
         vehicles = select_vehicles(obj, vehicle)
+        _workers_note(workers, dask)
         with _campaign_progress(quiet) as bar:
             update = bar.task(f"tune {obj.name}")
             progress = None if update is None else (lambda done, total, label: update(done, total))
@@ -440,7 +459,7 @@ _BENCH_GAINS = typer.Option(None, "--gains", help="A flat gains TOML file, or 't
 
 @bench_app.command("run")
 def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Controller name (built-in or plugin)."),
-              out: Path = typer.Option(..., "--out", "-o", help="Bench directory (resumed if it holds this bench)."),
+              out: str = typer.Option(..., "--out", "-o", help="Bench directory (resumed if it holds this bench)."),
               gains: Optional[str] = _BENCH_GAINS, suite: str = _BENCH_SUITE,
               quick: bool = typer.Option(False, "--quick", help="The suite's quick subset (a first look)."),
               workers: Optional[int] = _BENCH_WORKERS, dask: Optional[str] = _BENCH_DASK,
@@ -450,6 +469,7 @@ def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Co
 
     with _bad_input("--out"):
         plan = plan_bench(controller, out, suite=suite, gains=gains, quick=quick)  # bad input: before any output
+    _workers_note(workers, dask)
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         res = fly_bench(plan, workers=workers, dask=dask, progress=_stage_progress(bar, controller))
     if res.interrupted:
@@ -459,7 +479,7 @@ def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Co
         raise typer.Exit(res.exit_status or 130)
     card = res.scorecard
     typer.echo(f"{res.flown} flights flown in {res.seconds:.1f} s; summary score {card['score']['value']:.3g} "
-               f"({card['score']['definition']}); scorecard: {out / 'scorecard.json'}, .md, .html")
+               f"({card['score']['definition']}); scorecard: {Path(out) / 'scorecard.json'}, .md, .html")
 
 
 def _stage_progress(bar, name: str):
@@ -505,7 +525,8 @@ def bench_replay(ctx: typer.Context,
         rep = replay(bench_dir, sample, out, force=force, command=_command(ctx))
     typer.echo(f"{sample}: {rep.job.controller}, seed {rep.job.seed}; {rep.result.status.value}: {rep.result.message}; "
                f"written to {out}")
-    _replay_verdict(rep.stored, rep.differ, "not in the bench's stores: nothing to compare")
+    _replay_verdict(rep.stored, rep.differ, f"{sample} is a flight of the suite that this bench did not fly "
+                    f"({rep.why}): nothing to compare")
 
 
 @bench_app.command("leaderboard")
@@ -521,8 +542,12 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                       quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
     """Bench every built-in controller, with its default gains and its shipped tuned sets, and write the
     ranking (docs/leaderboard.md)."""
-    from .bench.tools import leaderboard
+    from .bench.tools import check_leaderboard_outputs, leaderboard
     from .control import builtin_names
+
+    with _bad_input("--out"):
+        check_leaderboard_outputs(root, out)  # before any bench is flown
+    _workers_note(workers, dask)
 
     names = list(controllers) if controllers else list(builtin_names())
     cmd = "fxtquad bench leaderboard" + "".join(f" -c {c}" for c in (controllers or [])) + (

@@ -26,7 +26,9 @@ should too. The rules are those of :mod:`fxtquad.control.base`:
                a status).
 
 A failed check reports its first counter-example in one line. A law that raises fails the
-check it raised in, with the exception as the counter-example.
+check it raised in, with the exception as the counter-example; in a flight it ends the flight
+with status ``controller-error``, which fails the flight's check even for a law that
+``may_diverge``.
 """
 
 from __future__ import annotations
@@ -330,7 +332,7 @@ def _check_twin(ctrl, ev, xs, rs, xcs, sc_short) -> Check:
 
 
 def _check_flight(ctrl, scenario: str, exact: bool) -> Check:
-    from .simulation import simulate
+    from .simulation import Status, simulate
 
     may = getattr(ctrl, "may_diverge", False)
     rule = (f"the shipped {scenario!r} scenario completes with zero error" if exact else
@@ -349,7 +351,8 @@ def _check_flight(ctrl, scenario: str, exact: bool) -> Check:
         if off:
             return Check(scenario, rule, False, "largest errors: " + ", ".join(f"{k} {v:.3g}" for k, v in off.items()))
         return Check(scenario, rule, True, res.message)
-    ok = may or status == "completed"
+    # a law that may diverge may end with any status but its own failure (it raised)
+    ok = status == "completed" or (may and status != Status.CONTROLLER_ERROR.value)
     return Check(scenario, rule, ok, f"{status}: {res.message}")
 
 

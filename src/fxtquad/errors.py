@@ -51,13 +51,37 @@ class InputError(ValueError):
         return one_line(super().__str__())
 
 
+def check_not_cwd_or_home(target, field: str = "--out"):
+    """Refuse the current or the home directory, or one containing either, as an output; the
+    resolved target (a ``Path``).
+
+    Raises
+    ------
+    InputError
+        Even with ``--force``: it must never be one typo from ``rm -r ~``.
+    """
+    import os
+    from pathlib import Path
+
+    real = Path(os.path.realpath(target))
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if real == cwd or real in cwd.parents:
+        raise InputError(f"{field}: {target} is the current directory or contains it; name a new directory")
+    home = Path(os.path.realpath(Path.home()))
+    if real == home or real in home.parents:
+        raise InputError(f"{field}: {target} is the home directory or contains it; name a new directory")
+    return real
+
+
 def check_out_dir(out, field: str = "--out") -> None:
     """Raise :class:`InputError` unless ``out`` is, or can be created as, a writable directory.
 
-    Nothing is created: the check runs before any work so that bad input leaves the disk as it
-    was. An empty path (``--out ''``) is refused rather than read as the current directory.
-    The rules for an existing directory (replace a complete fxtquad output, refuse other
-    files unless ``--force``) are :func:`fxtquad.outputs.check_target`'s.
+    Every command that writes a directory calls this before any work, so that bad input leaves
+    the disk as it was; nothing is created. An empty path (``--out ''``) is refused rather than
+    read as the current directory, and so are the current and the home directory and any
+    directory containing one of them (:func:`check_not_cwd_or_home`). The rules for an existing
+    directory (replace a complete fxtquad output, refuse other files unless ``--force``) are
+    :func:`fxtquad.outputs.check_target`'s.
     """
     import os
     from pathlib import Path
@@ -77,6 +101,7 @@ def check_out_dir(out, field: str = "--out") -> None:
         raise InputError(f"{field}: {parent} is not a directory, so {out} cannot be created")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"{field}: {parent} is not writable")
+    check_not_cwd_or_home(out, field)
 
 
 def validation_message(err, prefix: str = "", tags=None) -> str:

@@ -48,7 +48,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from .errors import InputError, check_out_dir, one_line
+from .errors import InputError, check_not_cwd_or_home, check_out_dir, one_line  # noqa: F401 (re-exported)
 from .validation import MAX_MANIFEST_BYTES, read_text_file
 
 #: Name of the manifest file inside every output directory.
@@ -292,25 +292,6 @@ def _resolved(path) -> Path:
     return Path(os.path.realpath(path))
 
 
-def check_not_cwd_or_home(target: str | Path, field: str = "--out") -> Path:
-    """Refuse the current or the home directory, or one containing either, as an output; the
-    resolved target.
-
-    Raises
-    ------
-    InputError
-        Even with ``--force``: it must never be one typo from ``rm -r ~``.
-    """
-    real = _resolved(target)
-    cwd = _resolved(os.getcwd())
-    if real == cwd or real in cwd.parents:
-        raise InputError(f"{field}: {target} is the current directory or contains it; name a new directory")
-    home = _resolved(Path.home())
-    if real == home or real in home.parents:
-        raise InputError(f"{field}: {target} is the home directory or contains it; name a new directory")
-    return real
-
-
 def check_output_file(target: str | Path, *, field: str = "--out", protect=()) -> Path:
     """Check that a single output file may be written (absent or a regular file, never an input).
 
@@ -411,7 +392,7 @@ def check_target(target: str | Path, *, force: bool = False, field: str = "--out
     """
     check_out_dir(target, field)
     target = Path(target)
-    real = check_not_cwd_or_home(target, field)
+    real = _resolved(target)  # check_out_dir refused the current and the home directory
     parent = real.parent
     while not parent.exists():
         parent = parent.parent

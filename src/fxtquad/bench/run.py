@@ -346,8 +346,11 @@ def read_scorecard(bench_dir) -> dict:
     Raises
     ------
     InputError
-        No scorecard there, or not one of this schema.
+        No scorecard there, not one of this schema, or one whose derived numbers are not
+        those of its own cells (:func:`fxtquad.bench.consistency.check_scorecard`).
     """
+    from .consistency import check_scorecard
+
     p = Path(bench_dir) / SCORECARD
     try:
         card = json.loads(p.read_text(encoding="utf-8"))
@@ -358,7 +361,7 @@ def read_scorecard(bench_dir) -> dict:
     if not isinstance(card, dict) or card.get("schema") != S.SCHEMA:
         raise InputError(f"bench: {p} is not a {S.SCHEMA} scorecard (schema {card.get('schema')!r})"
                          if isinstance(card, dict) else f"bench: {p} is not a scorecard")
-    return card
+    return check_scorecard(card, str(p))
 
 
 __all__ = ["run_bench", "plan_bench", "fly_bench", "BenchPlan", "BenchOutcome", "resolve_gains", "scorecard", "read_scorecard", "check_bench_dir",

@@ -21,12 +21,14 @@ from .run import BENCH_FILE, FLIGHTS_DIR, read_scorecard
 
 @dataclass
 class BenchReplay:
-    """What :func:`replay` flew: the job, its result, its stored row (or None) and the metrics that differ."""
+    """What :func:`replay` flew: the job, its result, its stored row (or None), the metrics that differ,
+    and, when there is no stored row, why the bench did not fly it."""
 
     job: object
     result: object
     stored: dict | None
     differ: list
+    why: str = ""
 
 
 def replay(bench_dir, job_id: str, run_dir=None, *, force: bool = False,
@@ -36,8 +38,11 @@ def replay(bench_dir, job_id: str, run_dir=None, *, force: bool = False,
     Raises
     ------
     InputError
-        Not a bench directory, or an id that is not one of its suite's flights.
+        Not a bench directory, or an id that is not one of its suite's flights
+        (:func:`fxtquad.bench.ids.suite_job`). A valid id the bench did not fly is flown,
+        with ``stored`` None and :attr:`BenchReplay.why` saying why it is not in the stores.
     """
+    from .ids import not_flown_reason, suite_job
     from ..campaign.runner import same_value
     from ..campaign.spec import metric_names
     from ..campaign.store import Store
@@ -53,7 +58,7 @@ def replay(bench_dir, job_id: str, run_dir=None, *, force: bool = False,
     if su.hash != spec["suite_hash"]:
         raise InputError(f"bench: {bench_dir} was flown with another version of suite {spec['suite']} "
                          f"(hash {spec['suite_hash'][:12]}, this one {su.hash[:12]})")
-    probe = su.job(job_id, spec["controller"])
+    probe = suite_job(su, job_id, spec["controller"])  # a flight the suite has, or refused
     gains = spec["gains"]["given"].get(probe.vehicle) or None
     job = su.job(job_id, spec["controller"], gains)
     stored = None
@@ -71,7 +76,7 @@ def replay(bench_dir, job_id: str, run_dir=None, *, force: bool = False,
     differ = [] if stored is None else [m for m in metric_names() if not same_value(res.metrics[m], stored[m])]
     if run_dir is not None:
         res.save(run_dir, force=force, command=command)
-    return BenchReplay(job, res, stored, differ)
+    return BenchReplay(job, res, stored, differ, "" if stored is not None else not_flown_reason(su, job, spec))
 
 
 def compare(bench_dirs, out_dir, *, force: bool = False, command: str = "fxtquad.bench.compare") -> Path:
@@ -163,6 +168,33 @@ def leaderboard_entries(controllers, gains: str, vehicles) -> list[tuple[str, st
     return out
 
 
+def check_leaderboard_outputs(root, md_path) -> None:
+    """Refuse a leaderboard's outputs before any bench is flown: ``root`` a directory (never the
+    current or the home one), ``md_path`` a file (never a directory, ``.`` or empty).
+
+    Raises
+    ------
+    InputError
+        One line naming ``--root`` or ``--out``.
+    """
+    from ..errors import check_out_dir
+    from ..outputs import check_output_file
+
+    check_out_dir(root, "--root")
+    if isinstance(md_path, str) and not md_path.strip():
+        raise InputError("--out: empty path (give a file name)")
+    md = Path(md_path)
+    if md.is_dir():
+        raise InputError(f"--out: {md} is a directory; the leaderboard is one Markdown file (e.g. docs/leaderboard.md)")
+    parent = md.parent
+    while not parent.exists():  # leaderboard() creates the missing parents
+        parent = parent.parent
+    if parent == md.parent:
+        check_output_file(md, field="--out")
+    elif not parent.is_dir():
+        raise InputError(f"--out: {parent} is not a directory, so {md} cannot be created")
+
+
 def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: bool = False,
                 workers: int | None = None, dask: str | None = None, gains: str | None = "both", progress=None,
                 command: str = "fxtquad bench leaderboard") -> tuple[Path, list]:
@@ -207,4 +239,4 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
     return md, times
 
 
-__all__ = ["replay", "BenchReplay", "LEADERBOARD_GAINS", "compare", "leaderboard", "leaderboard_entries", "leaderboard_markdown"]
+__all__ = ["replay", "BenchReplay", "LEADERBOARD_GAINS", "check_leaderboard_outputs", "compare", "leaderboard", "leaderboard_entries", "leaderboard_markdown"]

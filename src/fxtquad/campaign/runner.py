@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
-from .._parallel import cores
+from .._parallel import cores, local_workers
 from ..errors import InputError
 from ..lifeline import deferred_interrupts, exit_status, process_pool, signal_name, terminate_as_interrupt
 from .spec import Campaign, campaign_from_data, metric_names
@@ -128,11 +128,10 @@ def check_campaign_dir(out_dir, force: bool = False, field: str = "--out") -> Pa
         One line; nothing on disk is changed.
     """
     from ..errors import check_out_dir
-    from ..outputs import _is_leftover, check_not_cwd_or_home
+    from ..outputs import _is_leftover
 
-    check_out_dir(out_dir, field)
+    check_out_dir(out_dir, field)  # never the current or the home directory
     out = Path(out_dir)
-    check_not_cwd_or_home(out, field)
     if out.is_dir() and not force:
         ours = CAMPAIGN_FILES | {STORE_NAME + s for s in ("", "-wal", "-shm", "-journal")}
         try:
@@ -406,7 +405,7 @@ def _executor(workers, dask):
         except (OSError, TimeoutError, ValueError) as err:
             raise InputError(f"--dask: cannot reach the scheduler at {dask}: {err}") from None
         return client.get_executor(), client, len(client.scheduler_info().get("workers", {})) or 1
-    n = workers or cores()
+    n = local_workers(workers)  # never more processes than cores (-j 1000 on two cores: two)
     # the forkserver imports this module once and every worker forks from it; workers die
     # with this process whatever kills it, and leave Ctrl-C and SIGTERM to it (fxtquad.lifeline)
     return process_pool(n, preload=[__name__]), None, n

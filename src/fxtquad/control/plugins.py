@@ -26,6 +26,11 @@ A factory is a :class:`~fxtquad.control.base.Controller` subclass, or any callab
    Asking for it by name raises :class:`~fxtquad.errors.InputError` with that line.
 3. A ``module:attr`` controller whose ``name`` is a registered name of another factory is
    refused (its results would be labelled as that controller's).
+4. A user's module may not end the process while it is imported: ``sys.exit()`` and
+   ``os._exit()`` called at import fail the import (one line) instead of ending the command
+   with a status that looks like success. :func:`probe_import` goes further (what
+   ``check-controller`` does): it imports the module in a child process first, so that any
+   way of ending the process (a signal, ``os.abort``) is reported rather than suffered.
 """
 
 from __future__ import annotations
@@ -33,8 +38,11 @@ from __future__ import annotations
 import importlib
 import inspect
 import os
+import subprocess
 import sys
+import threading
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..blocks import Registry
@@ -52,7 +60,78 @@ class PluginWarning(UserWarning):
 
 
 def _describe(err: BaseException) -> str:
+    if isinstance(err, ExitAtImport):
+        return one_line(str(err))
     return one_line(f"{type(err).__name__}: {err}")
+
+
+class ExitAtImport(BaseException):
+    """Raised instead of ``os._exit(status)`` when a user's module calls it while being imported."""
+
+    def __init__(self, status):
+        super().__init__(f"the module called os._exit({status!r}) while being imported")
+
+
+@contextmanager
+def _exit_refused():
+    """Inside: ``os._exit`` called from this thread raises :class:`ExitAtImport` (other threads exit as usual)."""
+    real, me = os._exit, threading.get_ident()
+
+    def refuse(status):
+        if threading.get_ident() != me:
+            real(status)
+        raise ExitAtImport(status)
+
+    os._exit = refuse
+    try:
+        yield
+    finally:
+        os._exit = real
+
+
+def user_import(module: str):
+    """``importlib.import_module(module)`` for a user's module: ``os._exit`` at import raises
+    :class:`ExitAtImport` (``sys.exit`` raises ``SystemExit`` as usual; callers catch both)."""
+    with _exit_refused():
+        return importlib.import_module(module)
+
+
+#: How long :func:`probe_import` waits for the child's import [s].
+PROBE_SECONDS = 300.0
+_PROBE_OK = "fxtquad-import-finished"
+
+
+def probe_import(spec: str) -> None:
+    """Import the module of the reference ``spec`` in a child process; refuse one whose import ends it.
+
+    The child imports the module as :func:`resolve` would (same search path) and prints a
+    marker when the import returned or raised; a child that exits without the marker (the
+    module called ``os._exit``, killed its process, aborted) or that hangs for
+    :data:`PROBE_SECONDS` means the module cannot be imported safely. An import that merely
+    raises is left to the caller's own import, which names the exception.
+
+    Raises
+    ------
+    InputError
+        The import ended (or hung) the child process.
+    """
+    module, folder = _reference_module(spec)
+    code = ("import importlib, sys\n"
+            "sys.path.append(sys.argv[2])\n"
+            "try:\n    importlib.import_module(sys.argv[1])\n"
+            "except BaseException:\n    pass\n"
+            f"print({_PROBE_OK!r}, flush=True)\n")
+    try:
+        done = subprocess.run([sys.executable, "-c", code, module, folder], capture_output=True, text=True,
+                              timeout=PROBE_SECONDS, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        raise InputError(f"controller: {spec!r}: importing {module!r} did not finish in {PROBE_SECONDS:g} s "
+                         "(tried in a child process)") from None
+    if _PROBE_OK not in done.stdout.splitlines():
+        how = (f"exit status {done.returncode}" if done.returncode >= 0
+               else f"signal {-done.returncode}")
+        raise InputError(f"controller: {spec!r}: importing {module!r} ended the process ({how}) before the "
+                         "import finished (tried in a child process); a module must not exit when imported")
 
 
 class ControllerRegistry(Registry):
@@ -87,7 +166,9 @@ class ControllerRegistry(Registry):
         where = f"{dist.name} {dist.version}" if dist is not None else "an installed package"
         source = f"{where} (entry point {ep.value})"
         try:
-            factory = _as_factory(ep.load(), ep.value)
+            with _exit_refused():
+                loaded = ep.load()
+            factory = _as_factory(loaded, ep.value)
             old = self._entries.get(ep.name)
             if old is not None and old.value is factory:
                 return  # the plugin's module registered itself under this name while loading
@@ -230,8 +311,8 @@ def _reference_of(obj) -> str | None:
     return f"{mod}:{qual}" if mod and qual else None
 
 
-def _import_reference(spec: str):
-    """The object ``"module:attr"`` (or ``"path/file.py:attr"``) names."""
+def _reference_module(spec: str) -> tuple[str, str]:
+    """``(module, folder)`` of a reference: the module's name and the folder searched after ``sys.path``."""
     module, _, attr = spec.partition(":")
     if not module or not attr:
         raise InputError(f"controller: {spec!r}: a reference is 'module:attr' (e.g. 'my_law:MyLaw')")
@@ -239,13 +320,18 @@ def _import_reference(spec: str):
         path = Path(module)
         if not path.is_file():
             raise InputError(f"controller: {spec!r}: no such file {module!r}")
-        folder, module = str(path.resolve().parent), path.stem
-    else:
-        folder = os.getcwd()  # as `python -m` does; after everything already on the path
+        return path.stem, str(path.resolve().parent)
+    return module, os.getcwd()  # as `python -m` does; after everything already on the path
+
+
+def _import_reference(spec: str):
+    """The object ``"module:attr"`` (or ``"path/file.py:attr"``) names."""
+    module, folder = _reference_module(spec)
+    attr = spec.partition(":")[2]
     if folder not in sys.path:
         sys.path.append(folder)
     try:
-        obj = importlib.import_module(module)
+        obj = user_import(module)
     except BaseException as err:  # noqa: BLE001 - whatever the user's module raises: one line
         if isinstance(err, KeyboardInterrupt):
             raise
@@ -393,7 +479,7 @@ def adopt(factories) -> None:
             REGISTRY.register(name, factory, source=f"{_reference_of(factory)} (from the parent process)")
 
 
-__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "ControllerRegistry", "PluginWarning", "REGISTRY", "adopt", "builtin_names",
-           "check_sendable",
+__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "ControllerRegistry", "ExitAtImport", "PluginWarning", "REGISTRY", "adopt",
+           "builtin_names", "check_sendable", "probe_import", "user_import",
            "controller_names", "is_reference", "make_controller", "names_where", "plugin_factories", "register",
            "resolve", "spec_of"]

@@ -6,20 +6,36 @@ passes the contract), its gains model, the entry point that registers it under `
 (``[project.entry-points."fxtquad.controllers"]``) and a test that runs
 ``fxtquad check-controller NAME``. After ``pip install -e DIR`` the controller is known by
 name to every fxtquad command, and ``pytest DIR`` passes as written.
+
+The package builds with the setuptools that a new virtual environment of the oldest Python
+fxtquad supports already has (Python 3.11's venv: pip 23.2, setuptools 65.5): it needs
+setuptools 64 (``[project]`` metadata: 61; editable installs of a pyproject-only package: 64),
+which :data:`SETUPTOOLS` says once; ``tests/test_hardening3.py`` builds it in a fresh venv with
+only the wheels that venv bundles.
+
+A name becomes a Python package, a module-level function and a class, so it must make valid
+identifiers: lower-case words of letters and digits joined by ``-``, no Python keyword
+(``class``, ``def``), no name the generated law imports (``kernel``, ``layout``, ...), and no
+package that is importable already (``os``, ``numpy``, ``fxtquad``), which the new one would
+shadow or be shadowed by.
 """
 
 from __future__ import annotations
 
+import keyword
 import re
+import sys
 from string import Template
 
 from ..errors import InputError
 
 _NAME = re.compile(r"[a-z][a-z0-9]*(-[a-z0-9]+)*")
+#: The build backend's requirement: what Python 3.11's venv bundles satisfies it (module docstring).
+SETUPTOOLS = "setuptools>=64"
 
 _PYPROJECT = Template('''\
 [build-system]
-requires = ["setuptools>=77"]
+requires = ["$setuptools"]
 build-backend = "setuptools.build_meta"
 
 [project]
@@ -137,25 +153,75 @@ A controller for [fxtquad](https://pypi.org/project/fxtquad/), written with
 ''')
 
 
+def _law_globals() -> frozenset:
+    """The module-level names of the generated law.py (a package named like one would rebind it)."""
+    import ast
+
+    tree = ast.parse(_LAW.safe_substitute(pkg="_law_", gains="_Gains_", name="x"))
+    names = set()
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            names.update(a.asname or a.name for a in node.names)
+        elif isinstance(node, (ast.Assign, ast.ClassDef, ast.FunctionDef)):
+            names.update(t.id for t in getattr(node, "targets", ()) if isinstance(t, ast.Name))
+            if hasattr(node, "name"):
+                names.add(node.name)
+    return frozenset(names - {"_law_", "_Gains_"})
+
+
+def check_name(name) -> str:
+    """Refuse a controller name the generated package could not be imported under (module docstring).
+
+    Returns
+    -------
+    str
+        The package name (``my-pd`` -> ``my_pd``).
+
+    Raises
+    ------
+    InputError
+        One line: not lower-case words joined by ``-``, a Python keyword, a name the law imports,
+        a registered controller's name, or a package that is importable already.
+    """
+    import importlib.util
+
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise InputError(f"new-controller: {name!r} is not a usable name (lower-case letters and digits, words "
+                         "joined by '-', e.g. my-pd)")
+    pkg = name.replace("-", "_")
+    if keyword.iskeyword(pkg) or keyword.issoftkeyword(pkg):
+        raise InputError(f"new-controller: {name!r} is a Python keyword, so the package {pkg!r} could not be "
+                         "imported; choose another name (e.g. my-pd)")
+    if pkg in _law_globals():
+        raise InputError(f"new-controller: {name!r}: the package's law defines or imports a name {pkg!r}, which "
+                         "the law's function would replace; choose another name")
+    from .plugins import REGISTRY
+
+    if name in REGISTRY:
+        raise InputError(f"new-controller: {name!r} is taken by {REGISTRY.source(name)}")
+    try:
+        taken = pkg in sys.stdlib_module_names or pkg in sys.modules or importlib.util.find_spec(pkg) is not None
+    except (ImportError, ValueError):
+        taken = True
+    if taken:
+        raise InputError(f"new-controller: {name!r}: a module {pkg!r} is importable already (the standard library "
+                         "or an installed package), which the new package would clash with; choose another name")
+    return pkg
+
+
 def package_files(name: str) -> dict:
     """The files of the package for controller ``name``: relative path -> text.
 
     Raises
     ------
     InputError
-        ``name`` is not lower-case letters and digits in ``-``-separated words, or is taken.
+        ``name`` is refused by :func:`check_name`, or is taken by a registered controller.
     """
     from .. import __version__
-    from .plugins import REGISTRY
 
-    if not isinstance(name, str) or not _NAME.fullmatch(name):
-        raise InputError(f"new-controller: {name!r} is not a usable name (lower-case letters and digits, words "
-                         "joined by '-', e.g. my-pd)")
-    if name in REGISTRY:
-        raise InputError(f"new-controller: {name!r} is taken by {REGISTRY.source(name)}")
-    pkg = name.replace("-", "_")
+    pkg = check_name(name)
     gains = "".join(w.capitalize() for w in name.split("-")) + "Gains"
-    values = {"name": name, "pkg": pkg, "gains": gains, "version": __version__}
+    values = {"name": name, "pkg": pkg, "gains": gains, "version": __version__, "setuptools": SETUPTOOLS}
     return {
         "pyproject.toml": _PYPROJECT.substitute(values),
         "README.md": _README.substitute(values),
@@ -184,4 +250,4 @@ def write_package(name: str, out, *, force: bool = False) -> list[str]:
     return list(files)
 
 
-__all__ = ["package_files", "write_package"]
+__all__ = ["SETUPTOOLS", "check_name", "package_files", "write_package"]

@@ -57,10 +57,51 @@ def _spaces():
 
 
 def _check_seed(seed):
+    """``seed`` as a Python int (a numpy integer too, which Gymnasium's own seeding refuses), or None."""
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
                              or not 0 <= seed <= _MAX_ROOT):
         raise InputError(f"seed: expected an integer in 0..2^63-1, got {seed!r}")
-    return seed
+    return None if seed is None else int(seed)
+
+
+def check_action(action, shape: tuple, what: str = "action") -> np.ndarray:
+    """``action`` as an array of exactly ``shape``, or :class:`InputError` (what Gymnasium's ``Box`` would refuse).
+
+    Real numbers only (floats of any precision, integers); never broadcast or reshaped: a
+    scalar, ``None``, a string, booleans, complex numbers, objects or any other shape are
+    refused in one line. Values outside [-1, 1] are clipped later and NaN ends the episode
+    (docs/gym.md), as before.
+
+    Parameters
+    ----------
+    action : array_like
+    shape : tuple of int
+        ``(4,)``, or ``(num_envs, 4)`` for the vector environment.
+    what : str
+        Names the argument in the message.
+    """
+    if type(action) is np.ndarray and action.shape == shape and action.dtype.kind in "fiu":
+        return action  # the usual case, checked in ~100 ns
+    if action is None or isinstance(action, (str, bytes)):
+        raise InputError(f"{what}: expected an array of shape {shape} of real numbers, got {action!r:.60}")
+    try:
+        arr = np.asarray(action)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{what}: not an array of shape {shape}: {err}") from None
+    if arr.dtype.kind not in "fiu":
+        raise InputError(f"{what}: expected real numbers (float or int), got dtype {arr.dtype} ({action!r:.60})")
+    if arr.shape != shape:
+        raise InputError(f"{what}: expected shape {shape}, got shape {arr.shape} (actions are never broadcast "
+                         "or reshaped)")
+    return arr
+
+
+def _check_options(options) -> dict:
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise InputError(f"options: expected a dict or None, got {type(options).__name__}")
+    return options
 
 
 class _Episodes:
@@ -128,7 +169,9 @@ class QuadEnv(Env):
         return PolicyController(policy, self.config, **options)
 
     def reset(self, *, seed=None, options=None):
-        super().reset(seed=_check_seed(seed))
+        seed = _check_seed(seed)
+        _check_options(options)
+        super().reset(seed=seed)
         self._fleet.start([0], [self._episodes.next(seed, self.np_random)])
         self._fleet.run()
         self._ended = None
@@ -138,7 +181,7 @@ class QuadEnv(Env):
         if self._ended:
             raise InputError(self._ended)
         fl = self._fleet
-        fl.raw[0] = action
+        fl.raw[0] = check_action(action, (4,))
         fl.what[0] = STEP
         fl.run()
         term, trunc = bool(fl.terminated[0]), bool(fl.truncated[0])
@@ -201,11 +244,25 @@ class QuadVectorEnv(VectorEnv):
         if seed is None:
             return [None] * self.num_envs
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            return [int(seed) + i for i in range(self.num_envs)]
-        seed = list(seed)
+            _check_seed(seed)
+            return [_check_seed(int(seed) + i) for i in range(self.num_envs)]
+        try:
+            seed = list(seed)
+        except TypeError:
+            raise InputError(f"seed: expected an integer, a list of {self.num_envs} or None, got {seed!r:.60}") from None
         if len(seed) != self.num_envs:
             raise InputError(f"seed: a list of {self.num_envs} seeds expected, got {len(seed)}")
-        return seed
+        return [_check_seed(s) for s in seed]
+
+    def _rows(self, mask) -> np.ndarray:
+        """The sub-environments a ``reset_mask`` selects: booleans, one per sub-environment."""
+        if mask is None:
+            return self._all
+        m = np.asarray(mask) if not isinstance(mask, (str, bytes)) else np.asarray(None)
+        if m.dtype != np.bool_ or m.shape != (self.num_envs,):
+            raise InputError(f"options.reset_mask: expected {self.num_envs} booleans (one per sub-environment), "
+                             f"got shape {m.shape} of dtype {m.dtype}")
+        return np.flatnonzero(m)
 
     def _start(self, rows, seeds=None) -> None:
         self._fleet.start(rows, [self._episodes[i].next(None if seeds is None else seeds[i], self.np_random)
@@ -214,15 +271,14 @@ class QuadVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         seeds = self._seeds(seed)
-        mask = (options or {}).get("reset_mask")
-        rows = self._all if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
+        rows = self._rows(_check_options(options).get("reset_mask"))
         self._start(rows, seeds)
         self._fleet.run()
         return self._fleet.obs.copy(), {}
 
     def step(self, actions):
         fl = self._fleet
-        actions = np.asarray(actions, dtype=float).reshape(self.num_envs, 4)
+        actions = check_action(actions, (self.num_envs, 4), "actions")
         infos: dict = {}
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             ended = np.flatnonzero(self._done)
@@ -251,4 +307,4 @@ class QuadVectorEnv(VectorEnv):
         return obs, rew, term, trunc, infos
 
 
-__all__ = ["QuadEnv", "QuadVectorEnv", "make_config"]
+__all__ = ["QuadEnv", "QuadVectorEnv", "check_action", "make_config"]

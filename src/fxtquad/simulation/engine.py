@@ -63,6 +63,9 @@ STATUS_COMPLETED = 0
 STATUS_DIVERGED = 1
 STATUS_CONTROL_NON_FINITE = 2
 STATUS_OUTPUT_NON_FINITE = 3
+#: A controller written in Python raised (or returned outputs of the wrong shape); set after the
+#: loop, which stopped at that step (:mod:`.pycall`), never by compiled code.
+STATUS_CONTROLLER_ERROR = 4
 #: Returned by a loop in :data:`MODE_PAUSE` that stopped at its pause step (the flight goes on).
 STATUS_PAUSED = -1
 
@@ -553,6 +556,7 @@ class LoopOutput(NamedTuple):
     A: np.ndarray
     S: np.ndarray
     XP: np.ndarray  # the plant state, (rows, nx); (rows, 0) when it is the eq. 7 state
+    error: str = ""  # STATUS_CONTROLLER_ERROR: the law's exception, one line ("ZeroDivisionError: ...")
 
 
 _NONE = np.zeros(0)
@@ -592,7 +596,8 @@ def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=Non
         f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds,
         f.flags, f.dt, n_steps, log_every, *logs, *((MODE_LOG, _NONE, _NONE, _NONE) if metrics is None
                                                      else (MODE_LOG | MODE_METRICS, *metrics)), 0, -1, _NONE)
-    if f.callback is not None:  # a controller written in Python raised: its exception, now the loop is out
-        f.callback.reraise()
+    error = f.callback.outcome() if f.callback is not None else ""  # a Python law's failure, now the loop is out
+    if error:
+        status = STATUS_CONTROLLER_ERROR
     t, x, r, u, xc, a, s, xp = (arr[:rows] for arr in logs)
-    return LoopOutput(int(status), int(k), int(fail_index), float(fail_value), t[:, 0], x, r, u, xc, a, s, xp)
+    return LoopOutput(int(status), int(k), int(fail_index), float(fail_value), t[:, 0], x, r, u, xc, a, s, xp, error)

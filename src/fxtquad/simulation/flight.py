@@ -26,7 +26,7 @@ from ..reference.base import REF_SIZE
 from ..sensors import SENSORS
 from . import engine
 from ..blocks import Block, PlantBlock, null_block
-from .pycall import PythonCall, python_call_kernel
+from .pycall import GuardedLaw, PythonCall, law_message, python_call_kernel
 from .random import streams
 
 
@@ -60,9 +60,10 @@ class Flight:
     u0 : (4,) ndarray
         The command held before the first step: the controller's first command (what
         lagged motors start at, and the input of the plant's measurements at t = 0).
-    callback : PythonCall or None
+    callback : PythonCall, GuardedLaw or None
         For a controller written in Python flown by the compiled loop: what its kernel calls
-        back (:mod:`.pycall`); held here as long as the flight.
+        back (:mod:`.pycall`); held here as long as the flight. On the uncompiled path: the
+        law's guard. Either keeps the law's failure for :meth:`~.pycall.LawErrors.outcome`.
     """
 
     plant: PlantBlock
@@ -197,7 +198,10 @@ def assemble(sc, ctrl: Controller, vehicle, model, ref, x0, seed: int, python: b
     # its first command, in the engine)
     xin0 = x0 if not n_meas else np.concatenate(
         [x0, _measurement(plant, np.array([vehicle.m * vehicle.g, 0.0, 0.0, 0.0]))[:n_meas]])
-    xc0 = np.ascontiguousarray(ctrl.initial_state(xin0, r0, model), dtype=float)
+    try:
+        xc0 = np.ascontiguousarray(ctrl.initial_state(xin0, r0, model), dtype=float)
+    except Exception as err:  # noqa: BLE001 - a user's law: one line, not a traceback
+        raise InputError(f"controller {ctrl.name!r}: initial_state() raised {law_message(err)}") from None
     if xc0.shape != (ctrl.state_size,):
         raise InputError(f"controller {ctrl.name!r}: initial_state has shape {xc0.shape}, "
                          f"expected ({ctrl.state_size},)")
@@ -217,7 +221,8 @@ def assemble(sc, ctrl: Controller, vehicle, model, ref, x0, seed: int, python: b
     flags[engine.F_MEAS] = n_meas
     call = None
     if python:
-        kernel, params = _python_controller(ctrl, model), np.zeros(0)
+        call = GuardedLaw(ctrl, model)
+        kernel, params = call.fn, np.zeros(0)
     elif not isinstance(ctrl, KernelController):
         call = PythonCall(ctrl, model, ctrl.state_size, ctrl.aux_size, REF_SIZE, ctrl.input_size)
         kernel, params = python_call_kernel, call.params
@@ -287,6 +292,10 @@ def _check_outputs(ctrl, x0, xc0, r0, model) -> np.ndarray:
     """
     try:
         out = ctrl.compute(0.0, x0.copy(), xc0.copy(), r0.copy(), model)
+    except Exception as err:  # noqa: BLE001 - a user's law: one line, not a traceback
+        raise InputError(f"controller {ctrl.name!r}: compute() raised {law_message(err)} at its first call "
+                         "(t = 0 s)") from None
+    try:
         u, dxc, aux = (np.asarray(v, dtype=float) for v in out)
     except (TypeError, ValueError) as err:
         raise InputError(f"controller {ctrl.name!r}: compute() must return (u, dxc[, aux]) arrays: {err}") from None
@@ -294,18 +303,6 @@ def _check_outputs(ctrl, x0, xc0, r0, model) -> np.ndarray:
         if arr.shape != shape:
             raise InputError(f"controller {ctrl.name!r}: {what} has shape {arr.shape}, expected {shape}")
     return u
-
-
-def _python_controller(ctrl, model):
-    """The controller as a Python function of the kernel signature (the slow path)."""
-
-    def ctrl_fn(t, x, xc, r, g, u, dxc, aux):
-        uu, dd, aa = ctrl.compute(t, x, xc, r, model)
-        u[:] = uu
-        dxc[:] = dd
-        aux[:] = aa
-
-    return ctrl_fn
 
 
 def state_label(flight: Flight, index: int) -> str:

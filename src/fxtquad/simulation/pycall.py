@@ -15,8 +15,12 @@ are ``g = [callback address, buffer address, buffer length]``. At each control s
 The callback costs a few hundred nanoseconds; the law is called with the same arguments as
 on the uncompiled path (:func:`fxtquad.simulation.engine._loop`), so a flight gives the same
 numbers. An exception raised by the law cannot cross compiled code: it is kept, the
-command is made non-finite (the loop stops at that step) and :meth:`PythonCall.reraise`
-raises it once the loop has returned (``engine.run`` does).
+command is made non-finite (the loop stops at that step), and once the loop has returned
+:meth:`LawErrors.outcome` turns it into the flight's status ``controller-error`` with the
+exception's one-line message (``engine.run`` and the Stepper do). A law that returns an
+output of the wrong shape (``u`` of 7 entries at the hundredth call) fails the same way: it is
+never broadcast. Only an interrupt (``KeyboardInterrupt``, ``SystemExit``) raised inside the
+law is raised again after the loop, since it is the user's, not the law's.
 
 Addresses travel in the float64 parameter vector; user-space addresses are below 2^53, so the
 conversion is exact (checked).
@@ -98,7 +102,88 @@ def _address(value: int) -> float:
     return float(value)
 
 
-class PythonCall:
+def law_message(err: BaseException) -> str:
+    """The one-line message of an exception a law raised: ``"ZeroDivisionError: float division by zero"``."""
+    from ..errors import one_line
+
+    text = one_line(err)
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+def _fit(value, out, what: str) -> None:
+    """Copy a law's output ``value`` into the view ``out``; a wrong shape raises (never broadcast)."""
+    if getattr(value, "shape", None) != out.shape:
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != out.shape:
+            raise ValueError(f"{what} has shape {arr.shape}, expected {out.shape}")
+        value = arr
+    out[...] = value
+
+
+class LawErrors:
+    """The first exception a Python law raised during a flight, kept until the loop has returned.
+
+    Attributes
+    ----------
+    error : BaseException or None
+        The first exception the law raised (the loop stopped there).
+    """
+
+    error = None
+
+    def _fail(self, err, u) -> None:
+        if self.error is None:
+            self.error = err
+        u[...] = np.nan  # the loop stops at this step (control non-finite)
+
+    def outcome(self) -> str:
+        """The law's failure as a one-line message ("" when it did not fail); once per failure.
+
+        Raises
+        ------
+        KeyboardInterrupt, SystemExit
+            An interrupt that arrived while the law ran (not a failure of the law).
+        """
+        err, self.error = self.error, None
+        if err is None:
+            return ""
+        if not isinstance(err, Exception):
+            raise err
+        return law_message(err)
+
+    def reraise(self) -> None:
+        """Raise the law's exception, if it raised one (once; the flight ended at that step)."""
+        err, self.error = self.error, None
+        if err is not None:
+            raise err
+
+
+class GuardedLaw(LawErrors):
+    """A controller as a Python function of the kernel signature (the uncompiled path), its failures kept.
+
+    Parameters
+    ----------
+    ctrl : Controller
+    model : Vehicle
+        The controller's nominal model.
+    """
+
+    def __init__(self, ctrl, model):
+        compute = ctrl.compute
+
+        def ctrl_fn(t, x, xc, r, g, u, dxc, aux):
+            try:
+                uu, dd, aa = compute(t, x, xc, r, model)
+                _fit(uu, u, "u")
+                _fit(dd, dxc, "dxc")
+                _fit(aa, aux, "aux")
+            except BaseException as err:  # noqa: BLE001 - kept, the loop stops, reported after it
+                self._fail(err, u)
+
+        self.fn = ctrl_fn
+
+
+class PythonCall(LawErrors):
     """The Python side of :data:`python_call_kernel` for one flight: buffer, callback, pending error.
 
     Parameters
@@ -126,7 +211,6 @@ class PythonCall:
             views.append(self.buffer[start:start + n])
             start += n
         t, x, xc, r, u, dxc, aux = views
-        self.error = None
         buf = self.buffer
         nan = np.nan
         # (``a[...] = b`` is numpy's fastest small copy; a law with no state writes no dxc)
@@ -136,13 +220,15 @@ class PythonCall:
             def call():
                 try:
                     out = law(buf.item(0), x, xc, r, model)
-                    u[...] = out[0]
+                    _fit(out[0], u, "u")
                     if n_state:
-                        dxc[...] = out[1]
+                        _fit(out[1], dxc, "dxc")
                     if len(out) == 3:
-                        aux[...] = out[2]
-                    else:
+                        _fit(out[2], aux, "aux")
+                    elif len(out) == 2:
                         aux[...] = nan
+                    else:
+                        raise ValueError(f"the law returned {len(out)} values, expected (u, dxc[, aux])")
                 except BaseException as err:  # noqa: BLE001 - kept, the loop stops, re-raised after it
                     self._fail(err, u)
         else:
@@ -151,10 +237,10 @@ class PythonCall:
             def call():
                 try:
                     uu, dd, aa = compute(buf.item(0), x, xc, r, model)
-                    u[...] = uu
+                    _fit(uu, u, "u")
                     if n_state:
-                        dxc[...] = dd
-                    aux[...] = aa
+                        _fit(dd, dxc, "dxc")
+                    _fit(aa, aux, "aux")
                 except BaseException as err:  # noqa: BLE001
                     self._fail(err, u)
 
@@ -162,16 +248,6 @@ class PythonCall:
         addr = ctypes.cast(self._callback, ctypes.c_void_p).value
         self.params = np.array([_address(addr), _address(self.buffer.ctypes.data), float(self.buffer.size)])
 
-    def _fail(self, err, u) -> None:
-        if self.error is None:
-            self.error = err
-        u[...] = np.nan  # the loop stops at this step (control non-finite)
-
-    def reraise(self) -> None:
-        """Raise the law's exception, if it raised one (once; the flight ended at that step)."""
-        err, self.error = self.error, None
-        if err is not None:
-            raise err
 
 
-__all__ = ["PythonCall", "python_call_kernel"]
+__all__ = ["GuardedLaw", "LawErrors", "PythonCall", "law_message", "python_call_kernel"]

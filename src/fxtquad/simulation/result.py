@@ -23,6 +23,7 @@ class Status(str, Enum):
     DIVERGED = "diverged"  # a state went non-finite or out of the [limits] box
     CONTROL_NON_FINITE = "control-non-finite"  # the controller returned NaN or inf
     OUTPUT_NON_FINITE = "output-non-finite"  # the plant's eq. 7 output is undefined (e.g. pitch = 90 deg)
+    CONTROLLER_ERROR = "controller-error"  # a controller written in Python raised, or returned a wrong shape
 
 
 #: Time-series columns, in order: name -> (source array, column index). SI units, rad.
@@ -97,6 +98,9 @@ class SimulationResult:
         Names of the ``plant_states`` columns.
     plant_columns : tuple of (str, int)
         Time-series columns the plant adds (name, column of ``plant_states``).
+    warnings : tuple of str
+        One line per event the flight was too short to see (a fault starting after the end:
+        :func:`fxtquad.scenario.late.late_events`); written to ``metrics.json``.
     """
 
     t: np.ndarray
@@ -119,6 +123,7 @@ class SimulationResult:
     plant_states: np.ndarray | None = None
     plant_state_names: tuple = field(default=())
     plant_columns: tuple = field(default=())
+    warnings: tuple = field(default=())
 
     def __post_init__(self):
         # a disturbance observer's estimates are declared controller state: logged like any
@@ -225,8 +230,9 @@ class SimulationResult:
 
         names = [c[0] for c in self.columns]
         data = np.column_stack([self.column(n) for n in names])
-        payload = {"status": self.status.value, "message": self.message, "controller": self.controller,
-                   "scenario": self.scenario.scenario.name, "dt": self.dt, "metrics": self.metrics}
+        payload = {"status": self.status.value, "message": self.message, "warnings": list(self.warnings),
+                   "controller": self.controller, "scenario": self.scenario.scenario.name, "dt": self.dt,
+                   "metrics": self.metrics}
         toml = self.scenario.to_toml()
         with staged_output(out_dir, command=command, scenario_sha256=sha256_text(toml), force=force) as tmp:
             np.savetxt(tmp / "timeseries.csv", data, delimiter=",", header=",".join(names), comments="",

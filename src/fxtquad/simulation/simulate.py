@@ -9,6 +9,7 @@ from ..errors import InputError
 from ..scenario.config import Scenario, load_scenario
 from . import engine
 from .flight import state_label, wire
+from ..scenario.late import late_events
 from .result import SimulationResult, Status
 
 #: The controller a scenario flies when neither it nor the caller names one.
@@ -94,14 +95,23 @@ def simulate(scenario: str | Scenario, controller: str | Controller | None = Non
     Returns
     -------
     SimulationResult
-        Ends with a status; a diverged run is a result, not an exception. Its
+        Ends with a status; a diverged run is a result, not an exception, and so is a
+        controller written in Python that raises (or returns an output of the wrong shape)
+        during the flight: status ``controller-error``, the exception's type and one-line
+        message in ``message``, the flight up to that step in the series. Its
         ``scenario`` is fully resolved (initial state, controller, gains, rate), so
-        flying it again repeats the flight bit for bit.
+        flying it again repeats the flight bit for bit. Its ``warnings`` name the events the
+        flight is too short to see (a fault, payload, gust or step that starts after the
+        end; a delay as long as the flight), one line each.
 
     Raises
     ------
     InputError
-        Unknown scenario or controller, bad gains, or an invalid scenario.
+        Unknown scenario or controller, bad gains, or an invalid scenario; a controller
+        whose ``initial_state`` or first call (at t = 0, while wiring) raises or returns
+        the wrong shapes.
+    KeyboardInterrupt
+        A Ctrl-C, also one that arrives while a Python law runs.
     """
     sc, ctrl, flight, use_python = prepare(scenario, controller, model, python)
     online = None
@@ -124,7 +134,8 @@ def simulate(scenario: str | Scenario, controller: str | Controller | None = Non
         controller=ctrl.name, scenario=sc.with_controller(ctrl), vehicle=flight.vehicle,
         controller_state_names=tuple(ctrl.state_names), fail_time=fail_time, signals=signals,
         plant=sc.plant.model, plant_states=out.XP if not flight.plant.state_is_output else out.X,
-        plant_state_names=tuple(flight.plant.state_names), plant_columns=tuple(flight.plant.columns))
+        plant_state_names=tuple(flight.plant.state_names), plant_columns=tuple(flight.plant.columns),
+        warnings=tuple(late_events(sc, flight.vehicle)))
     if online is not None:
         from ..metrics.online import finish, needs_exact
 
@@ -141,6 +152,8 @@ def describe(out, flight):
     if out.status == engine.STATUS_COMPLETED:
         return Status.COMPLETED, f"completed {k} steps ({k * dt:.6g} s)", None
     t = k * dt
+    if out.status == engine.STATUS_CONTROLLER_ERROR:
+        return Status.CONTROLLER_ERROR, f"controller failed at t = {t:.6g} s: {out.error}", t
     if out.status == engine.STATUS_CONTROL_NON_FINITE:
         return (Status.CONTROL_NON_FINITE,
                 f"controller returned a non-finite input at t = {t:.6g} s: u = {list(map(float, out.U[-1]))}", t)

@@ -42,7 +42,10 @@ class Stepper:
     k : int
         The current step (the step the flight is paused at, or the last step flown).
     status : int
-        :data:`~.engine.STATUS_PAUSED` while the flight goes on, else its final status.
+        :data:`~.engine.STATUS_PAUSED` while the flight goes on, else its final status
+        (:data:`~.engine.STATUS_CONTROLLER_ERROR` when a controller written in Python raised).
+    error : str
+        That controller's exception as one line ("" otherwise).
     """
 
     def __init__(self, flight, n_steps: int, log_every: int = 1, log: bool = True, metrics=None):
@@ -77,6 +80,7 @@ class Stepper:
         self.fail_index = -1
         self.fail_value = float("nan")
         self.rows = 0
+        self.error = ""
 
     @property
     def done(self) -> bool:
@@ -148,8 +152,9 @@ class Stepper:
             self.xc, self.se, self.ss, self.flight.u0, self.flight.bounds, self.flight.flags, self.flight.dt, self.n_steps,
             self.log_every, *self._logs, mode, *self._metrics, self.k, kp, self.ws)
         self._started = True
-        if self.flight.callback is not None:  # a controller written in Python raised: its exception
-            self.flight.callback.reraise()
+        error = self.flight.callback.outcome() if self.flight.callback is not None else ""
+        if error:  # a controller written in Python raised: the flight ends with that status
+            self.error, status = error, engine.STATUS_CONTROLLER_ERROR
         self.status, self.k, self.fail_index, self.fail_value, self.rows = int(status), int(k), int(fi), float(fv), int(rows)
         return self.status
 
@@ -157,7 +162,7 @@ class Stepper:
         """What :func:`fxtquad.simulation.engine.run` returns for the flight flown so far (logged rows)."""
         t, x, r, u, xc, a, s, xp = (arr[:self.rows] for arr in self._logs)
         status = self.status if self.done else engine.STATUS_COMPLETED
-        return LoopOutput(status, self.k, self.fail_index, self.fail_value, t[:, 0], x, r, u, xc, a, s, xp)
+        return LoopOutput(status, self.k, self.fail_index, self.fail_value, t[:, 0], x, r, u, xc, a, s, xp, self.error)
 
 
 __all__ = ["Stepper"]

@@ -83,9 +83,9 @@ class Evaluator:
     """
 
     def __init__(self, workers: int | None = None, dask: str | None = None):
-        from .._parallel import cores
+        from .._parallel import local_workers
 
-        self.workers = workers or cores()
+        self.workers = local_workers(workers)  # never more processes than cores
         self.dask = dask
         self._pool = None
 
