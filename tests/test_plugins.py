@@ -227,14 +227,16 @@ def test_a_python_law_in_the_compiled_loop_flies_the_uncompiled_flight_bit_for_b
     np.testing.assert_array_equal(a.states, c.states)
 
 
-def test_a_python_law_that_raises_stops_the_flight_and_its_exception_propagates():
+def test_a_python_law_that_raises_stops_the_flight_with_status_controller_error():
     sc = fxtquad.load_scenario("hover").with_changes(scenario={"duration": 1.0})
-    with pytest.raises(ZeroDivisionError, match="the user's law divided by zero"):
-        fxtquad.simulate(sc, userlaws.RaisesLater())
+    for python in (False, True):  # called back from the compiled loop, and the uncompiled engine
+        res = fxtquad.simulate(sc, userlaws.RaisesLater(), python=python)
+        assert res.status == fxtquad.Status.CONTROLLER_ERROR
+        assert res.message.endswith("ZeroDivisionError: the user's law divided by zero"), res.message
     from fxtquad.simulation.batch import fly_batch
 
-    with pytest.raises(ZeroDivisionError):
-        fly_batch([(sc, userlaws.RaisesLater())])
+    (b,) = fly_batch([(sc, userlaws.RaisesLater())])
+    assert b.status == fxtquad.Status.CONTROLLER_ERROR and b.message == res.message
     assert fxtquad.simulate(sc, userlaws.PythonPD()).status == fxtquad.Status.COMPLETED
 
 

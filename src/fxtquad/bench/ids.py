@@ -39,7 +39,11 @@ def suite_job(suite, job_id: str, controller: str, gains=None):
     """
     from .suite import _num  # how ids write a stress value
 
-    job = suite.job(job_id, controller, gains)  # the id's syntax, its names
+    try:
+        job = suite.job(job_id, controller, gains)  # the id's syntax, its names
+    except InputError as err:
+        msg = str(err)
+        raise InputError(msg if msg.startswith("sample: ") else f"sample: {job_id!r}: {msg}") from None
     if job.stress is not None:
         st = suite.stress[job.stress]
         n = max(st.samples, st.quick_samples)
