@@ -551,7 +551,8 @@ def test_probe_import_reports_a_module_that_ends_its_process(tmp_path, monkeypat
 
 def test_os_exit_in_another_thread_during_an_import_still_exits(tmp_path):
     """The import guard refuses os._exit only for the importing thread (a worker's watchdog exits)."""
-    from fxtquad.control.plugins import ExitAtImport, user_import
+    from fxtquad.control.plugins import user_import
+    from fxtquad.lifeline import ExitRefused
 
     (tmp_path / "h3_threads.py").write_text(
         "import os, threading\nseen = []\n"
@@ -559,7 +560,7 @@ def test_os_exit_in_another_thread_during_an_import_still_exits(tmp_path):
         "os._exit(5)\n")
     sys.path.insert(0, str(tmp_path))
     try:
-        with pytest.raises(ExitAtImport, match=r"os._exit\(5\)"):
+        with pytest.raises(ExitRefused, match=r"os._exit\(5\)"):
             user_import("h3_threads")
     finally:
         sys.path.remove(str(tmp_path))

@@ -40,6 +40,10 @@ API
     The exit status for an interrupt: 130 for Ctrl-C, 143 for SIGTERM.
 ``exit_now(status)``
     Flush and end the process at once (what the CLI does after an interrupt).
+``exit_refused(what)``
+    Context manager: inside, ``os._exit`` called from this thread raises :class:`ExitRefused`
+    instead of ending the process (a user's module at import, a user's law during a flight),
+    so that a command never ends with a success status and none of its outputs.
 ``quiet_start()`` / ``end_quiet_start()``
     Called by ``fxtquad/__init__`` when the process is the ``fxtquad`` command, and by the CLI
     once it runs: until then a Ctrl-C or SIGTERM exits at once with status 130/143 and no
@@ -135,6 +139,33 @@ def deferred_interrupts():
             signal.signal(sig, handler)
         if got:
             signal.raise_signal(got[0])  # now handled by the handler that was in force
+
+
+class ExitRefused(BaseException):
+    """Raised instead of ``os._exit(status)`` inside :func:`exit_refused` (not an ``Exception``:
+    user code that catches every ``Exception`` does not swallow it)."""
+
+    def __init__(self, status, what: str = "user code"):
+        super().__init__(f"{what} called os._exit({status!r})")
+        self.status = status
+
+
+@contextmanager
+def exit_refused(what: str = "user code"):
+    """Inside: ``os._exit`` called from this thread raises :class:`ExitRefused` (``what`` names the
+    caller in its message); other threads (a worker's watchdog) exit as usual."""
+    real, me = os._exit, threading.get_ident()
+
+    def refuse(status):
+        if threading.get_ident() != me:
+            real(status)
+        raise ExitRefused(status, what)
+
+    os._exit = refuse
+    try:
+        yield
+    finally:
+        os._exit = real
 
 
 # ----------------------------------------------------------------- the first imports

@@ -40,13 +40,12 @@ import inspect
 import os
 import subprocess
 import sys
-import threading
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
 
 from ..blocks import Registry
 from ..errors import InputError, one_line
+from ..lifeline import ExitRefused, exit_refused
 from .base import Controller
 
 #: The entry-point group a package registers its controllers in.
@@ -60,39 +59,16 @@ class PluginWarning(UserWarning):
 
 
 def _describe(err: BaseException) -> str:
-    if isinstance(err, ExitAtImport):
+    if isinstance(err, ExitRefused):
         return one_line(str(err))
     return one_line(f"{type(err).__name__}: {err}")
 
 
-class ExitAtImport(BaseException):
-    """Raised instead of ``os._exit(status)`` when a user's module calls it while being imported."""
-
-    def __init__(self, status):
-        super().__init__(f"the module called os._exit({status!r}) while being imported")
-
-
-@contextmanager
-def _exit_refused():
-    """Inside: ``os._exit`` called from this thread raises :class:`ExitAtImport` (other threads exit as usual)."""
-    real, me = os._exit, threading.get_ident()
-
-    def refuse(status):
-        if threading.get_ident() != me:
-            real(status)
-        raise ExitAtImport(status)
-
-    os._exit = refuse
-    try:
-        yield
-    finally:
-        os._exit = real
-
-
 def user_import(module: str):
     """``importlib.import_module(module)`` for a user's module: ``os._exit`` at import raises
-    :class:`ExitAtImport` (``sys.exit`` raises ``SystemExit`` as usual; callers catch both)."""
-    with _exit_refused():
+    :class:`~fxtquad.lifeline.ExitRefused` (``sys.exit`` raises ``SystemExit`` as usual; callers
+    catch both)."""
+    with exit_refused("the module, while being imported,"):
         return importlib.import_module(module)
 
 
@@ -166,7 +142,7 @@ class ControllerRegistry(Registry):
         where = f"{dist.name} {dist.version}" if dist is not None else "an installed package"
         source = f"{where} (entry point {ep.value})"
         try:
-            with _exit_refused():
+            with exit_refused("the module, while being imported,"):
                 loaded = ep.load()
             factory = _as_factory(loaded, ep.value)
             old = self._entries.get(ep.name)
@@ -479,7 +455,7 @@ def adopt(factories) -> None:
             REGISTRY.register(name, factory, source=f"{_reference_of(factory)} (from the parent process)")
 
 
-__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "ControllerRegistry", "ExitAtImport", "PluginWarning", "REGISTRY", "adopt",
+__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "ControllerRegistry", "PluginWarning", "REGISTRY", "adopt",
            "builtin_names", "check_sendable", "probe_import", "user_import",
            "controller_names", "is_reference", "make_controller", "names_where", "plugin_factories", "register",
            "resolve", "spec_of"]

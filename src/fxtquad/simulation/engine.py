@@ -47,6 +47,7 @@ call of that step. The arithmetic of every step is the same as in one call.
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 from typing import NamedTuple
 
 import numpy as np
@@ -57,6 +58,7 @@ from numba.extending import intrinsic
 
 from ..blocks import (ACTUATOR_FN, CONTROLLER_FN, DISCRETE_FN, MEASURE_FN, OPTIONS, OUTPUT_FN, PLANT_FN,
                       PROJECT_FN, REFERENCE_FN, kernel)
+from ..lifeline import exit_refused
 from ..metrics.online import accumulate
 
 STATUS_COMPLETED = 0
@@ -591,11 +593,13 @@ def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=Non
     logs = allocate_log(n_steps, log_every, widths)
     loop = run_loop if compiled else _loop
     kernels = f.kernels(compiled, loop=run_loop)
-    status, k, fail_index, fail_value, rows = loop(
-        *kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
-        f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds,
-        f.flags, f.dt, n_steps, log_every, *logs, *((MODE_LOG, _NONE, _NONE, _NONE) if metrics is None
-                                                     else (MODE_LOG | MODE_METRICS, *metrics)), 0, -1, _NONE)
+    guard = exit_refused("the controller") if f.callback is not None else nullcontext()  # a Python law's os._exit
+    with guard:
+        status, k, fail_index, fail_value, rows = loop(
+            *kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
+            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds,
+            f.flags, f.dt, n_steps, log_every, *logs, *((MODE_LOG, _NONE, _NONE, _NONE) if metrics is None
+                                                         else (MODE_LOG | MODE_METRICS, *metrics)), 0, -1, _NONE)
     error = f.callback.outcome() if f.callback is not None else ""  # a Python law's failure, now the loop is out
     if error:
         status = STATUS_CONTROLLER_ERROR

@@ -19,8 +19,10 @@ command is made non-finite (the loop stops at that step), and once the loop has 
 :meth:`LawErrors.outcome` turns it into the flight's status ``controller-error`` with the
 exception's one-line message (``engine.run`` and the Stepper do). A law that returns an
 output of the wrong shape (``u`` of 7 entries at the hundredth call) fails the same way: it is
-never broadcast. Only an interrupt (``KeyboardInterrupt``, ``SystemExit``) raised inside the
-law is raised again after the loop, since it is the user's, not the law's.
+never broadcast, and so does a law that calls ``os._exit`` (refused during the flight:
+:func:`fxtquad.lifeline.exit_refused`). Only an interrupt (``KeyboardInterrupt``,
+``SystemExit``) raised inside the law is raised again after the loop, since it is the user's,
+not the law's.
 
 Addresses travel in the float64 parameter vector; user-space addresses are below 2^53, so the
 conversion is exact (checked).
@@ -36,6 +38,7 @@ from numba import carray, types
 from numba.extending import intrinsic
 
 from .._jit import jit_controller
+from ..lifeline import ExitRefused
 from ..control.base import PythonController
 
 #: Entries of ``g``: the callback's address, the buffer's address and its length.
@@ -107,6 +110,8 @@ def law_message(err: BaseException) -> str:
     from ..errors import one_line
 
     text = one_line(err)
+    if isinstance(err, ExitRefused):
+        return text
     return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
@@ -147,15 +152,9 @@ class LawErrors:
         err, self.error = self.error, None
         if err is None:
             return ""
-        if not isinstance(err, Exception):
+        if not isinstance(err, (Exception, ExitRefused)):
             raise err
         return law_message(err)
-
-    def reraise(self) -> None:
-        """Raise the law's exception, if it raised one (once; the flight ended at that step)."""
-        err, self.error = self.error, None
-        if err is not None:
-            raise err
 
 
 class GuardedLaw(LawErrors):
