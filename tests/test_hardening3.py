@@ -293,7 +293,7 @@ def _interrupt_at(args, delay, cwd):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups as on Linux")
-@pytest.mark.parametrize("delay", [0.15, 0.4, 0.8, 1.3, 2.5])
+@pytest.mark.parametrize("delay", [0.4, 1.3, *(pytest.param(d, marks=pytest.mark.slow) for d in (0.15, 0.8, 2.5))])
 def test_ctrl_c_in_the_first_seconds_of_bench_run_is_quiet(tmp_path, mini_suite, delay):
     code, out, err = _interrupt_at(["bench", "run", "-c", "pid", "--suite", str(mini_suite), "-o", "b", "-j", "2",
                                     "-q"], delay, tmp_path)
@@ -507,24 +507,32 @@ def test_every_accepted_name_makes_a_package_that_parses_and_imports_its_own_nam
                 assert [f.name for f in top] == [pkg]
 
 
+@pytest.mark.slow  # a venv and a build from the registry: ~30-100 s
 def test_the_generated_package_installs_with_a_new_venvs_own_pip_and_setuptools(tmp_path):
-    """Python 3.11's venv bundles pip 23.2 and setuptools 65.5: the package builds with them alone
-    (build isolation as users run it, the index replaced by the wheels the venv bundles)."""
+    """Python 3.11's venv bundles pip 23.2 and setuptools 65.5: a user's `pip install` of the package
+    (build isolation, pip not upgraded) builds it with that very setuptools (pinned to the bundled
+    wheel; only `wheel`, which setuptools 65 asks for, comes from the registry). With the old
+    requirement (setuptools >= 77) this resolution is impossible."""
     import ensurepip
 
     bundled = Path(ensurepip.__file__).parent / "_bundled"
-    if not any(bundled.glob("setuptools-*.whl")):
+    wheels = sorted(bundled.glob("setuptools-*.whl"))
+    if not wheels:
         pytest.skip("this Python bundles no setuptools wheel")
-    from fxtquad.control.template import write_package
+    from fxtquad.control.template import SETUPTOOLS, write_package
 
+    version = wheels[-1].name.split("-")[1]
     write_package("h3-pd", tmp_path / "pkg")
+    assert f'requires = ["{SETUPTOOLS}"]' in (tmp_path / "pkg" / "pyproject.toml").read_text()
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, capture_output=True)
     py = venv / "bin" / "python"
+    (tmp_path / "pin.txt").write_text(f"setuptools=={version}\n")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PIP_")}
-    env["PIP_CONFIG_FILE"] = os.devnull
-    done = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "--no-index", "--find-links", str(bundled),
-                           str(tmp_path / "pkg")], capture_output=True, text=True, env=env, timeout=300)
+    env.update(PIP_CONFIG_FILE=os.devnull, PIP_CONSTRAINT=str(tmp_path / "pin.txt"), PIP_FIND_LINKS=str(bundled),
+               PIP_DISABLE_PIP_VERSION_CHECK="1")
+    done = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", str(tmp_path / "pkg")], capture_output=True,
+                          text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     eps = subprocess.run([str(py), "-c", "from importlib.metadata import entry_points; "
                           "print([e.value for e in entry_points(group='fxtquad.controllers')])"],

@@ -41,8 +41,8 @@ def test_segments_are_bit_identical_to_one_call(case, segment):
     n = sc.n_steps
     one = engine.run(f, n, 1)
     seg = _fly_in_segments(f, n, int(f.flags[engine.F_CTRL_EVERY]), segment)
-    assert seg.status == one.status and seg.steps == one.steps
-    for a, b in zip(seg[4:], one[4:]):
+    assert seg.status == one.status and seg.steps == one.steps and seg.error == one.error == ""
+    for a, b in zip(seg[4:-1], one[4:-1]):  # the logged arrays (the last field is the law's error)
         assert a.shape == b.shape
         assert np.array_equal(a, b, equal_nan=True)
 
