@@ -238,7 +238,8 @@ def test_campaign_tune_and_bench_record_a_failing_law_as_a_failed_flight(tmp_pat
     (tmp_path / "obj.toml").write_text(tomli_w.dumps({
         "objective": {"name": "h3", "controllers": ["pid"], "cost": "position_rms", "aggregate": "mean",
                       "failure_cost": 10.0},
-        "train": {"seed": 1, "flights": [hover]}, "test": {"seed": 2, "flights": [hover]}}))
+        "train": {"seed": 1, "flights": [hover]},
+        "test": {"seed": 2, "flights": [{"base": "hover", "set": {"scenario.duration": 0.6}}]}}))
     res = invoke("tune", "-c", "h3tune:RaisesMidPD", "--objective", "obj.toml", "--budget", "2", "--out", "tune",
                  "-j", "1", "-q")
     assert res.exit_code == 0 and "Traceback" not in res.output, res.output
@@ -271,7 +272,8 @@ def test_every_command_that_writes_a_directory_refuses_the_cwd_before_any_work(c
         before = _listing(work)
         t0 = time.perf_counter()
         res = invoke(*cmd, out.format(cwd=work, home=Path.home(), root="/"))
-        refused(res, "--root" if cmd[-1] == "--root" else "--out")
+        # (compare's run directories do not exist here: its refusal may name them instead)
+        refused(res, None if "compare" in cmd else "--root" if cmd[-1] == "--root" else "--out")
         assert time.perf_counter() - t0 < 10.0  # before any work (a leaderboard took 16 s to refuse)
         assert _listing(work) == before
     finally:
@@ -476,7 +478,7 @@ def test_a_valid_id_the_bench_did_not_fly_says_so(bench_dir, tmp_path):
     res = invoke("bench", "replay", bench_dir, "--sample", "train/hover/crazyflie/nominal/0", "-o", tmp_path / "r")
     assert res.exit_code == 0, res.output
     assert "is a flight of the suite that this bench did not fly (it is a train-split flight" in res.stdout
-    res = invoke("bench", "replay", bench_dir, "--sample", "test/stress/push/crazyflie/3/1", "-o", tmp_path / "s")
+    res = invoke("bench", "replay", bench_dir, "--sample", "test/stress/push/crazyflie/3.0/1", "-o", tmp_path / "s")
     assert res.exit_code == 0 and "did not fly (" in res.stdout, res.output
 
 

@@ -211,7 +211,7 @@ class PythonCall(LawErrors):
             start += n
         t, x, xc, r, u, dxc, aux = views
         buf = self.buffer
-        nan = np.nan
+        nan, nd, u_shape, c_shape, a_shape = np.nan, np.ndarray, u.shape, dxc.shape, aux.shape
         # (``a[...] = b`` is numpy's fastest small copy; a law with no state writes no dxc)
         if type(ctrl).compute is PythonController.compute:  # the law itself, as compute() would call it
             law = ctrl.law
@@ -219,16 +219,29 @@ class PythonCall(LawErrors):
             def call():
                 try:
                     out = law(buf.item(0), x, xc, r, model)
-                    _fit(out[0], u, "u")
+                    v = out[0]  # the usual case (an array of the right shape) without a call: ~50 ns
+                    if type(v) is nd and v.shape == u_shape:
+                        u[...] = v
+                    else:
+                        _fit(v, u, "u")
                     if n_state:
-                        _fit(out[1], dxc, "dxc")
-                    if len(out) == 3:
-                        _fit(out[2], aux, "aux")
-                    elif len(out) == 2:
+                        v = out[1]
+                        if type(v) is nd and v.shape == c_shape:
+                            dxc[...] = v
+                        else:
+                            _fit(v, dxc, "dxc")
+                    n_out = len(out)
+                    if n_out == 3:
+                        v = out[2]
+                        if type(v) is nd and v.shape == a_shape:
+                            aux[...] = v
+                        else:
+                            _fit(v, aux, "aux")
+                    elif n_out == 2:
                         aux[...] = nan
                     else:
-                        raise ValueError(f"the law returned {len(out)} values, expected (u, dxc[, aux])")
-                except BaseException as err:  # noqa: BLE001 - kept, the loop stops, re-raised after it
+                        raise ValueError(f"the law returned {n_out} values, expected (u, dxc[, aux])")
+                except BaseException as err:  # noqa: BLE001 - kept, the loop stops, reported after it
                     self._fail(err, u)
         else:
             compute = ctrl.compute
