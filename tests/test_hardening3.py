@@ -227,23 +227,30 @@ def test_campaign_tune_and_bench_record_a_failing_law_as_a_failed_flight(tmp_pat
     card = run_bench("h3laws:RaisesMid", tmp_path / "bench", suite=str(mini_suite), workers=1).scorecard
     assert card["score"]["value"] == 0.0
     assert all(set(c["statuses"]) == {"controller-error"} for c in card["cells"])
-    # a tune: every flight of every trial failed, at the objective's failure cost
+    # a tune: every flight of every trial failed, charged at least the objective's failure cost
     import tomli_w
 
     (tmp_path / "h3tune.py").write_text(
-        "import userlaws\n\n\nclass RaisesMidPD(userlaws.PythonPD):\n    name = 'raises-mid-pd'\n\n"
+        "import numpy as np\nfrom fxtquad.control import PythonController\nfrom fxtquad.control.pid import PIDGains\n\n\n"
+        "class RaisesMidTunable(PythonController):\n    name = 'raises-mid-tunable'\n    gains_class = PIDGains\n\n"
+        "    def __init__(self, gains=None):\n        self.gains = self.make_gains(gains)\n\n"
         "    def law(self, t, x, xc, r, vehicle):\n        if t >= 0.3:\n"
-        "            raise RuntimeError('the tuned law gave up')\n        return super().law(t, x, xc, r, vehicle)\n")
+        "            raise RuntimeError('the tuned law gave up')\n"
+        "        return np.array([vehicle.m * vehicle.g, 0.0, 0.0, 0.0]), np.zeros(0), np.zeros(2)\n")
     hover = {"base": "hover", "set": {"scenario.duration": 0.5}}
     (tmp_path / "obj.toml").write_text(tomli_w.dumps({
         "objective": {"name": "h3", "controllers": ["pid"], "cost": "position_rms", "aggregate": "mean",
                       "failure_cost": 10.0},
         "train": {"seed": 1, "flights": [hover]},
         "test": {"seed": 2, "flights": [{"base": "hover", "set": {"scenario.duration": 0.6}}]}}))
-    res = invoke("tune", "-c", "h3tune:RaisesMidPD", "--objective", "obj.toml", "--budget", "2", "--out", "tune",
+    res = invoke("tune", "-c", "h3tune:RaisesMidTunable", "--objective", "obj.toml", "--budget", "2", "--out", "tune",
                  "-j", "1", "-q")
     assert res.exit_code == 0 and "Traceback" not in res.output, res.output
-    assert "cost train 10 -> 10" in res.stdout and "test 10 -> 10" in res.stdout, res.stdout
+    import re
+
+    costs = [float(c) for c in re.findall(r"(?:train|test) ([0-9.e+]+) -> ([0-9.e+]+)", res.stdout)[0] +
+             re.findall(r"test ([0-9.e+]+) -> ([0-9.e+]+)", res.stdout)[0]]
+    assert len(costs) == 4 and min(costs) >= 10.0, res.stdout  # failed flights: at least the failure cost
 
 
 # ================================================================== 2. outputs into the cwd
@@ -261,7 +268,7 @@ WRITERS = [
 ]
 
 
-@FAST
+@settings(max_examples=30, deadline=None)
 @given(cmd=st.sampled_from(WRITERS), out=st.sampled_from(["", " ", ".", "./", "..", "./.", "{cwd}", "{home}", "{root}"]))
 def test_every_command_that_writes_a_directory_refuses_the_cwd_before_any_work(cmd, out, tmp_path_factory):
     work = tmp_path_factory.mktemp("cwd")

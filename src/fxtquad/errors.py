@@ -86,7 +86,7 @@ def check_out_dir(out, field: str = "--out") -> None:
     import os
     from pathlib import Path
 
-    if isinstance(out, str) and not out.strip():
+    if not str(out).strip():  # '' or blanks (a Path('') is '.': refused below as the current directory)
         raise InputError(f"{field}: empty path (give a directory name)")
     out = Path(out)
     try:

@@ -181,7 +181,7 @@ def check_leaderboard_outputs(root, md_path) -> None:
     from ..outputs import check_output_file
 
     check_out_dir(root, "--root")
-    if isinstance(md_path, str) and not md_path.strip():
+    if not str(md_path).strip():
         raise InputError("--out: empty path (give a file name)")
     md = Path(md_path)
     if md.is_dir():
