@@ -47,6 +47,7 @@ call of that step. The arithmetic of every step is the same as in one call.
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 from typing import NamedTuple
 
 import numpy as np
@@ -57,12 +58,16 @@ from numba.extending import intrinsic
 
 from ..blocks import (ACTUATOR_FN, CONTROLLER_FN, DISCRETE_FN, MEASURE_FN, OPTIONS, OUTPUT_FN, PLANT_FN,
                       PROJECT_FN, REFERENCE_FN, kernel)
+from ..lifeline import exit_refused
 from ..metrics.online import accumulate
 
 STATUS_COMPLETED = 0
 STATUS_DIVERGED = 1
 STATUS_CONTROL_NON_FINITE = 2
 STATUS_OUTPUT_NON_FINITE = 3
+#: A controller written in Python raised (or returned outputs of the wrong shape); set after the
+#: loop, which stopped at that step (:mod:`.pycall`), never by compiled code.
+STATUS_CONTROLLER_ERROR = 4
 #: Returned by a loop in :data:`MODE_PAUSE` that stopped at its pause step (the flight goes on).
 STATUS_PAUSED = -1
 
@@ -553,6 +558,7 @@ class LoopOutput(NamedTuple):
     A: np.ndarray
     S: np.ndarray
     XP: np.ndarray  # the plant state, (rows, nx); (rows, 0) when it is the eq. 7 state
+    error: str = ""  # STATUS_CONTROLLER_ERROR: the law's exception, one line ("ZeroDivisionError: ...")
 
 
 _NONE = np.zeros(0)
@@ -587,12 +593,15 @@ def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=Non
     logs = allocate_log(n_steps, log_every, widths)
     loop = run_loop if compiled else _loop
     kernels = f.kernels(compiled, loop=run_loop)
-    status, k, fail_index, fail_value, rows = loop(
-        *kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
-        f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds,
-        f.flags, f.dt, n_steps, log_every, *logs, *((MODE_LOG, _NONE, _NONE, _NONE) if metrics is None
-                                                     else (MODE_LOG | MODE_METRICS, *metrics)), 0, -1, _NONE)
-    if f.callback is not None:  # a controller written in Python raised: its exception, now the loop is out
-        f.callback.reraise()
+    guard = exit_refused("the controller") if f.callback is not None else nullcontext()  # a Python law's os._exit
+    with guard:
+        status, k, fail_index, fail_value, rows = loop(
+            *kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
+            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds,
+            f.flags, f.dt, n_steps, log_every, *logs, *((MODE_LOG, _NONE, _NONE, _NONE) if metrics is None
+                                                         else (MODE_LOG | MODE_METRICS, *metrics)), 0, -1, _NONE)
+    error = f.callback.outcome() if f.callback is not None else ""  # a Python law's failure, now the loop is out
+    if error:
+        status = STATUS_CONTROLLER_ERROR
     t, x, r, u, xc, a, s, xp = (arr[:rows] for arr in logs)
-    return LoopOutput(int(status), int(k), int(fail_index), float(fail_value), t[:, 0], x, r, u, xc, a, s, xp)
+    return LoopOutput(int(status), int(k), int(fail_index), float(fail_value), t[:, 0], x, r, u, xc, a, s, xp, error)

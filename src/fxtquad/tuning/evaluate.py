@@ -74,10 +74,10 @@ class Evaluator:
     """
 
     def __init__(self, workers: int | None = None, dask: str | None = None):
-        from .._parallel import cores
+        from .._parallel import local_workers
         from ..campaign.runner import WorkerPool
 
-        self.workers = workers or cores()
+        self.workers = local_workers(workers)  # never more processes than cores
         self.dask = dask
         self._pool = WorkerPool(self.workers, dask, warm=False)
 
