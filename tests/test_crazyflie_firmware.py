@@ -60,6 +60,14 @@ def test_hover_count_and_similarity_scaling():
     assert p[H.t_hover] == v[H.t_hover] and p[H.s_f] == PAPER.m / CF.m and p[H.s_x] == PAPER.Jx / CF.Jx
     with pytest.raises(InputError, match="less than the reference vehicle's weight"):
         hardware_vector(CrazyflieHardware(mass=0.2), CF, 1e-3)
+    # an identified vehicle brings its own map (10 % stronger motors): no scaling, ~10 % fewer counts to hover,
+    # while the firmware still compensates with its compiled-in map
+    fw = FIRMWARE_MAPS["2.1+"]
+    strong = fw.model_copy(update={k: 1.1 * getattr(fw, k) for k in ("c0", "c1", "c2", "c3")})
+    heavy = CF.model_copy(update={"m": 0.045})
+    w = hardware_vector(CrazyflieHardware.of(heavy, thrust_map=strong, battery_voltage=3.9), heavy, 1e-3)
+    assert w[H.s_f] == w[H.s_x] == 1.0 and list(w[H.fw:H.fw + 4]) == list(fw.coefficients())
+    assert w[H.t_hover] == pytest.approx(0.045 * 9.81 / 4 / 0.12 * 65535 / 1.1, abs=2.0)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -191,7 +199,7 @@ def test_cf_pid_lags_a_circle_as_its_position_gain_predicts_and_the_mellinger_do
     feeds the velocity and acceleration forward."""
     R, w, kp = 1.0, 0.5, 2.0
     pid = _circle_error("cf-pid", R, w)
-    assert pid == pytest.approx(R * w / math.hypot(w, kp), rel=0.25)
+    assert pid == pytest.approx(R * w / math.hypot(w, kp), rel=0.1)  # 0.247 m against 0.243 m
     assert _circle_error("cf-mellinger", R, w) < 0.25 * pid
 
 
@@ -219,7 +227,15 @@ def test_cf_pid_recomputes_the_logged_pid_outputs(path):
 def test_cf_mellinger_torques_follow_the_logged_pwm():
     from fxtquad.control.cf_replay import replay_mellinger
 
-    res = replay_mellinger(_shipped("paired-trefoil/mellinger/B9_trefoil_medium_rep1.csv.xz"))
+    flight = _shipped("paired-trefoil/mellinger/B9_trefoil_medium_rep1.csv.xz")
+    res = replay_mellinger(flight)
     a = res["agreement"]
     assert a["roll"]["corr"] > 0.5 and a["pitch"]["corr"] > 0.5
+    # the mean thrust is the firmware's: m g with the z integral at its 0.4 m s clamp and the sag the
+    # flight shows (the stock 29 g mass under a heavier vehicle); its fluctuations agree only loosely
     assert a["thrust"]["corr"] > 0.2 and abs(a["thrust"]["bias"]) < 0.05 * 60000
+    i0, i1 = res["window"]
+    sag = np.mean(flight.setpoint_position[i0:i1, 2] - flight.estimate_position[i0:i1, 2])
+    g = CfMellinger().gains
+    need = np.mean(res["from_pwm"][:, 0]) / g.mass_thrust - g.mass * 9.81 - g.ki_z * g.i_range_z  # N
+    assert sag == pytest.approx(need / g.kp_z, rel=0.35)

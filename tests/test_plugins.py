@@ -158,7 +158,7 @@ def test_a_plugin_that_fails_to_load_is_one_line_and_the_rest_work(install, tmp_
     res = invoke("list")
     assert res.exit_code == 0
     assert res.stderr.splitlines() == [f"warning: {w.message}" for w in caught]
-    assert res.stdout.splitlines()[0].endswith(", l1-se3, ep-pd")
+    assert res.stdout.splitlines()[0].endswith(", cf-pid, cf-mellinger, ep-pd")
     # the rest fly; the broken one is the one-line error it was
     assert invoke("run", "-s", "hover", "-c", "ep-pd", "-o", tmp_path / "ok").exit_code == 0
     res = invoke("run", "-s", "hover", "-c", "broken", "-o", tmp_path / "no")
@@ -227,14 +227,16 @@ def test_a_python_law_in_the_compiled_loop_flies_the_uncompiled_flight_bit_for_b
     np.testing.assert_array_equal(a.states, c.states)
 
 
-def test_a_python_law_that_raises_stops_the_flight_and_its_exception_propagates():
+def test_a_python_law_that_raises_stops_the_flight_with_status_controller_error():
     sc = fxtquad.load_scenario("hover").with_changes(scenario={"duration": 1.0})
-    with pytest.raises(ZeroDivisionError, match="the user's law divided by zero"):
-        fxtquad.simulate(sc, userlaws.RaisesLater())
+    for python in (False, True):  # called back from the compiled loop, and the uncompiled engine
+        res = fxtquad.simulate(sc, userlaws.RaisesLater(), python=python)
+        assert res.status == fxtquad.Status.CONTROLLER_ERROR
+        assert res.message.endswith("ZeroDivisionError: the user's law divided by zero"), res.message
     from fxtquad.simulation.batch import fly_batch
 
-    with pytest.raises(ZeroDivisionError):
-        fly_batch([(sc, userlaws.RaisesLater())])
+    (b,) = fly_batch([(sc, userlaws.RaisesLater())])
+    assert b.status == fxtquad.Status.CONTROLLER_ERROR and b.message == res.message
     assert fxtquad.simulate(sc, userlaws.PythonPD()).status == fxtquad.Status.COMPLETED
 
 

@@ -17,6 +17,8 @@ from typing import Optional
 import typer
 from typer.core import TyperGroup
 
+from .bench.suite import DEFAULT_SUITE
+from .bench.tools import LEADERBOARD_PAGE
 from .errors import InputError, one_line
 
 
@@ -105,6 +107,15 @@ def _command(ctx: typer.Context) -> str:
     return shlex.join(words)
 
 
+def _workers_note(workers, dask=None) -> None:
+    """Say on stderr, in one line, that ``-j`` was capped at the cores (:func:`fxtquad._parallel.local_workers`)."""
+    from ._parallel import capped_note
+
+    note = capped_note(workers) if dask is None else None
+    if note:
+        typer.echo(note, err=True)
+
+
 @contextmanager
 def _bad_input(what: str):
     """Turn InputError (and file-system errors, labelled ``what``) into one line and exit code 2."""
@@ -132,7 +143,7 @@ def run(ctx: typer.Context,
     from .outputs import check_target
     from .reporting.format import num
     from .scenario import load_scenario, with_gains_file
-    from .simulation import simulate
+    from .simulation import Status, simulate
 
     with _bad_input("--out"):
         check_target(out, force=force)
@@ -142,7 +153,11 @@ def run(ctx: typer.Context,
         result = simulate(sc, controller, python=python or None)
         result.save(out, force=force, command=_command(ctx))
     m = result.metrics
+    for w in result.warnings:  # an event the flight is too short to see (also in metrics.json)
+        typer.echo(f"warning: {one_line(w)}", err=True)
     typer.echo(f"{result.status.value}: {result.message}")
+    if result.status == Status.CONTROLLER_ERROR:  # the law's exception, one line, where errors go
+        typer.echo(f"warning: {one_line(result.message)}", err=True)
     typer.echo(f"rms error x {num(m['x_rms'])} m, y {num(m['y_rms'])} m, z {num(m['z_rms'])} m, "
                f"yaw {num(m['yaw_rms'])} rad; written to {out}")
 
@@ -217,11 +232,15 @@ def check_controller(controller: str = typer.Argument(..., metavar="NAME|MODULE:
                                                      "twin flights (the per-call checks only).")):
     """Run a controller through the contract every built-in passes; exit 0 only when every check passes.
 
-    Prints one line per check (pass/FAIL) with the first counter-example of each failure.
+    Prints one line per check (pass/FAIL) with the first counter-example of each failure. A module:attr
+    is first imported in a child process: a module that ends the process when imported is refused.
     """
     from .contract import check_controller as run_checks
+    from .control.plugins import is_reference, probe_import
 
     with _bad_input("controller"):
+        if is_reference(controller):
+            probe_import(controller)
         report = run_checks(controller, cases=cases, flights=not no_flights)
     for line in report.lines():
         typer.echo(line)
@@ -289,6 +308,7 @@ def campaign_run(campaign: str = typer.Argument(..., help="Campaign TOML file or
         check_campaign_dir(out, force)  # the campaign resumes into its own DIR (docs/outputs.md)
         camp = load_campaign(campaign, check=False)
         check_store(camp, out, new)  # a different campaign in --out is refused before any work
+        _workers_note(workers, dask)
         with _campaign_progress(quiet) as bar:
             check_flights(camp, bar.task("checking flights"))  # every flight valid before anything is written
             res = run_campaign(camp, out, workers=workers, chunk=chunk, dask=dask, new=new, force=force,
@@ -396,7 +416,7 @@ def tune(ctx: typer.Context,
          objective: str = typer.Option(..., "--objective", help="Shipped objective (track-ideal, track-real) or TOML file."),
          budget: int = typer.Option(..., "--budget", "-n", help="Trials per study (trial 0 flies the default gains)."),
          seed: int = typer.Option(0, "--seed", help="Root of the sampler's seeds."),
-         out: Path = typer.Option(..., "--out", "-o", help="Tuning directory (resumed if it holds these studies)."),
+         out: str = typer.Option(..., "--out", "-o", help="Tuning directory (resumed if it holds these studies)."),
          vehicle: Optional[str] = typer.Option(None, "--vehicle", help="Only this vehicle of the objective."),
          workers: Optional[int] = typer.Option(None, "--workers", "-j", min=1, help="Local processes (default: all cores)."),
          dask: Optional[str] = typer.Option(None, "--dask", help="Address of a dask.distributed scheduler."),
@@ -411,6 +431,7 @@ def tune(ctx: typer.Context,
         obj = load_objective(objective)
         names = select_controllers(obj, controller)
         vehicles = select_vehicles(obj, vehicle)
+        _workers_note(workers, dask)
         with _campaign_progress(quiet) as bar:
             update = bar.task(f"tune {obj.name}")
             progress = None if update is None else (lambda done, total, label: update(done, total))
@@ -434,13 +455,13 @@ bench_app = typer.Typer(no_args_is_help=True, help="The benchmark suite: a score
 app.add_typer(bench_app, name="bench")
 _BENCH_WORKERS = typer.Option(None, "--workers", "-j", min=1, help="Local processes (default: all cores).")
 _BENCH_DASK = typer.Option(None, "--dask", help="Address of a dask.distributed scheduler.")
-_BENCH_SUITE = typer.Option("fxtquad-1", "--suite", help="Shipped suite name or TOML file.")
+_BENCH_SUITE = typer.Option(DEFAULT_SUITE, "--suite", help="Shipped suite name or TOML file.")
 _BENCH_GAINS = typer.Option(None, "--gains", help="A flat gains TOML file, or 'tuned' (each vehicle's shipped track-real set).")
 
 
 @bench_app.command("run")
 def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Controller name (built-in or plugin)."),
-              out: Path = typer.Option(..., "--out", "-o", help="Bench directory (resumed if it holds this bench)."),
+              out: str = typer.Option(..., "--out", "-o", help="Bench directory (resumed if it holds this bench)."),
               gains: Optional[str] = _BENCH_GAINS, suite: str = _BENCH_SUITE,
               quick: bool = typer.Option(False, "--quick", help="The suite's quick subset (a first look)."),
               workers: Optional[int] = _BENCH_WORKERS, dask: Optional[str] = _BENCH_DASK,
@@ -450,6 +471,7 @@ def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Co
 
     with _bad_input("--out"):
         plan = plan_bench(controller, out, suite=suite, gains=gains, quick=quick)  # bad input: before any output
+    _workers_note(workers, dask)
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         res = fly_bench(plan, workers=workers, dask=dask, progress=_stage_progress(bar, controller))
     if res.interrupted:
@@ -458,8 +480,10 @@ def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Co
         _state["interrupted"] = True
         raise typer.Exit(res.exit_status or 130)
     card = res.scorecard
-    typer.echo(f"{res.flown} flights flown in {res.seconds:.1f} s; summary score {card['score']['value']:.3g} "
-               f"({card['score']['definition']}); scorecard: {out / 'scorecard.json'}, .md, .html")
+    from .bench.render import score_text, tracking_text
+
+    typer.echo(f"{res.flown} flights flown in {res.seconds:.1f} s; success score {score_text(card)}, tracking score "
+               f"{tracking_text(card)}; scorecard: {Path(out) / 'scorecard.json'}, .md, .html")
 
 
 def _stage_progress(bar, name: str):
@@ -505,13 +529,18 @@ def bench_replay(ctx: typer.Context,
         rep = replay(bench_dir, sample, out, force=force, command=_command(ctx))
     typer.echo(f"{sample}: {rep.job.controller}, seed {rep.job.seed}; {rep.result.status.value}: {rep.result.message}; "
                f"written to {out}")
-    _replay_verdict(rep.stored, rep.differ, "not in the bench's stores: nothing to compare")
+    _replay_verdict(rep.stored, rep.differ, f"{sample} is a flight of the suite that this bench did not fly "
+                    f"({rep.why}): nothing to compare")
 
 
 @bench_app.command("leaderboard")
 def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root", help="Where each controller's "
                                                 "bench directory goes (resumed)."),
-                      out: Path = typer.Option(Path("docs/leaderboard.md"), "--out", "-o", help="The Markdown file."),
+                      out: Path = typer.Option(LEADERBOARD_PAGE, "--out", "-o", help="The Markdown file."),
+                      json_out: Optional[Path] = typer.Option(None, "--json", help="The ranking as data (rows, "
+                                                              "score and rank intervals; the README's copy is "
+                                                              "generated from it); default: docs/data/leaderboard.json "
+                                                              "for the default --out, else beside --out."),
                       controllers: Optional[list[str]] = typer.Option(None, "--controller", "-c", help="Only these "
                                                                        "(default: every built-in controller)."),
                       gains: str = typer.Option("both", "--gains", help="Rows: both (default gains, and the "
@@ -521,12 +550,18 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                       quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
     """Bench every built-in controller, with its default gains and its shipped tuned sets, and write the
     ranking (docs/leaderboard.md)."""
-    from .bench.tools import leaderboard
+    from .bench.tools import check_leaderboard_outputs, leaderboard, leaderboard_json_path
     from .control import builtin_names
+
+    with _bad_input("--out"):
+        check_leaderboard_outputs(root, out)  # before any bench is flown
+    _workers_note(workers, dask)
+    json_out = json_out or leaderboard_json_path(out)
 
     names = list(controllers) if controllers else list(builtin_names())
     cmd = "fxtquad bench leaderboard" + "".join(f" -c {c}" for c in (controllers or [])) + (
-        " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + f" --root {root} --out {out}"
+        " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + (
+        f" --suite {suite}" if suite != DEFAULT_SUITE else "") + f" --root {root} --out {out} --json {json_out}"
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         stages: dict = {}
 
@@ -534,10 +569,11 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
             stages.setdefault(c, _stage_progress(bar, c))(stage, done, total)
 
         md, times = leaderboard(names, root, out, suite=suite, quick=quick, workers=workers, dask=dask, gains=gains,
-                                progress=None if bar.progress is None else progress, command=cmd)  # -q: no bars
+                                progress=None if bar.progress is None else progress, command=cmd,
+                                json_path=json_out)  # -q: no bars
     for c, t in times:
         typer.echo(f"{c}: {t:.1f} s")
-    typer.echo(f"leaderboard: {md}")
+    typer.echo(f"leaderboard: {md}, {json_out}")
 
 
 @app.command("export-c")

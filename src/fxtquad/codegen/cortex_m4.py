@@ -759,7 +759,7 @@ def closed_loop_scenarios(vehicle: str = "paper") -> list:
     """(label, scenario) of the closed-loop check: the 100-s spiral (eq. 79) with ``vehicle``, then the
     benchmark's hover task (suite ``fxtquad-1``, test split) on each of its vehicles under each of
     :data:`LOOP_CONDITIONS` (sample 0)."""
-    from ..bench.suite import load_suite
+    from ..scenario.suite import load_suite
     from ..scenario import load_scenario
 
     out = [(f"spiral 100 s ({vehicle})", load_scenario("spiral").with_changes(vehicle={"preset": vehicle}))]
