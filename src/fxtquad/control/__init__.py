@@ -33,6 +33,7 @@ from .fxt_sat import FxtBSSat, FxtIBSSat, FxtSatGains
 from .indi import INDI, IndiGains
 from .l1se3 import L1SE3, L1SE3Gains
 from .mpc import MPC, MPCGains
+from .nmpc import NMPC, NMPCGains
 from .observer import ObserverGains
 from .paper import PaperGains, PaperIntended, PaperLiteral
 from .pid import PID, PIDGains
@@ -44,14 +45,14 @@ from .smc import SMC, SMCGains
 #: name -> factory ``factory(gains=None) -> Controller`` (a controller class; our headline controller first),
 #: then the plugins (:mod:`.plugins`).
 for _cls in (FxtIBS, FxtBS, FxtIBSSat, FxtBSSat, FxtIBSDo, FxtIBSSatDo, FxtIBSFxo, FxtIBSSatFxo, PaperLiteral,
-             PaperIntended, SMC, SE3, PID, INDI, L1SE3, MPC):
+             PaperIntended, SMC, SE3, PID, INDI, L1SE3, MPC, NMPC):
     REGISTRY.register(_cls.name, _cls)
 del _cls
 
 
 __all__ = ["Controller", "ENTRY_POINT_GROUP", "InitRecipe", "KernelController", "KernelLaw", "PythonController",
            "PluginWarning", "PID", "PIDGains", "REF", "REGISTRY", "VEHICLE_FIELDS", "Vehicle",
-           "SE3", "SE3Gains", "MPC", "MPCGains", "INDI", "IndiGains", "L1SE3", "L1SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains",
+           "SE3", "SE3Gains", "MPC", "MPCGains", "NMPC", "NMPCGains", "INDI", "IndiGains", "L1SE3", "L1SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains",
            "FxtIBS", "FxtBSSat", "FxtIBSSat", "FxtSatGains",
            "FxtDoGains", "FxtIBSDo", "FxtIBSSatDo", "FxtSatDoGains", "FxtFxoGains", "FxtIBSFxo", "FxtIBSSatFxo",
            "FxtSatFxoGains", "FxoGains", "ObserverGains", "PaperGains", "PaperIntended",
