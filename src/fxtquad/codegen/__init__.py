@@ -49,6 +49,9 @@ def load_gains(controller: str, path=None):
     from ..scenario.config import read_gains_file
 
     ctrl = make_controller(controller)
+    if not getattr(ctrl, "exportable", True):
+        raise InputError(f"--controller: {controller!r} solves an optimisation problem at every step "
+                         "(OSQP/CasADi), which has no dependency-free C export; only kernels export")
     if not isinstance(ctrl, KernelController):
         raise InputError(f"--controller: {controller!r} is not a compiled controller (a kernel: "
                          "fxtquad.control.kernel); a law written in Python cannot be exported")

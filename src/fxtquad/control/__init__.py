@@ -33,7 +33,7 @@ from .fxt_sat import FxtBSSat, FxtIBSSat, FxtSatGains
 from .indi import INDI, IndiGains
 from .l1se3 import L1SE3, L1SE3Gains
 from .mpc import MPC, MPCGains
-from .nmpc import NMPC, NMPCGains
+from .nmpc import MISSING_CASADI, NMPC, NMPCGains, casadi_available
 from .observer import ObserverGains
 from .paper import PaperGains, PaperIntended, PaperLiteral
 from .pid import PID, PIDGains
@@ -45,9 +45,13 @@ from .smc import SMC, SMCGains
 #: name -> factory ``factory(gains=None) -> Controller`` (a controller class; our headline controller first),
 #: then the plugins (:mod:`.plugins`).
 for _cls in (FxtIBS, FxtBS, FxtIBSSat, FxtBSSat, FxtIBSDo, FxtIBSSatDo, FxtIBSFxo, FxtIBSSatFxo, PaperLiteral,
-             PaperIntended, SMC, SE3, PID, INDI, L1SE3, MPC, NMPC):
+             PaperIntended, SMC, SE3, PID, INDI, L1SE3, MPC):
     REGISTRY.register(_cls.name, _cls)
 del _cls
+if casadi_available():  # nmpc needs the extra; without it, asking for it says how to install it
+    REGISTRY.register(NMPC.name, NMPC)
+else:
+    REGISTRY.failures[NMPC.name] = MISSING_CASADI
 
 
 __all__ = ["Controller", "ENTRY_POINT_GROUP", "InitRecipe", "KernelController", "KernelLaw", "PythonController",

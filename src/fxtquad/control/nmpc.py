@@ -87,8 +87,8 @@ class NMPCGains(BaseModel):
 
     model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
 
-    horizon: int = Field(20, ge=2, le=100, json_schema_extra=_tun(5, 40))
-    sample_time: float = Field(0.04, gt=0, le=1.0, allow_inf_nan=False, json_schema_extra=_tun(0.01, 0.1))  # s
+    horizon: int = Field(25, ge=2, le=100, json_schema_extra=_tun(5, 40))
+    sample_time: float = Field(0.05, gt=0, le=1.0, allow_inf_nan=False, json_schema_extra=_tun(0.01, 0.1))  # s
     q_xy: float = Field(5.0, **_F, json_schema_extra=_tun(0.1, 1e3))  # 1/m^2
     q_z: float = Field(10.0, **_F, json_schema_extra=_tun(0.1, 1e3))  # 1/m^2
     q_vel: float = Field(2.0, **_F, json_schema_extra=_tun(0.01, 100.0))  # s^2/m^2
@@ -97,11 +97,22 @@ class NMPCGains(BaseModel):
     r_force: float = Field(0.5, **_F, json_schema_extra=_tun(1e-3, 100.0))  # 1
 
 
+#: What asking for ``nmpc`` without CasADi says.
+MISSING_CASADI = "controller 'nmpc': needs CasADi, which is not installed: pip install 'fxtquad[mpc]'"
+
+
+def casadi_available() -> bool:
+    """Whether CasADi is importable (without importing it)."""
+    import importlib.util
+
+    return importlib.util.find_spec("casadi") is not None
+
+
 def _casadi():
     try:
         import casadi
     except ImportError:
-        raise InputError("controller 'nmpc': needs CasADi: pip install 'fxtquad[mpc]'") from None
+        raise InputError(MISSING_CASADI) from None
     return casadi
 
 

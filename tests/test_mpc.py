@@ -1,0 +1,199 @@
+"""The optimisation-based laws ``mpc`` (OSQP) and ``nmpc`` (CasADi, the ``mpc`` extra).
+
+Truth checked: the linear model of ``mpc`` against eq. 6 integrated independently; the logged
+motor commands of real flights inside the motor box on every step (they are constraints of the
+QP, not clipped by the motors); the same flight bit for bit twice and inside a batch; a failed
+solve a status, never a traceback; ``export-c`` refusing them in one line; ``nmpc``'s quaternion
+and body rates against the rotation they stand for.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import fxtquad
+from fxtquad.cli import app
+from fxtquad.control import make_controller
+from fxtquad.control.mpc import LIN_ANG, LIN_POS, LIN_RATE, LIN_VEL, MPC, command, hover_force, solve_due
+from fxtquad.control.nmpc import MISSING_CASADI, body_rates, casadi_available, quaternion_of
+from fxtquad.errors import InputError
+from fxtquad.plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z, quadrotor_rhs, \
+    plant_params
+from fxtquad.plant.vehicle import PRESETS
+from fxtquad.scenario import load_scenario
+
+needs_casadi = pytest.mark.skipif(not casadi_available(), reason="nmpc needs CasADi: pip install '.[mpc]'")
+REAL = ("paper-limited", "crazyflie", "hummingbird")
+#: Rounding of the eq. 5 round trip (forces -> inputs -> forces) the logged commands may show [share of the box].
+ROUNDING = 1e-12
+
+
+def _in_box(res) -> float:
+    """Largest excursion of the logged motor commands outside the vehicle's box [N] (0 inside)."""
+    v = res.vehicle
+    f = res.motor_commands
+    lo, hi = v.force_floor, v.force_limit
+    return float(max(np.max(lo - f), np.max(f - hi), 0.0))
+
+
+def test_the_linear_model_is_eq6_about_hover_integrated_independently():
+    veh = PRESETS["paper-physical"]  # no lag: the model's inputs act directly
+    qp = MPC().with_period(1e-3).qp(veh)
+    fh = hover_force(veh)
+    rng = np.random.default_rng(3)
+    dx = rng.uniform(-1, 1, qp.nx) * 1e-5
+    dw = rng.uniform(-1, 1, 4) * 1e-4  # force steps [F_h]
+    pred = qp.A @ dx + qp.B @ dw
+    # eq. 6 from the same state, forces held, RK4 at 0.1 ms over Ts (yaw 0: the model's frame is the world's)
+    s = np.zeros(12)
+    s[[X, Y, Z]] = dx[LIN_POS:LIN_POS + 3]
+    s[[DX, DY, DZ]] = dx[LIN_VEL:LIN_VEL + 3]
+    s[[PHI, THETA, PSI]] = dx[LIN_ANG:LIN_ANG + 3]
+    s[[DPHI, DTHETA, DPSI]] = dx[LIN_RATE:LIN_RATE + 3]
+    uin = np.zeros(13)
+    uin[:4] = command(fh + dw * fh, veh)
+    p = plant_params(veh)
+    h, n = 1e-4, int(round(qp.ts / 1e-4))
+    f = lambda y: (lambda d: (quadrotor_rhs.py_func(0.0, y, uin, p, d), d)[1])(np.zeros(12))  # noqa: E731
+    for _ in range(n):
+        k1 = f(s); k2 = f(s + 0.5 * h * k1); k3 = f(s + 0.5 * h * k2); k4 = f(s + h * k3)  # noqa: E702
+        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    got = np.concatenate([s[[X, Y, Z]], s[[DX, DY, DZ]], s[[PHI, THETA, PSI]], s[[DPHI, DTHETA, DPSI]]])
+    scale = np.abs(pred - dx).max()
+    assert np.abs(got - pred).max() <= 1e-3 * scale  # equal to first order (second-order terms ~1e-8 of it)
+
+
+def test_solve_times_are_the_multiples_of_ts_whatever_the_controller_period():
+    for period in (1e-3, 4e-3):
+        due = [k for k in range(200) if solve_due(k * period, period, 0.04)]
+        assert due == [k for k in range(200) if (k * period) % 0.04 < period - 1e-12 or abs((k * period) % 0.04
+                                                                                         - 0.04) < 1e-12]
+
+
+def _spiral(preset, seconds=4.0):
+    return load_scenario("spiral").with_changes(vehicle={"preset": preset}, scenario={"duration": seconds},
+                                                 output={"log_every": 1})
+
+
+@pytest.mark.parametrize("preset", REAL)
+def test_mpc_motor_commands_stay_inside_the_box_on_every_step(preset):
+    res = fxtquad.simulate(_spiral(preset), "mpc")
+    assert res.status.value == "completed", res.message
+    assert _in_box(res) <= ROUNDING * res.vehicle.force_limit
+    # the box binds: some command sits on a bound (the law is saturation-aware, not timid)
+    f = res.motor_commands
+    assert np.isclose(f, res.vehicle.force_limit, rtol=1e-9).any() or np.isclose(f, res.vehicle.force_floor,
+                                                                                 atol=1e-12).any()
+    assert np.degrees(res.metrics["max_tilt"]) < 60.0
+
+
+def test_mpc_same_flight_bit_for_bit_twice_and_in_a_batch():
+    from fxtquad.simulation.batch import fly_batch
+
+    sc = _spiral("crazyflie", 2.0)
+    a = fxtquad.simulate(sc, "mpc")
+    b = fxtquad.simulate(sc, "mpc")
+    assert np.array_equal(a.states, b.states) and np.array_equal(a.motor_commands, b.motor_commands)
+    other = _spiral("hummingbird", 2.0)
+    ctrl = make_controller("mpc")  # one object flies both: its solver keeps nothing between flights
+    alone = fly_batch([(sc, make_controller("mpc"))])[0]
+    rows = fly_batch([(other, ctrl), (sc, ctrl)])
+    assert rows[1].steps == alone.steps
+    for k, v in alone.metrics.items():
+        assert rows[1].metrics[k] == v or (v != v and rows[1].metrics[k] != rows[1].metrics[k]), k
+
+
+def test_a_failed_solve_is_a_non_finite_command_not_an_exception():
+    veh = PRESETS["crazyflie"]
+    c = MPC().with_period(1e-3)
+    x = np.zeros(12)
+    x[X] = np.nan
+    u, dxc, aux = c.compute(0.0, x, c.initial_state(np.zeros(12), np.zeros(18), veh), np.zeros(18), veh)
+    assert np.isnan(u).all()
+
+
+@pytest.mark.parametrize("name", ["mpc", "nmpc"])
+def test_export_c_refuses_them_in_one_line(name, tmp_path):
+    if name == "nmpc" and not casadi_available():
+        pytest.skip("nmpc needs CasADi")
+    res = CliRunner().invoke(app, ["export-c", "--controller", name, "--out", str(tmp_path / "c")])
+    assert res.exit_code == 2
+    assert len(res.stderr.strip().splitlines()) == 1 and "no dependency-free C export" in res.stderr
+
+
+def test_nmpc_without_casadi_says_how_to_install_it(monkeypatch):
+    import sys
+
+    from fxtquad.control import nmpc
+
+    monkeypatch.setitem(sys.modules, "casadi", None)  # import casadi raises ImportError
+    with pytest.raises(InputError, match=r"pip install 'fxtquad\[mpc\]'"):
+        nmpc.NMPC()
+    assert "\n" not in MISSING_CASADI
+
+
+def test_quaternion_and_body_rates_of_the_eq7_state():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        phi, theta, psi = rng.uniform(-1.2, 1.2, 3)
+        q = quaternion_of(phi, theta, psi)
+        w, x, y, z = q
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        cz, sz, cy, sy, cx, sx = math.cos(psi), math.sin(psi), math.cos(theta), math.sin(theta), math.cos(phi), \
+            math.sin(phi)
+        Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+        Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+        Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+        assert np.allclose(R, Rz @ Ry @ Rx, atol=1e-12)
+        # body rates: R^T dR/dt = [w]x, by finite differences of the Euler angles
+        rates = rng.uniform(-2, 2, 3)
+        s = np.zeros(12)
+        s[[PHI, THETA, PSI]] = phi, theta, psi
+        s[[DPHI, DTHETA, DPSI]] = rates
+        h = 1e-6
+        Rh = (lambda a, b, c: Rz_(c) @ Ry_(b) @ Rx_(a))
+        W = Rh(phi, theta, psi).T @ (Rh(*(np.array([phi, theta, psi]) + h * rates)) - Rh(phi, theta, psi)) / h
+        assert np.allclose(body_rates(s), [W[2, 1], W[0, 2], W[1, 0]], atol=1e-5)
+
+
+def Rz_(a):
+    return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+
+
+def Ry_(a):
+    return np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+
+
+def Rx_(a):
+    return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+
+
+@needs_casadi
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", REAL)
+def test_nmpc_motor_commands_stay_inside_the_box_on_every_step(preset):
+    res = fxtquad.simulate(_spiral(preset), "nmpc")
+    assert res.status.value == "completed", res.message
+    assert _in_box(res) <= ROUNDING * res.vehicle.force_limit
+    assert np.degrees(res.metrics["max_tilt"]) < 60.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["mpc", pytest.param("nmpc", marks=needs_casadi)])
+def test_every_nominal_suite_task_on_every_vehicle_completes_inside_the_box(name):
+    from fxtquad.bench.suite import load_suite
+
+    suite = load_suite()
+    jobs = [j for j in suite.jobs("test", name) if j.condition == "nominal"]
+    assert {j.vehicle for j in jobs} == set(REAL) and len({j.task for j in jobs}) == 7
+    for job in jobs:
+        sc = job.scenario.with_changes(output={"log_every": 1})
+        res = fxtquad.simulate(sc, name)
+        assert res.status.value == "completed", (job.id, res.message)
+        assert _in_box(res) <= ROUNDING * res.vehicle.force_limit, job.id
