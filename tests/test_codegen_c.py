@@ -31,7 +31,7 @@ from test_cli import assert_input_error
 HAVE_CC = any(shutil.which(c) for c in (os.environ.get("CC") or "cc", "gcc", "clang"))
 pytestmark = pytest.mark.skipif(not HAVE_CC and not os.environ.get("FXTQUAD_REQUIRE_CC"),
                                 reason="no C compiler (CI sets FXTQUAD_REQUIRE_CC and installs gcc)")
-NAMES = list(REGISTRY)
+NAMES = [n for n in REGISTRY if REGISTRY[n].compiled]  # mpc, nmpc solve online: export-c refuses them
 runner = CliRunner()
 
 

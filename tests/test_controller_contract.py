@@ -20,10 +20,12 @@ from fxtquad.contract import CASES, check_controller
 from fxtquad.plant import X
 
 NAMES = list(REGISTRY)
+#: The optimisation-based laws: 10,000 QP solves and a 100-s spiral take ~30 s of CPU each (slow).
+SOLVING = ("mpc", "nmpc")
 CHECKS = ["state", "finite", "memory", "set-point", "twin", "hover", "spiral"]
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SOLVING else n for n in NAMES])
 def test_every_registered_controller_passes_check_controller(name):
     res = CliRunner().invoke(app, ["check-controller", name])
     assert res.exit_code == 0, res.output

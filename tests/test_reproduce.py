@@ -25,7 +25,8 @@ def reproduced(tmp_path_factory):
 def test_results_json_is_strict_and_complete(reproduced):
     out, res = reproduced
     json.loads((out / "results.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-strict {c}"))
-    assert set(res["controllers"]) == set(REGISTRY)
+    # every built-in but the laws that solve online (mpc, nmpc: the real-motor table flies them)
+    assert set(res["controllers"]) == {n for n in REGISTRY if not REGISTRY[n].solves_online}
     for key in ("table2", "fig13", "table3", "fixed_time", "claims"):
         assert key in res
     from fxtquad.experiments.registry import SECTIONS
@@ -55,7 +56,7 @@ def test_fig13_and_table3_carry_the_papers_numbers(reproduced):
     assert f13["fxt-ibs"]["paper_settling_time"] == 7.4 and f13["fxt-bs"]["paper_settling_time"] == 3.4
     assert 0 < f13["fxt-ibs"]["settling_time"] < 20
     t3 = {r["controller"]: r for r in res["table3"]["rows"]}
-    assert set(REGISTRY) <= set(t3)
+    assert {n for n in REGISTRY if not REGISTRY[n].solves_online} <= set(t3)
     assert all(r["compiled_us"] > 0 and r["python_us"] > r["compiled_us"] for r in t3.values())
     assert res["table3"]["paper"] == paper.TABLE3
 

@@ -49,7 +49,7 @@ def load_gains(controller: str, path=None):
     from ..scenario.config import read_gains_file
 
     ctrl = make_controller(controller)
-    if not getattr(ctrl, "exportable", True):
+    if getattr(ctrl, "solves_online", False):
         raise InputError(f"--controller: {controller!r} solves an optimisation problem at every step "
                          "(OSQP/CasADi), which has no dependency-free C export; only kernels export")
     if not isinstance(ctrl, KernelController):

@@ -100,6 +100,9 @@ class Controller(ABC):
     c_float_accurate: bool = True
     #: Plant measurements the law reads after the eq. 7 state (rule 5), e.g. ``("ax", "ay", "az")``.
     measured: tuple[str, ...] = ()
+    #: Solves an optimisation problem online (``mpc``, ``nmpc``): milliseconds per step, so the
+    #: reproduction flies it only in its real-motor table, and ``export-c`` refuses it.
+    solves_online: bool = False
     #: Fields of :attr:`gains_class` this law never reads (``fxt-bs``: its integral stage's);
     #: left out of its search space (:mod:`fxtquad.tuning.space`).
     unused_gains: tuple = ()

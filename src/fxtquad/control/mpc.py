@@ -271,8 +271,7 @@ class MPC(_HeldPlan, PythonController):
     name = "mpc"
     gains_class = MPCGains
     bound_on_limited_motors = False
-    #: Solve at every ``Ts``; the compiled loop cannot run OSQP (``export-c`` refuses it).
-    exportable = False
+    solves_online = True
 
     def __init__(self, gains=None, period: float = 1e-3):
         self.gains = self.make_gains(gains)

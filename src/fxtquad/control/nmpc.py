@@ -189,7 +189,7 @@ class NMPC(_HeldPlan, PythonController):
 
     name = "nmpc"
     gains_class = NMPCGains
-    exportable = False
+    solves_online = True
 
     def __init__(self, gains=None, period: float = 1e-3):
         _casadi()

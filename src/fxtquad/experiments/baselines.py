@@ -200,7 +200,8 @@ def audit(summary, presets) -> dict:
 
 def run_baselines(progress, names=None) -> dict:
     """Every controller, every real vehicle, every condition of :data:`CONDITIONS` (the section's dict)."""
-    names = list(names if names is not None else REGISTRY)
+    # the online-solving laws (mpc, nmpc) would add minutes: they fly the real-motor table instead
+    names = list(names if names is not None else (n for n in REGISTRY if not REGISTRY[n].solves_online))
     presets = list(REAL_PRESETS)
     # one chunk per controller and vehicle: flights of one chunk share kernels and shapes (one compiled call each)
     chunks = [[(p, c, v, n) for c, (_, values) in CONDITIONS.items() for v in values] for n in names for p in presets]

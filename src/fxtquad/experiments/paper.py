@@ -31,8 +31,10 @@ from . import paper_values as paper
 from .base import Claim, Verdict
 from .timing import call_overhead, time_controller
 
-#: Controllers of Table 2, in report order: every built-in, in registration order (plugins are not the paper's).
-CONTROLLERS = tuple(builtin_names())
+#: Controllers of Table 2, in report order: every built-in, in registration order (plugins are not the paper's),
+#: but the laws that solve an optimisation problem online (``mpc``, ``nmpc``: milliseconds per step; the
+#: real-motor table flies them, benchmarks/bench_controllers.py times them).
+CONTROLLERS = tuple(n for n in builtin_names() if not REGISTRY[n].solves_online)
 #: Controllers of the fixed-time check: those whose class says ``in_fixed_time_check``.
 FIXED_TIME_CONTROLLERS = tuple(names_where("in_fixed_time_check"))
 FIXED_TIME_E0 = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
