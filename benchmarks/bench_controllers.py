@@ -1,6 +1,6 @@
 """Per-step compute time of every controller and the 100-s spiral wall time of each.
 
-Run: ``python benchmarks/bench_controllers.py``. Medians over repeated batches; the
+Run: ``python benchmarks/bench_controllers.py`` (``--solving`` for the online-solving laws only). Medians over repeated batches; the
 compiled per-step figure calls each kernel from a compiled loop on states recorded from
 its own spiral flight (see fxtquad/experiments/timing.py), and is compared with the
 paper's Table 3 (28.69 us with integral terms). The last table times every law against
@@ -22,7 +22,7 @@ def main(repeats: int = 7) -> None:
     print(f"{'controller':<16}{'step compiled':>15}{'step python':>14}{'vs paper':>10}{'spiral 100 s':>14}  status")
     print("-" * 80)
     first = None
-    for name in REGISTRY:
+    for name in (n for n in REGISTRY if REGISTRY[n].compiled):
         ctrl = make_controller(name)
         fxtquad.simulate("spiral", ctrl)  # warm
         walls = []
@@ -38,6 +38,7 @@ def main(repeats: int = 7) -> None:
               f"{statistics.median(walls) * 1e3:>11.1f} ms  {r.status.value} ({r.t[-1]:.3g} s flown)")
     print(f"\ncall overhead of the timing harness (empty kernel): {call_overhead(first):.3f} us")
     print("paper (Table 3): with integral 28.69 us, without 59.33 us")
+    solving()
     interleaved()
 
 
@@ -45,7 +46,7 @@ def interleaved(rounds: int = 21, base: str = "fxt-ibs") -> None:
     """Per-step time of every law against ``base``'s, measured back to back in each round (min of 3
     batches), then the median over the rounds: the ratio a busy machine cannot skew the way it skews
     two separate medians."""
-    ctrls = {n: make_controller(n) for n in REGISTRY}
+    ctrls = {n: make_controller(n) for n in REGISTRY if REGISTRY[n].compiled}
     runs = {}
     for n, c in ctrls.items():
         r = fxtquad.simulate("spiral", c)
@@ -62,5 +63,45 @@ def interleaved(rounds: int = 21, base: str = "fxt-ibs") -> None:
         print(f"{n:<16}{statistics.median(times[n]):>8.3f} us   {statistics.median(ratios[n]):>5.2f}x {base}")
 
 
+def solving(seconds: float = 10.0, presets=("paper-limited", "crazyflie", "hummingbird")) -> None:
+    """The laws that solve online (``mpc``, ``nmpc``): each call of the law timed inside a flight of the
+    spiral's first ``seconds`` on each real-motor vehicle; the median over the solves (the control
+    steps of the MPC), over the held steps, and the mean per engine step (what a flight pays)."""
+    import numpy as np
+
+    from fxtquad.scenario import load_scenario
+
+    print(f"\nonline-solving laws, the spiral's first {seconds:g} s (median per solve = per MPC control step):")
+    print(f"{'controller':<10}{'vehicle':<15}{'solves':>7}{'median solve':>14}{'p90 solve':>11}{'median hold':>13}"
+          f"{'mean/step':>11}  status")
+    for name in (n for n in REGISTRY if REGISTRY[n].solves_online):
+        for preset in presets:
+            ctrl = make_controller(name)
+            sc = load_scenario("spiral").with_changes(vehicle={"preset": preset}, scenario={"duration": seconds})
+            fxtquad.simulate(sc.with_changes(scenario={"duration": 0.1}), ctrl)  # build the solver, warm
+            ctrl = ctrl.with_period(sc.scenario.dt)
+            law, calls = ctrl.law, []
+
+            def timed(t, x, xc, r, vehicle, _law=law, _c=ctrl):
+                due = fxtquad.control.mpc.solve_due(t, _c.period, _c.sample_time)
+                t0 = time.perf_counter()
+                out = _law(t, x, xc, r, vehicle)
+                calls.append((due, time.perf_counter() - t0))
+                return out
+
+            ctrl.law = timed
+            r = fxtquad.simulate(sc, ctrl)
+            solve = np.array([d for due, d in calls if due]) * 1e3
+            hold = np.array([d for due, d in calls if not due]) * 1e6
+            per = np.mean([d for _, d in calls]) * 1e6
+            print(f"{name:<10}{preset:<15}{len(solve):>7}{np.median(solve):>11.3f} ms{np.percentile(solve, 90):>8.3f} ms"
+                  f"{np.median(hold):>10.1f} us{per:>8.1f} us  {r.status.value}")
+
+
 if __name__ == "__main__":
-    main()
+    import sys
+
+    if "--solving" in sys.argv:
+        solving()
+    else:
+        main()
