@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -417,8 +418,6 @@ class _LinearQP:
                           )
         self.y0 = np.zeros(len(self.l))
         self.rho = gains.rho
-        # the roll-out of a warm start: dX = Phi dx0 + Gam dU + Lam d
-        self.roll = _rollout(A, B, N)
         self.taus = ts * np.arange(N + 1)
         from osqp import SolverStatus
 
@@ -468,7 +467,7 @@ class _LinearQP:
         dx0 = x0 - xr[0]
         fh = self.fh
         ubar = (fr - fh) / fh  # reference inputs as deviations from hover [F_h]
-        d = xr[:-1] @ self.A.T + ubar[:-1] @ self.B.T - xr[1:]
+        d = _defects(self.A, self.B, xr, ubar)
         self.l[:nx] = -dx0
         self.l[nx:self.n_eq] = -d.ravel()
         self.u[:self.n_eq] = self.l[:self.n_eq]
@@ -485,7 +484,7 @@ class _LinearQP:
             self.u[self.n_tie:] = 0.0 if first else np.inf
         # warm start: the last plan shifted by one step, rolled out through the model
         shifted = (np.concatenate([plan[4:], plan[-4:]]) - fr[:-1].ravel()) / fh
-        dX = self.roll @ np.concatenate([dx0, shifted, d.ravel()])
+        dX = _roll_out(self.A, self.B, dx0, shifted.reshape(N, 4), d)
         self.solver.update(l=self.l, u=self.u)
         self.solver.update_settings(rho=self.rho)  # the last solve may have adapted it: no memory
         slack = np.zeros(2 * N)
@@ -497,17 +496,38 @@ class _LinearQP:
         return np.clip(fr[:-1].ravel() + du * fh, self.lo, self.hi)
 
 
-def _rollout(A, B, N) -> np.ndarray:
-    """The matrix taking ``(dx0, dU (N nu), d (N nx))`` to ``dX = (dx_0 .. dx_N)`` through the model."""
+@numba.njit(cache=True, error_model="numpy")
+def _defects(A, B, xr, ub):
+    """``d_k = A x_r,k + B u_r,k - x_r,k+1`` (N, nx) (compiled: no BLAS threads on small products)."""
+    N = xr.shape[0] - 1
     nx, nu = B.shape
-    out = np.zeros(((N + 1) * nx, nx + N * nu + N * nx))
-    out[:nx, :nx] = np.eye(nx)
+    d = np.empty((N, nx))
     for k in range(N):
-        prev = out[k * nx:(k + 1) * nx]
-        row = A @ prev
-        row[:, nx + k * nu:nx + (k + 1) * nu] += B
-        row[:, nx + N * nu + k * nx:nx + N * nu + (k + 1) * nx] += np.eye(nx)
-        out[(k + 1) * nx:(k + 2) * nx] = row
+        for i in range(nx):
+            acc = -xr[k + 1, i]
+            for j in range(nx):
+                acc += A[i, j] * xr[k, j]
+            for j in range(nu):
+                acc += B[i, j] * ub[k, j]
+            d[k, i] = acc
+    return d
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _roll_out(A, B, dx0, du, d):
+    """``dx_0 .. dx_N`` flattened ((N+1) nx,): the model driven by ``du`` (N, nu) from ``dx0``, defects ``d``."""
+    N = du.shape[0]
+    nx, nu = B.shape
+    out = np.empty((N + 1) * nx)
+    out[:nx] = dx0
+    for k in range(N):
+        for i in range(nx):
+            acc = d[k, i]
+            for j in range(nx):
+                acc += A[i, j] * out[k * nx + j]
+            for j in range(nu):
+                acc += B[i, j] * du[k, j]
+            out[(k + 1) * nx + i] = acc
     return out
 
 
