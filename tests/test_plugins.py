@@ -24,7 +24,7 @@ from typer.testing import CliRunner
 import fxtquad
 import userlaws
 from fxtquad.cli import app
-from fxtquad.control import REGISTRY, PluginWarning, builtin_names, layout, make_controller, register, resolve
+from fxtquad.control import REGISTRY, PluginWarning, builtin_names, layout, make_controller, names_where, register, resolve
 from fxtquad.errors import InputError
 from fxtquad.plant import PAPER
 
@@ -158,7 +158,7 @@ def test_a_plugin_that_fails_to_load_is_one_line_and_the_rest_work(install, tmp_
     res = invoke("list")
     assert res.exit_code == 0
     assert res.stderr.splitlines() == [f"warning: {w.message}" for w in caught]
-    assert res.stdout.splitlines()[0].endswith(", l1-se3, ep-pd")
+    assert res.stdout.splitlines()[0].endswith(f", {builtin_names()[-1]}, ep-pd")
     # the rest fly; the broken one is the one-line error it was
     assert invoke("run", "-s", "hover", "-c", "ep-pd", "-o", tmp_path / "ok").exit_code == 0
     res = invoke("run", "-s", "hover", "-c", "broken", "-o", tmp_path / "no")
@@ -412,10 +412,11 @@ def test_the_experiments_selections_and_the_c_recipes_come_from_the_classes():
     from fxtquad.experiments.saturation import SAT_CONTROLLERS
 
     register("user-pd", userlaws.PythonPD)  # a plugin is not the paper's
-    assert CONTROLLERS == tuple(builtin_names()) == ("fxt-ibs", "fxt-bs", "fxt-ibs-sat", "fxt-bs-sat", "fxt-ibs-do",
-                                                     "fxt-ibs-sat-do", "fxt-ibs-fxo", "fxt-ibs-sat-fxo",
-                                                     "paper-literal", "paper-intended", "smc", "se3", "pid", "indi",
-                                                     "l1-se3")
+    # Table 2's list is the built-ins but the laws that solve online (names_where reads the class flag)
+    assert CONTROLLERS == ("fxt-ibs", "fxt-bs", "fxt-ibs-sat", "fxt-bs-sat", "fxt-ibs-do",
+                           "fxt-ibs-sat-do", "fxt-ibs-fxo", "fxt-ibs-sat-fxo",
+                           "paper-literal", "paper-intended", "smc", "se3", "pid", "indi", "l1-se3")
+    assert tuple(builtin_names()) == CONTROLLERS + tuple(names_where("solves_online"))
     assert FIXED_TIME_CONTROLLERS == ("fxt-ibs", "fxt-bs", "smc", "se3", "pid", "indi", "l1-se3")
     assert SAT_CONTROLLERS == ("fxt-ibs-sat", "fxt-bs-sat")
     assert init_recipe(make_controller("pid")) == InitRecipe()
