@@ -243,20 +243,63 @@ def _turn(v, c, s):
 
 
 class _HeldPlan:
-    """The declared state both MPC laws share: the plan of motor forces and the motor-force estimate."""
+    """What both MPC laws share: the declared state (the plan of motor forces and the motor-force
+    estimate), the solve times, the hold in between, the first solve's motor tie, and one solver per
+    vehicle (built by :meth:`_make_solver`, never pickled: a worker builds its own)."""
 
-    def _layout(self, horizon: int) -> tuple:
+    def __init__(self, gains=None, period: float = 1e-3):
+        self.gains = self.make_gains(gains)
+        self._period = float(period)
+        self.sample_time = snap_sample_time(self.gains.sample_time, self._period)
+        self.state_names = self._layout(self.gains.horizon)
+        self._solvers = {}
+
+    def __getstate__(self):
+        return {**self.__dict__, "_solvers": {}}
+
+    @property
+    def period(self) -> float:
+        """The controller period [s] the held plan counts in (contract rule 6)."""
+        return self._period
+
+    def with_period(self, period: float):
+        """This law for an update every ``period`` [s] (itself if it already is)."""
+        return self if float(period) == self._period else type(self)(self.gains, period)
+
+    def initial_state(self, x0, r0, vehicle):
+        """Hover forces: the plan and the motor estimate."""
+        return np.full(4 * self.gains.horizon + 4, hover_force(vehicle))
+
+    def solver(self, vehicle):
+        """The solver of ``vehicle`` (set up on first use, then reused)."""
+        s = self._solvers.get(vehicle)
+        if s is None:
+            s = self._solvers[vehicle] = self._make_solver(vehicle)
+        return s
+
+    @staticmethod
+    def _layout(horizon: int) -> tuple:
         names = tuple(f"plan_F{j + 1}_{k}" for k in range(horizon) for j in range(4))
         return names + tuple(f"motor_F{j + 1}" for j in range(4))
 
-    def _initial(self, horizon: int, vehicle) -> np.ndarray:
-        """Hover forces in the plan and in the motor estimate."""
-        return np.full(4 * horizon + 4, hover_force(vehicle))
-
-    @staticmethod
-    def _lag_rate(forces, estimate, vehicle) -> np.ndarray:
+    def law(self, t, x, xc, r, vehicle):
+        n = 4 * self.gains.horizon
+        plan, est = xc[:n], xc[n:n + 4]
+        dxc = np.zeros(n + 4)
+        if solve_due(t, self._period, self.sample_time):
+            first = t <= 0.0
+            new = self.solver(vehicle).solve(x, plan, est, r, first)
+            dxc[:n] = (new - plan) / self._period
+            forces = new[:4]
+            if first:  # the motors start at the first command (actuator_block): so does the estimate
+                dxc[n:] = (forces - est) / self._period
+                return command(forces, vehicle), dxc, desired_tilt(x, r, vehicle.g)
+        else:
+            lo, hi = bounds_of(vehicle)
+            forces = np.clip(plan[:4], lo, hi)
         tau = vehicle.actuators.time_constant
-        return (forces - estimate) / tau if tau > 0 else np.zeros(4)
+        dxc[n:] = (forces - est) / tau if tau > 0 else 0.0
+        return command(forces, vehicle), dxc, desired_tilt(x, r, vehicle.g)
 
 
 class MPC(_HeldPlan, PythonController):
@@ -274,53 +317,12 @@ class MPC(_HeldPlan, PythonController):
     bound_on_limited_motors = False
     solves_online = True
 
-    def __init__(self, gains=None, period: float = 1e-3):
-        self.gains = self.make_gains(gains)
-        self._period = float(period)
-        self.sample_time = snap_sample_time(self.gains.sample_time, self._period)
-        self.state_names = self._layout(self.gains.horizon)
-        self._qps = {}
-
-    def __getstate__(self):  # OSQP workspaces do not pickle; a worker sets its own up
-        return {**self.__dict__, "_qps": {}}
-
-    @property
-    def period(self) -> float:
-        """The controller period [s] the held plan counts in (contract rule 6)."""
-        return self._period
-
-    def with_period(self, period: float) -> "MPC":
-        """This law for an update every ``period`` [s] (itself if it already is)."""
-        return self if float(period) == self._period else type(self)(self.gains, period)
-
-    def initial_state(self, x0, r0, vehicle):
-        """Hover forces: the plan and the motor estimate (:class:`_HeldPlan`)."""
-        return self._initial(self.gains.horizon, vehicle)
+    def _make_solver(self, vehicle) -> "_LinearQP":
+        return _LinearQP(self.gains, self.sample_time, vehicle)
 
     def qp(self, vehicle) -> "_LinearQP":
         """The QP of ``vehicle`` (set up on first use, then reused)."""
-        qp = self._qps.get(vehicle)
-        if qp is None:
-            qp = self._qps[vehicle] = _LinearQP(self.gains, self.sample_time, vehicle)
-        return qp
-
-    def law(self, t, x, xc, r, vehicle):
-        n = 4 * self.gains.horizon
-        plan, est = xc[:n], xc[n:n + 4]
-        dxc = np.zeros(n + 4)
-        if solve_due(t, self._period, self.sample_time):
-            first = t <= 0.0
-            new = self.qp(vehicle).solve(x, plan, est, r, first)
-            dxc[:n] = (new - plan) / self._period
-            forces = new[:4]
-            if first:  # the motors start at the first command (actuator_block): so does the estimate
-                dxc[n:] = (forces - est) / self._period
-                return command(forces, vehicle), dxc, desired_tilt(x, r, vehicle.g)
-        else:
-            lo, hi = bounds_of(vehicle)
-            forces = np.clip(plan[:4], lo, hi)
-        dxc[n:] = self._lag_rate(forces, est, vehicle)
-        return command(forces, vehicle), dxc, desired_tilt(x, r, vehicle.g)
+        return self.solver(vehicle)
 
 
 class _LinearQP:

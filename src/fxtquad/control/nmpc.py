@@ -51,7 +51,7 @@ from ..errors import InputError
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ..reference.base import POS
 from .base import PythonController
-from .mpc import _HeldPlan, bounds_of, command, desired_tilt, hover_force, preview, snap_sample_time, solve_due
+from .mpc import _HeldPlan, bounds_of, hover_force, preview
 
 _F = dict(gt=0, allow_inf_nan=False)
 #: Where generated solvers are cached (``$FXTQUAD_CACHE_DIR`` overrides the parent directory).
@@ -193,52 +193,14 @@ class NMPC(_HeldPlan, PythonController):
 
     def __init__(self, gains=None, period: float = 1e-3):
         _casadi()
-        self.gains = self.make_gains(gains)
-        self._period = float(period)
-        self.sample_time = snap_sample_time(self.gains.sample_time, self._period)
-        self.state_names = self._layout(self.gains.horizon)
-        self._steps = {}
+        super().__init__(gains, period)
 
-    def __getstate__(self):  # CasADi functions are rebuilt (or loaded from the cache) in a worker
-        return {**self.__dict__, "_steps": {}}
-
-    @property
-    def period(self) -> float:
-        """The controller period [s] the held plan counts in (contract rule 6)."""
-        return self._period
-
-    def with_period(self, period: float) -> "NMPC":
-        """This law for an update every ``period`` [s] (itself if it already is)."""
-        return self if float(period) == self._period else type(self)(self.gains, period)
-
-    def initial_state(self, x0, r0, vehicle):
-        """Hover forces: the plan and the motor estimate."""
-        return self._initial(self.gains.horizon, vehicle)
+    def _make_solver(self, vehicle) -> "_RTI":
+        return _RTI(self.gains, self.sample_time, vehicle)
 
     def rti(self, vehicle) -> "_RTI":
         """The real-time iteration of ``vehicle`` (built, or loaded from the cache, on first use)."""
-        step = self._steps.get(vehicle)
-        if step is None:
-            step = self._steps[vehicle] = _RTI(self.gains, self.sample_time, vehicle)
-        return step
-
-    def law(self, t, x, xc, r, vehicle):
-        n = 4 * self.gains.horizon
-        plan, est = xc[:n], xc[n:n + 4]
-        dxc = np.zeros(n + 4)
-        if solve_due(t, self._period, self.sample_time):
-            first = t <= 0.0
-            new = self.rti(vehicle).solve(x, plan, est, r, first)
-            dxc[:n] = (new - plan) / self._period
-            forces = new[:4]
-            if first:
-                dxc[n:] = (forces - est) / self._period
-                return command(forces, vehicle), dxc, desired_tilt(x, r, vehicle.g)
-        else:
-            lo, hi = bounds_of(vehicle)
-            forces = np.clip(plan[:4], lo, hi)
-        dxc[n:] = self._lag_rate(forces, est, vehicle)
-        return command(forces, vehicle), dxc, desired_tilt(x, r, vehicle.g)
+        return self.solver(vehicle)
 
 
 class _RTI:
