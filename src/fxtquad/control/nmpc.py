@@ -51,17 +51,10 @@ from ..errors import InputError
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ..reference.base import POS
 from .base import PythonController
-from .mpc import _HeldPlan, bounds_of, hover_force, preview
+from .mpc import _F, _HeldPlan, _tun, bounds_of, hover_force, preview
 
-_F = dict(gt=0, allow_inf_nan=False)
 #: Where generated solvers are cached (``$FXTQUAD_CACHE_DIR`` overrides the parent directory).
 CACHE_ENV = "FXTQUAD_CACHE_DIR"
-
-
-def _tun(low, high, log=True):
-    from ..params import tunable
-
-    return tunable(low, high, log=log)
 
 
 class NMPCGains(BaseModel):
