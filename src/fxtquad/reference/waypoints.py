@@ -7,6 +7,12 @@ coefficients and evaluated analytically (with derivatives) inside the compiled
 kernel. Before the first and after the last time the reference holds the end
 point with zero derivatives.
 
+With ``interpolation = "local"`` each interval is instead its own quintic Hermite piece
+through the two points, with the velocity and acceleration at each point from finite
+differences over :data:`SPAN` neighbours on each side (zero at the ends and beside a jump faster than
+:data:`JUMP_SPEED`, and a jump itself is a step: the piece before it holds its value): a sampled stream (a logged setpoint, with steps and holds) played back
+without the ringing a global spline has across a step.
+
 CSV (UTF-8): a header ``t,x,y,z,yaw`` (yaw in rad) or ``t,x,y,z,yaw_deg`` (degrees),
 times in s strictly increasing from >= 0, positions in m, at least two rows.
 """
@@ -33,6 +39,10 @@ NCOEF = DEGREE + 1
 MIN_INTERVAL = 1e-3
 MAX_TIME = 1e7
 MAX_VALUE = 1e6
+#: A change between two points faster than this [m/s, rad/s] is a jump: "local" pieces stop there.
+JUMP_SPEED = 5.0
+#: Points on each side of the "local" pieces' differences.
+SPAN = 3
 
 
 @jit_reference
@@ -83,7 +93,48 @@ def ppoly_kernel(t, p, r):
                 r[15 + d] = acc
 
 
-def waypoints_from_arrays(t, xyz, yaw) -> Reference:
+def _local_derivatives(t, y):
+    """Velocities and accelerations at the points of one channel (module docstring).
+
+    Differences over :data:`SPAN` points on each side (a logged stream repeats and skips
+    samples, and one-point differences of it are noise), zero at the ends and beside a jump.
+    """
+    n = t.size
+    v = np.zeros(n)
+    a = np.zeros(n)
+    m = SPAN
+    if n >= 2 * m + 1:
+        k = np.arange(m, n - m)
+        h0 = t[k] - t[k - m]
+        h1 = t[k + m] - t[k]
+        s0 = (y[k] - y[k - m]) / h0
+        s1 = (y[k + m] - y[k]) / h1
+        v[k] = (y[k + m] - y[k - m]) / (h0 + h1)
+        a[k] = 2.0 * (s1 - s0) / (h0 + h1)
+    slope = np.abs(np.diff(y)) / np.diff(t)
+    for j in np.flatnonzero(slope > JUMP_SPEED):  # near a jump: at rest
+        lo, hi = max(0, j - m + 1), min(n, j + m + 1)
+        v[lo:hi] = 0.0
+        a[lo:hi] = 0.0
+    return v, a
+
+
+def _hermite_coefficients(t, y):
+    """(6, n) coefficients, highest power first, of the local quintic Hermite pieces of one channel."""
+    v, a = _local_derivatives(t, y)
+    h = np.diff(t)
+    p0, p1, v0, v1, a0, a1 = y[:-1], y[1:], v[:-1], v[1:], a[:-1], a[1:]
+    d = p1 - p0
+    c3 = (20.0 * d - (8.0 * v1 + 12.0 * v0) * h - (3.0 * a0 - a1) * h ** 2) / (2.0 * h ** 3)
+    c4 = (-30.0 * d + (14.0 * v1 + 16.0 * v0) * h + (3.0 * a0 - 2.0 * a1) * h ** 2) / (2.0 * h ** 4)
+    c5 = (12.0 * d - 6.0 * (v1 + v0) * h - (a0 - a1) * h ** 2) / (2.0 * h ** 5)
+    out = np.stack([c5, c4, c3, 0.5 * a0, v0, p0])
+    jump = np.abs(d) / h > JUMP_SPEED  # a step: hold the value before it, the next piece starts after it
+    out[:5, jump] = 0.0
+    return out
+
+
+def waypoints_from_arrays(t, xyz, yaw, interpolation: str = "spline") -> Reference:
     """Build the spline reference from arrays.
 
     Parameters
@@ -94,12 +145,20 @@ def waypoints_from_arrays(t, xyz, yaw) -> Reference:
         Positions [m].
     yaw : (n,) array_like
         Yaw [rad].
+    interpolation : {"spline", "local"}
+        One quintic spline through all points, or local quintic Hermite pieces (module docstring).
     """
     from scipy.interpolate import make_interp_spline  # here, not at import: scipy.interpolate costs ~0.5 s
 
     t = np.asarray(t, float)
     data = np.column_stack([np.asarray(xyz, float), np.asarray(yaw, float)])
     n = len(t) - 1
+    if interpolation == "local":
+        coefs = np.stack([_hermite_coefficients(t, data[:, ch]) for ch in range(4)])
+        params = np.concatenate([[float(n)], t, coefs.ravel()])
+        if not np.all(np.isfinite(params)):
+            raise InputError("reference.file: the waypoints give a non-finite reference")
+        return Reference("waypoints", ppoly_kernel, params)
     clamp = ([(1, 0.0), (2, 0.0)], [(1, 0.0), (2, 0.0)])
     coefs = np.zeros((4, NCOEF, n))
     for ch in range(4):
@@ -116,7 +175,7 @@ def waypoints_from_arrays(t, xyz, yaw) -> Reference:
     return Reference("waypoints", ppoly_kernel, params)
 
 
-def load_waypoints(path: str | Path) -> Reference:
+def load_waypoints(path: str | Path, interpolation: str = "spline") -> Reference:
     """Read a waypoint CSV (see module docstring) and build the reference.
 
     Raises
@@ -166,20 +225,21 @@ def load_waypoints(path: str | Path) -> Reference:
     if np.any(np.abs(arr[:, 1:]) > MAX_VALUE):
         raise InputError(f"{where}: positions and yaw must stay within +-{MAX_VALUE:g}")
     yaw = np.deg2rad(arr[:, 4]) if header[4] == "yaw_deg" else arr[:, 4]
-    return waypoints_from_arrays(arr[:, 0], arr[:, 1:4], yaw)
+    return waypoints_from_arrays(arr[:, 0], arr[:, 1:4], yaw, interpolation)
 
 
 class WaypointsSpec(BaseModel):
-    """A CSV of t, x, y, z, yaw; ``file`` relative to the scenario file."""
+    """A CSV of t, x, y, z, yaw; ``file`` relative to the scenario file; ``interpolation``: "spline" or "local"."""
 
     model_config = SPEC_CONFIG
     kind: Literal["waypoints"]
     file: str
+    interpolation: Literal["spline", "local"] = "spline"
 
 
 def _build(spec: WaypointsSpec, base_dir) -> Reference:
     path = Path(spec.file)
-    return load_waypoints(path if path.is_absolute() else Path(base_dir) / path)
+    return load_waypoints(path if path.is_absolute() else Path(base_dir) / path, spec.interpolation)
 
 
 register_reference(WaypointsSpec, _build)
