@@ -35,6 +35,8 @@ from .cf_pid import CfPID, CfPIDGains
 from .crazyflie import CrazyflieHardware
 from .indi import INDI, IndiGains
 from .l1se3 import L1SE3, L1SE3Gains
+from .mpc import MPC, MPCGains
+from .nmpc import MISSING_CASADI, NMPC, NMPCGains, casadi_available
 from .observer import ObserverGains
 from .paper import PaperGains, PaperIntended, PaperLiteral
 from .pid import PID, PIDGains
@@ -46,14 +48,18 @@ from .smc import SMC, SMCGains
 #: name -> factory ``factory(gains=None) -> Controller`` (a controller class; our headline controller first),
 #: then the plugins (:mod:`.plugins`).
 for _cls in (FxtIBS, FxtBS, FxtIBSSat, FxtBSSat, FxtIBSDo, FxtIBSSatDo, FxtIBSFxo, FxtIBSSatFxo, PaperLiteral,
-             PaperIntended, SMC, SE3, PID, INDI, L1SE3, CfPID, CfMellinger):
+             PaperIntended, SMC, SE3, PID, INDI, L1SE3, CfPID, CfMellinger, MPC):
     REGISTRY.register(_cls.name, _cls)
 del _cls
+if casadi_available():  # nmpc needs the extra; without it, asking for it says how to install it
+    REGISTRY.register(NMPC.name, NMPC)
+else:
+    REGISTRY.failures[NMPC.name] = MISSING_CASADI
 
 
 __all__ = ["CfMellinger", "CfMellingerGains", "CfPID", "CfPIDGains", "Controller", "CrazyflieHardware", "ENTRY_POINT_GROUP", "InitRecipe", "KernelController", "KernelLaw", "PythonController",
            "PluginWarning", "PID", "PIDGains", "REF", "REGISTRY", "VEHICLE_FIELDS", "Vehicle",
-           "SE3", "SE3Gains", "INDI", "IndiGains", "L1SE3", "L1SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains",
+           "SE3", "SE3Gains", "MPC", "MPCGains", "NMPC", "NMPCGains", "INDI", "IndiGains", "L1SE3", "L1SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains",
            "FxtIBS", "FxtBSSat", "FxtIBSSat", "FxtSatGains",
            "FxtDoGains", "FxtIBSDo", "FxtIBSSatDo", "FxtSatDoGains", "FxtFxoGains", "FxtIBSFxo", "FxtIBSSatFxo",
            "FxtSatFxoGains", "FxoGains", "ObserverGains", "PaperGains", "PaperIntended",
