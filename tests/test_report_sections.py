@@ -114,7 +114,7 @@ def test_sections_run_after_what_they_need_and_may_read_nothing_else():
 def test_the_driver_runs_places_and_renders_any_list_of_sections(tmp_path, monkeypatch):
     import fxtquad._jit
 
-    monkeypatch.setattr(fxtquad._jit, "warm", lambda progress=None: None)  # no kernels in these sections
+    monkeypatch.setattr(fxtquad._jit, "warm_async", lambda **kw: None)  # no kernels in these sections
     nested = Section("inner", "INNER", "inner", run=lambda i: Outcome({"sum": i.result("b")["sum"] * 10}),
                      content=lambda res, results: [Markdown(f"inner {res['sum']}")], needs=("b",),
                      stored_at=("b", "inner"))

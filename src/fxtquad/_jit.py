@@ -188,9 +188,16 @@ class Kernel:
 
     @property
     def dispatcher(self):
-        """The compiled numba dispatcher (compiled, or loaded from the disk cache, now if need be)."""
+        """The compiled numba dispatcher (compiled, or loaded from the disk cache, now if need be).
+
+        While kernels compile in the background (:func:`warm_async`), a kernel among them is
+        waited for (first in the queue) and then loaded from the disk cache, not compiled twice.
+        """
         d = self._dispatcher
         if d is None:
+            bg = _BACKGROUND
+            if bg is not None:
+                bg.wait(self)
             with _LOCK:
                 if self._dispatcher is None:
                     self._dispatcher = self._compile()
@@ -308,13 +315,135 @@ def _warm_one(k):
     return None
 
 
+def _package_kernels() -> list:
+    import_all_kernels()
+    return [k for k in all_kernels() if k.__module__.startswith(__name__.rsplit(".", 1)[0] + ".")]
+
+
+class _Background:
+    """Kernels compiling in forked workers, into the disk cache, each once.
+
+    A kernel is compiled after the kernels it calls (then loaded from the disk cache, not
+    compiled again inside its caller's job), in the order of ``first`` and then largest first;
+    one job per worker at a time, so that a kernel this process asks for (:meth:`wait`) can be
+    put at the head of the queue.
+    """
+
+    def __init__(self, jobs, workers: int, first=(), on_done=None):
+        import multiprocessing
+        import os
+
+        from .lifeline import child_init  # Ctrl-C is the caller's; workers die with it
+
+        self._cond = threading.Condition()
+        self._pending = {id(k): k for k in jobs}
+        self._deps = {id(k): {id(c) for c in k.calls() if id(c) in self._pending} for k in jobs}
+        rank: dict = {}
+        for k in first:  # what a kernel calls is compiled before it
+            for j in (*(id(c) for c in k.calls()), id(k)):
+                rank.setdefault(j, len(rank))
+        self._pid = os.getpid()
+        self._prio = {id(k): (rank.get(id(k), len(rank)), -k.cost()) for k in jobs}
+        self._running: set = set()
+        self._urgent = 0
+        self._on_done = on_done
+        self.workers = max(1, min(workers, len(jobs)))
+        self._pool = multiprocessing.get_context("fork").Pool(self.workers, initializer=child_init,
+                                                              initargs=(os.getpid(),))
+        with self._cond:
+            self._fill()
+
+    def _fill(self) -> None:  # with the condition held
+        while len(self._running) < self.workers:
+            ready = [i for i in self._pending if i not in self._running and not self._deps[i] & self._pending.keys()]
+            if not ready:
+                return
+            i = min(ready, key=self._prio.__getitem__)
+            self._running.add(i)
+            # a worker finds the kernel by its place in the registry it inherited (a kernel pickles by
+            # its name, and some are bound to another name than their function's)
+            self._pool.apply_async(_warm_registered, (_REGISTRY.index(self._pending[i]),), callback=lambda _, i=i: self._done(i),
+                                   error_callback=lambda _, i=i: self._done(i))
+
+    def _done(self, i) -> None:
+        # a job that failed is simply not in the cache: this process compiles it when it needs
+        # it, and raises the compiler's error there
+        with self._cond:
+            self._running.discard(i)
+            self._pending.pop(i, None)
+            self._fill()
+            self._cond.notify_all()
+        if self._on_done is not None:
+            self._on_done()
+
+    def _hurry(self, i) -> None:  # with the condition held: i and what it calls to the head of the queue
+        self._urgent -= 1
+        for j in (i, *self._deps[i]):
+            if j in self._pending:
+                self._prio[j] = (self._urgent, 0)
+
+    def wait(self, k) -> None:
+        """Return once ``k`` is compiled into the disk cache (at once if it is not a job here)."""
+        import os
+
+        if os.getpid() != self._pid:  # a forked child of this process (fork_map): it compiles or loads alone
+            return
+        with self._cond:
+            if id(k) not in self._pending:
+                return
+            self._hurry(id(k))
+            self._fill()
+            while id(k) in self._pending:
+                self._cond.wait()
+
+    @property
+    def owned(self) -> bool:
+        """Whether this process started the compilation (not a forked child of it)."""
+        import os
+
+        return os.getpid() == self._pid
+
+    def has(self, k) -> bool:
+        """Whether ``k`` is a job not finished yet."""
+        with self._cond:
+            return id(k) in self._pending
+
+    @property
+    def remaining(self) -> int:
+        """Jobs not finished yet."""
+        with self._cond:
+            return len(self._pending)
+
+    def join(self) -> None:
+        """Wait for every job, then end the workers."""
+        with self._cond:
+            while self._pending:
+                self._cond.wait()
+        self._pool.close()
+        self._pool.join()
+
+    def stop(self) -> None:
+        """End the workers now (jobs not finished are compiled here when needed)."""
+        self._pool.terminate()
+        self._pool.join()
+        with self._cond:
+            self._pending.clear()
+            self._cond.notify_all()
+
+
+_BACKGROUND: _Background | None = None
+
+
+def _warm_registered(i: int):
+    return _warm_one(_REGISTRY[i])
+
+
 def compile_jobs(kernels=None) -> tuple[list, list]:
     """What :func:`warm` would do: ``(todo, jobs)``, the kernels not loaded here yet and, among
     them, those to compile (not in the disk cache), largest first, without the ones another
     job compiles as its callee."""
     if kernels is None:
-        import_all_kernels()
-        kernels = [k for k in all_kernels() if k.__module__.startswith(__name__.rsplit(".", 1)[0] + ".")]
+        kernels = _package_kernels()
     todo = [k for k in dict.fromkeys(kernels) if not k.is_compiled]
     missing = [k for k in todo if not k.in_disk_cache()]
     # a kernel that another missing one calls is compiled by that one's job (not twice, in two workers)
@@ -344,17 +473,88 @@ def warm(kernels=None, workers: int | None = None, progress=None) -> int:
     """
     from contextlib import nullcontext
 
-    from ._parallel import fork_map
-
-    todo, jobs = compile_jobs(kernels)
-    if jobs:
-        bar = progress.task("Compiling kernels (once per install)", len(jobs)) if progress else nullcontext(None)
+    todo, missing = _missing(kernels)
+    if _BACKGROUND is not None and _BACKGROUND.owned:  # compiling already (warm_async): wait for those
+        missing = [k for k in missing if not _BACKGROUND.has(k)]
+    if len(missing) > 1 and _can_fork():
+        bar = progress.task("Compiling kernels (once per install)", len(missing)) if progress else nullcontext(None)
         with bar as step:
-            if len(jobs) > 1:
-                fork_map(_warm_one, jobs, workers=workers, on_result=(lambda _: step()) if step else None)
+            bg = _Background(missing, workers or _cores(), on_done=step)
+            try:
+                bg.join()
+            except BaseException:
+                bg.stop()
+                raise
     for k in todo:
         k.dispatcher  # noqa: B018 - from the disk cache now (or compiled here: one job, or no fork)
-    return len(jobs)
+    return len(missing)
+
+
+def _missing(kernels) -> tuple[list, list]:
+    """The kernels among ``kernels`` (default: the package's) not loaded here yet, and among them those
+    not in the disk cache."""
+    if kernels is None:
+        kernels = _package_kernels()
+    todo = [k for k in dict.fromkeys(kernels) if not k.is_compiled]
+    return todo, [k for k in todo if not k.in_disk_cache()]
+
+
+def _cores() -> int:
+    from ._parallel import cores
+
+    return cores()
+
+
+def _can_fork() -> bool:
+    import multiprocessing
+
+    return "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
+
+
+def warm_async(kernels=None, first=(), workers: int | None = None):
+    """Start compiling kernels on every core (into the disk cache) and return at once.
+
+    This process goes on meanwhile (reads, builds, flies what is compiled already); a kernel
+    it needs that is still queued is compiled next and waited for (:attr:`Kernel.dispatcher`).
+
+    Parameters
+    ----------
+    kernels : iterable of Kernel, optional
+        Default: every kernel of the package.
+    first : sequence of Kernel
+        Compiled first, in this order (those needed first); the others largest first.
+    workers : int, optional
+        Processes (default: the cores this process may use).
+
+    Returns
+    -------
+    object or None
+        The background compilation (``join()`` waits for it and ends its workers; ``remaining``
+        counts its jobs not finished), or None when nothing is missing or workers cannot be forked.
+    """
+    global _BACKGROUND
+    if _BACKGROUND is not None:
+        return None
+    _, missing = _missing(kernels)
+    if not missing or not _can_fork():
+        return None
+    _BACKGROUND = _Background(missing, workers or _cores(), first=first)
+    return _BACKGROUND
+
+
+def end_async(bg) -> None:
+    """Wait for a :func:`warm_async` compilation and end its workers (nothing if ``bg`` is None)."""
+    global _BACKGROUND
+    if bg is None:
+        return
+    try:
+        bg.join()
+    except BaseException:
+        bg.stop()
+        raise
+    finally:
+        if _BACKGROUND is bg:
+            _BACKGROUND = None
 
 
 def warm_missing(kernels) -> None:

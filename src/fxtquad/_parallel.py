@@ -64,3 +64,56 @@ def fork_map(fn, items, workers: int | None = None, on_result=None) -> list:
     finally:
         _JOB = None
     return out
+
+
+class Background:
+    """:func:`fork_map` started now and collected later: the caller works while the workers do.
+
+    ``Background(fn, items)`` forks the workers at once; :meth:`results` returns ``[fn(item) for
+    item in items]`` (waiting for what is not done). Without workers (one core, no ``fork``, or
+    inside a worker) the items are mapped by :meth:`results` itself, here. Use it as a context
+    manager, so that the workers end with the block.
+
+    Parameters
+    ----------
+    fn : callable
+        As :func:`fork_map`'s.
+    items : iterable
+    workers : int, optional
+        Processes (default :func:`cores`).
+    """
+
+    def __init__(self, fn, items, workers: int | None = None):
+        global _JOB
+        self._fn, self._items = fn, list(items)
+        n = min(cores() if workers is None else workers, len(self._items))
+        self._pool = self._async = None
+        if (n >= 1 and "fork" in multiprocessing.get_all_start_methods()
+                and not multiprocessing.current_process().daemon and _JOB is None and self._items):
+            from .lifeline import child_init
+
+            _JOB = (fn, self._items)
+            try:
+                self._pool = multiprocessing.get_context("fork").Pool(n, initializer=child_init,
+                                                                      initargs=(os.getpid(),))
+            finally:
+                _JOB = None  # the workers hold their copy; this process may fork_map again meanwhile
+            self._async = self._pool.map_async(_call, range(len(self._items)), chunksize=1)
+
+    def results(self) -> list:
+        """The results, in item order."""
+        if self._async is None:
+            return [self._fn(item) for item in self._items]
+        return self._async.get()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self._pool is not None:
+            if exc[0] is None:
+                self._pool.close()
+            else:
+                self._pool.terminate()
+            self._pool.join()
+        return False

@@ -29,6 +29,7 @@ the failures as a count. Defaults of every block are the blocks' own.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -87,17 +88,29 @@ def run_beyond(controllers, progress) -> tuple[dict, dict]:
     runs : dict
         condition -> list of the seed-0 flights (for the figures).
     """
+    from .._parallel import Background
+
     rows, runs = [], {}
     total = sum(len(controllers) * (len(SEEDS) if rnd else 1) for _, _, rnd in CONDITIONS.values())
-    with progress.task("Beyond the paper: realistic conditions", total) as step:
-        for cname, (title, _, rnd) in CONDITIONS.items():
+    # the seed-0 flights are kept whole (figures, the observer section) and flown here; the other
+    # seeds, of which only the metrics are kept, are flown meanwhile by workers on every core
+    others = [(c, ctrl, seed) for c, (_, _, rnd) in CONDITIONS.items() if rnd for ctrl in controllers
+              for seed in SEEDS[1:]]
+    with progress.task("Beyond the paper: realistic conditions", total) as step, \
+            Background(_summary_flight, others) as pool:
+        first = {}
+        for cname in CONDITIONS:
+            for ctrl in controllers:
+                first[cname, ctrl] = simulate(condition_scenario(cname, 0), ctrl)
+                step()
+        more: dict = {}
+        for (cname, ctrl, _), r in zip(others, pool.results()):
+            more.setdefault((cname, ctrl), []).append(r)
+            step()
+        for cname in CONDITIONS:
             runs[cname] = []
             for ctrl in controllers:
-                flights = []
-                for seed in (SEEDS if rnd else (0,)):
-                    r = simulate(condition_scenario(cname, seed), ctrl)
-                    flights.append(r)
-                    step()
+                flights = [first[cname, ctrl], *more.get((cname, ctrl), [])]
                 runs[cname].append(flights[0])
                 ms = [f.metrics for f in flights]
                 med = {k: _median([m[k] for m in ms]) for k in KEYS if k != "failed"}
@@ -108,6 +121,22 @@ def run_beyond(controllers, progress) -> tuple[dict, dict]:
     conds = {n: {"title": t, "changes": c, "seeds": list(SEEDS) if rnd else [0]}
              for n, (t, c, rnd) in CONDITIONS.items()}
     return {"conditions": conds, "rows": rows, "survivors": survivors(rows)}, runs
+
+
+@dataclass(frozen=True)
+class _Summary:
+    """What a section row reads of a flight (a worker sends this back, not the time series)."""
+
+    controller: str
+    status: object
+    fail_time: object
+    metrics: dict
+
+
+def _summary_flight(job) -> _Summary:
+    cname, ctrl, seed = job
+    r = simulate(condition_scenario(cname, seed), ctrl)
+    return _Summary(r.controller, r.status, r.fail_time, r.metrics)
 
 
 def _median(values):

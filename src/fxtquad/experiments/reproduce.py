@@ -56,19 +56,26 @@ def run_all(progress=None, sections=SECTIONS) -> Reproduction:
         The sections to run (default: all, :data:`~.registry.SECTIONS`); results.json holds
         them in this order.
     """
-    from .._jit import warm
+    from .._jit import end_async, warm_async
 
     progress = progress or SilentProgress()
     t0 = time.perf_counter()
-    warm(progress=progress)  # every kernel, on every core, before the first flight (nothing when cached)
+    # every kernel missing from the disk cache compiles on the other cores while the sections run,
+    # those of the first flights first; a section waits only for a kernel it needs and is not ready
+    bg = warm_async(first=first_kernels())
     seconds = {"compile": time.perf_counter() - t0}
     done, flights, extra = {}, {}, {}
-    for s in run_order(sections):
+    try:
+        for s in run_order(sections):
+            t1 = time.perf_counter()
+            out = s.run(Inputs(s, done, flights, progress))
+            seconds[s.key] = time.perf_counter() - t1
+            done[s.key], flights[s.key] = out.result, out.flights
+            extra.update(out.extra)
+    finally:
         t1 = time.perf_counter()
-        out = s.run(Inputs(s, done, flights, progress))
-        seconds[s.key] = time.perf_counter() - t1
-        done[s.key], flights[s.key] = out.result, out.flights
-        extra.update(out.extra)
+        end_async(bg)  # the kernels no section needed, for the next run (nothing left, usually)
+        seconds["compile"] += time.perf_counter() - t1
     res = {"fxtquad_version": __version__, "generated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
            **extra}
     for s in sections:
@@ -76,6 +83,22 @@ def run_all(progress=None, sections=SECTIONS) -> Reproduction:
     res["simulation_seconds"] = time.perf_counter() - t0
     res["section_seconds"] = seconds  # wall time of the kernels' warm-up and of each section's run
     return Reproduction(res, flights)
+
+
+def first_kernels() -> list:
+    """The kernels the reproduction needs first, in order: the engine's loop, the ideal spiral flight's
+    blocks, then each controller in Table 2's order."""
+    from ..actuators.motors import ideal_kernel
+    from ..blocks import null_measure, null_project
+    from ..control import make_controller
+    from ..plant.quadrotor import eq6_output, quadrotor_rhs
+    from ..reference.trajectories import spiral_kernel
+    from ..simulation.engine import run_loop
+    from .paper import CONTROLLERS, available
+
+    laws = [getattr(make_controller(n), "kernel", None) for n in available(CONTROLLERS)]
+    return [run_loop, quadrotor_rhs, eq6_output, null_project, null_measure, ideal_kernel, spiral_kernel,
+            *(k for k in laws if k is not None)]
 
 
 def document(results: dict, figure_stems: dict | None = None, sections=SECTIONS) -> Document:

@@ -30,7 +30,8 @@ from ..metrics import disturbance_events
 from ..metrics.online import ACC_SIZE, finish, metric_params, needs_exact, new_accumulator
 from . import engine
 from .engine import (_ACTUATOR_AT, _CONTROLLER_AT, _DISCRETE_AT, _MEASURE_AT, _OUTPUT_AT, _PLANT_AT, _PROJECT_AT,
-                     _REFERENCE_AT, CMD_SIZE, MODE_LAST, MODE_LOG, MODE_METRICS, N_KERNELS, Y_SIZE, run_loop)
+                     _REFERENCE_AT, CMD_SIZE, MODE_LAST, MODE_LOG, MODE_METRICS, N_KERNELS, Y_SIZE, run_loop,
+                     work_size)
 from .result import Status
 
 _vec = types.float64[::1]
@@ -57,13 +58,16 @@ def _batch(plant, output, project, measure, actuator, environment, sensor, ctrl,
     from step ``K0[b]``, pausing at step ``KP[b]`` with workspace ``WS[b]`` where its mode
     says so (:data:`~.engine.MODE_PAUSE`); a negative mode skips the flight.
     """
+    # one working vector for every flight (they have the same shapes)
+    work = np.empty(work_size(X0.shape[1], XA0.shape[1], XC0.shape[1], SE0.shape[1], SS0.shape[1], R.shape[1],
+                              A.shape[1], S.shape[1], flags))
     for b in range(X0.shape[0]):
         if MODES[b] < 0:
             continue
         status, k, fail_index, fail_value, rows = run_loop(
             plant, output, project, measure, actuator, environment, sensor, ctrl, ref,
             PP[b], PA[b], PE[b], PS[b], PC[b], PR[b], X0[b], XA0[b], XC0[b], SE0[b], SS0[b], U0[b], BOUNDS[b], flags, dt,
-            n_steps, log_every, T, X, R, U, XC, A, S, XP, MODES[b], MP[b], EV[b], ACC[b], K0[b], KP[b], WS[b])
+            n_steps, log_every, T, X, R, U, XC, A, S, XP, MODES[b], MP[b], EV[b], ACC[b], K0[b], KP[b], WS[b], work)
         OUT[b, 0] = status
         OUT[b, 1] = k
         OUT[b, 2] = fail_index

@@ -56,7 +56,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ..blocks import (ACTUATOR_FN, CONTROLLER_FN, DISCRETE_FN, MEASURE_FN, OPTIONS, OUTPUT_FN, PLANT_FN,
-                      PROJECT_FN, REFERENCE_FN, kernel)
+                      PROJECT_FN, REFERENCE_FN, jit_helper, kernel)
 from ..metrics.online import accumulate
 
 STATUS_COMPLETED = 0
@@ -97,7 +97,7 @@ _LOOP_SIG = types.Tuple((types.int64, types.int64, types.int64, types.float64, t
     PLANT_FN, OUTPUT_FN, PROJECT_FN, MEASURE_FN, ACTUATOR_FN, DISCRETE_FN, DISCRETE_FN, CONTROLLER_FN, REFERENCE_FN,
     _vec, _vec, _vec, _vec, _vec, _vec,
     _vec, _vec, _vec, _vec, _vec, _vec, _vec, _ivec, types.float64, types.int64, types.int64,
-    _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, types.int64, _vec, _vec, _vec, types.int64, types.int64, _vec)
+    _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, types.int64, _vec, _vec, _vec, types.int64, types.int64, _vec, _vec)
 
 #: Largest continuous state (plant + actuator) the loop accepts.
 MAX_STATE_SIZE = 1024
@@ -129,10 +129,119 @@ def workspace_layout(ref_size: int, n_meas: int = 0) -> dict:
     return out
 
 
+# --- the loop's data movement, compiled apart (the loop's own compilation is the longest of a first flight)
+def _copy_states(x, xa, xc, se, ss, x_to, xa_to, xc_to, se_to, ss_to):
+    """Copy the five state vectors into the five ``*_to`` vectors (same lengths)."""
+    for i in range(x.shape[0]):
+        x_to[i] = x[i]
+    for i in range(xa.shape[0]):
+        xa_to[i] = xa[i]
+    for i in range(xc.shape[0]):
+        xc_to[i] = xc[i]
+    for i in range(se.shape[0]):
+        se_to[i] = se[i]
+    for i in range(ss.shape[0]):
+        ss_to[i] = ss[i]
+
+
+def _log_row(lr, t, y, x, r, u, aux, xc, sig, env, mv, ym, has_env, has_sensor, T, X, R, U, XC, A, S, XP):
+    """Write one logged row ``lr`` (see :func:`_loop` for the columns)."""
+    T[lr, 0] = t
+    for i in range(Y_SIZE):
+        X[lr, i] = y[i]
+    for i in range(XP.shape[1]):
+        XP[lr, i] = x[i]
+    for i in range(r.shape[0]):
+        R[lr, i] = r[i]
+    for i in range(CMD_SIZE):
+        U[lr, i] = u[i]
+    for i in range(aux.shape[0]):
+        A[lr, i] = aux[i]
+    for i in range(xc.shape[0]):
+        XC[lr, i] = xc[i]
+    j = sig.shape[0]
+    for i in range(j):
+        S[lr, i] = sig[i]
+    if has_env:
+        for i in range(ENV_SIZE):
+            S[lr, j + i] = env[i]
+        j += ENV_SIZE
+    for i in range(mv.shape[0]):
+        S[lr, j + i] = mv[i]
+    j += mv.shape[0]
+    if has_sensor:
+        for i in range(ym.shape[0]):
+            S[lr, j + i] = ym[i]
+
+
+def _pause_into(ws, r, y, ym, env):
+    """Save a paused step's reference, output (and measurements), sensor output and environment into ``ws``."""
+    w_y = 2 + r.shape[0]
+    ny = ym.shape[0]
+    for i in range(r.shape[0]):
+        ws[2 + i] = r[i]
+    for i in range(ny):  # the output (the plant state when it is the output) and the measurements
+        ws[w_y + i] = y[i]
+        ws[w_y + ny + ENV_SIZE + i] = ym[i]
+    for i in range(ENV_SIZE):
+        ws[w_y + ny + i] = env[i]
+
+
+def _resume_from(ws, r, yb, ye, ym, mv, env, uin):
+    """Read back what :func:`_pause_into` saved (and the environment into the plant input ``uin``)."""
+    w_y = 2 + r.shape[0]
+    ny = ym.shape[0]
+    for i in range(r.shape[0]):
+        r[i] = ws[2 + i]
+    for i in range(Y_SIZE):
+        yb[i] = ws[w_y + i]
+    for i in range(ny):
+        ye[i] = ws[w_y + i]
+        ym[i] = ws[w_y + ny + ENV_SIZE + i]
+    for i in range(mv.shape[0]):
+        mv[i] = ye[Y_SIZE + i]
+    for i in range(ENV_SIZE):
+        env[i] = ws[w_y + ny + i]
+        uin[CMD_SIZE + i] = env[i]
+
+
+def _check_start(x, xc, bounds, na):
+    """``(status, fail_index, fail_value)`` at t = 0: a state that starts outside its box has diverged."""
+    nx = x.shape[0]
+    for i in range(nx):
+        if not math.isfinite(x[i]) or abs(x[i]) > bounds[i]:
+            return 1, i, x[i]
+    for i in range(xc.shape[0]):
+        if not math.isfinite(xc[i]) or abs(xc[i]) > bounds[nx + na]:
+            return 1, nx + na + i, xc[i]
+    return 0, -1, math.nan
+
+
+_b = types.boolean
+copy_states = kernel(_copy_states, types.void(*[_vec] * 10), _nrt=False, **OPTIONS)
+log_row = kernel(_log_row, types.void(types.int64, types.float64, *[_vec] * 10, _b, _b, *[_mat] * 8), _nrt=False,
+                 **OPTIONS)
+pause_into = kernel(_pause_into, types.void(*[_vec] * 5), _nrt=False, **OPTIONS)
+check_start = kernel(_check_start, types.Tuple((types.int64, types.int64, types.float64))(_vec, _vec, _vec, types.int64),
+                     _nrt=False, **OPTIONS)
+resume_from = kernel(_resume_from, types.void(*[_vec] * 8), _nrt=False, **OPTIONS)
+
+
+@jit_helper
+def work_size(nx, na, nc, n_se, n_ss, ref_size, n_aux, n_sig, flags):
+    """Length of the loop's working vector ``work`` for these state, reference, aux and signal sizes and ``flags``."""
+    n_meas = flags[F_MEAS]
+    ny = Y_SIZE + n_meas
+    n_asig = n_sig - (ENV_SIZE if flags[F_ENV] != 0 else 0) - n_meas - (ny if flags[F_SENSOR] != 0 else 0)
+    n_dx = (nx + na) if n_meas > 0 else 0
+    return (6 * nx + 6 * na + 2 * nc + n_se + n_ss + ref_size + 2 * CMD_SIZE + n_aux + 2 * ENV_SIZE + Y_SIZE
+            + 2 * ny + 2 * n_asig + n_meas + n_dx)
+
+
 def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, ref,
           pp, pa, pe, ps, pc, pr,
           x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
-          T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws):
+          T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work):
     """Fly the steps, logging into the given arrays (rows of ``n_steps // log_every + 2``).
 
     The rows are step 0, every ``log_every``-th step, the last step and the failing
@@ -150,7 +259,9 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
 
     ``k0`` is the first step (0 unless resuming), ``k_pause`` the step to pause at and
     ``ws`` the pause workspace (:func:`workspace_layout`; unused, may be empty, unless the
-    mode has :data:`MODE_PAUSE` or :data:`MODE_RESUME`).
+    mode has :data:`MODE_PAUSE` or :data:`MODE_RESUME`). ``work`` is the loop's working memory, at
+    least :func:`work_size` entries (its contents are not read: the loop allocates nothing, so it
+    compiles without numba's reference-counting runtime).
 
     Returns ``(status, k, fail_index, fail_value, rows)``: steps flown, the index and
     value that failed (plant states, then actuator states, then controller states;
@@ -168,8 +279,6 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     fold = (mode & MODE_METRICS) != 0
     pause = (mode & MODE_PAUSE) != 0
     resume = (mode & MODE_RESUME) != 0
-    if nx + na > MAX_STATE_SIZE:
-        raise ValueError("continuous state larger than engine.MAX_STATE_SIZE")
     has_output = flags[F_OUTPUT] != 0
     has_env = flags[F_ENV] != 0
     has_sensor = flags[F_SENSOR] != 0
@@ -183,10 +292,14 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     n_ss = ss0.shape[0]
     n_dxm = nx if has_meas else 0
     n_dxam = na if has_meas else 0
-    # every working vector of the call is a slice of one allocation: a paused flight flies short
-    # segments, and two dozen small allocations per call cost more than a few of its steps
-    buf = np.zeros(6 * nx + 6 * na + 2 * nc + n_se + n_ss + ref_size + 2 * CMD_SIZE + n_aux + 2 * ENV_SIZE
-                   + Y_SIZE + 2 * ny + 2 * n_asig + n_meas + n_dxm + n_dxam)
+    # every working vector of the call is a slice of the caller's one vector: a paused flight flies
+    # short segments, and two dozen small allocations per call cost more than a few of its steps
+    n_work = work_size(nx, na, nc, n_se, n_ss, ref_size, n_aux, n_sig, flags)
+    if nx + na > MAX_STATE_SIZE or work.shape[0] < n_work:
+        raise ValueError("continuous state larger than engine.MAX_STATE_SIZE, or work shorter than engine.work_size")
+    buf = work
+    for i in range(n_work):
+        buf[i] = 0.0
     o = 0
     x = buf[o:o + nx]
     o += nx
@@ -198,11 +311,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     o += n_se
     ss = buf[o:o + n_ss]
     o += n_ss
-    x[:] = x0
-    xa[:] = xa0
-    xc[:] = xc0
-    se[:] = se0
-    ss[:] = ss0
+    copy_states(x0, xa0, xc0, se0, ss0, x, xa, xc, se, ss)
     r = buf[o:o + ref_size]
     o += ref_size
     u = buf[o:o + CMD_SIZE]
@@ -254,44 +363,15 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     o += na
     xas = buf[o:o + na]
     xc_bound = bounds[nx + na]
-    status = 0
-    fail_index = -1
-    fail_value = math.nan
-    # a state that starts outside its box has diverged at t = 0
-    for i in range(nx):
-        if not math.isfinite(x[i]) or abs(x[i]) > bounds[i]:
-            status = 1
-            fail_index = i
-            fail_value = x[i]
-            break
-    for i in range(nc):
-        if status == 0 and (not math.isfinite(xc[i]) or abs(xc[i]) > xc_bound):
-            status = 1
-            fail_index = nx + na + i
-            fail_value = xc[i]
+    status, fail_index, fail_value = check_start(x, xc, bounds, na)
     row = 0
     k = k0
     next_log = 0  # the next multiple of log_every (no integer division per step)
     phase = 0  # steps since the last controller update (pauses and resumptions are at control steps)
-    w_r = 2
-    w_y = w_r + ref_size
-    w_env = w_y + ny
-    w_ym = w_env + ENV_SIZE
     if resume:
         row = int(ws[W_ROW])
         next_log = int(ws[W_NEXT_LOG])
-        for i in range(ref_size):
-            r[i] = ws[w_r + i]
-        for i in range(Y_SIZE):
-            yb[i] = ws[w_y + i]
-        for i in range(ny):
-            ye[i] = ws[w_y + i]
-            ym[i] = ws[w_ym + i]
-        for i in range(n_meas):
-            mv[i] = ye[Y_SIZE + i]
-        for i in range(ENV_SIZE):
-            env[i] = ws[w_env + i]
-            uin[CMD_SIZE + i] = env[i]
+        resume_from(ws, r, yb, ye, ym, mv, env, uin)
     dtc = ctrl_every * dt
     half = 0.5 * dt
     sixth = dt / 6.0
@@ -334,13 +414,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
             if pause and k == k_pause and phase == 0 and status == 0:
                 ws[W_ROW] = row
                 ws[W_NEXT_LOG] = next_log
-                for i in range(ref_size):
-                    ws[w_r + i] = r[i]
-                for i in range(ny):  # the output (the plant state when it is the output) and the measurements
-                    ws[w_y + i] = y[i]
-                    ws[w_ym + i] = ym[i]
-                for i in range(ENV_SIZE):
-                    ws[w_env + i] = env[i]
+                pause_into(ws, r, y, ym, env)
                 status = -1
                 break
         if phase == 0 and status != 3:
@@ -353,34 +427,9 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
             if k == next_log:
                 next_log += log_every
             if log_rows:
-                lr = 0 if last_only else row  # last_only: row 0 ends holding the last row
-                T[lr, 0] = t
-                for i in range(Y_SIZE):
-                    X[lr, i] = y[i]
-                for i in range(n_xp):
-                    XP[lr, i] = x[i]
-                for i in range(ref_size):
-                    R[lr, i] = r[i]
-                for i in range(CMD_SIZE):
-                    U[lr, i] = u[i]
-                for i in range(n_aux):
-                    A[lr, i] = aux[i]
-                for i in range(nc):
-                    XC[lr, i] = xc[i]
-                for i in range(n_asig):
-                    S[lr, i] = sig[i]
-                j = n_asig
-                if has_env:
-                    for i in range(ENV_SIZE):
-                        S[lr, j + i] = env[i]
-                    j += ENV_SIZE
-                if has_meas:
-                    for i in range(n_meas):
-                        S[lr, j + i] = mv[i]
-                    j += n_meas
-                if has_sensor:
-                    for i in range(ny):
-                        S[lr, j + i] = ym[i]
+                # last_only: row 0 ends holding the last row
+                log_row(0 if last_only else row, t, y, x, r, u, aux, xc, sig, env, mv, ym, has_env, has_sensor,
+                        T, X, R, U, XC, A, S, XP)
             if fold:
                 accumulate(t, y, r, u, aux, sig, mp, ev, acc)
             row += 1
@@ -450,20 +499,13 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if status != 0:
             break
     if pause:  # the states go back to the caller, to resume from (or to read at the end)
-        for i in range(nx):
-            x0[i] = x[i]
-        for i in range(na):
-            xa0[i] = xa[i]
-        for i in range(nc):
-            xc0[i] = xc[i]
-        for i in range(se.shape[0]):
-            se0[i] = se[i]
-        for i in range(ss.shape[0]):
-            ss0[i] = ss[i]
+        copy_states(x, xa, xc, se, ss, x0, xa0, xc0, se0, ss0)
     return status, k, fail_index, fail_value, row
 
 
-run_loop = kernel(_loop, _LOOP_SIG, **OPTIONS)
+# no allocation inside: compiled without the reference-counting runtime (no count updates of the
+# arrays it reassigns at every step, and a third less code to compile)
+run_loop = kernel(_loop, _LOOP_SIG, _nrt=False, **OPTIONS)
 
 # --- the lean entry: kernels as addresses ---------------------------------------------
 # Passing a kernel to compiled code as a first-class function makes numba look up its
@@ -525,17 +567,17 @@ def kernel_addresses(dispatchers) -> np.ndarray:
 
 
 def _loop_at(fns, pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
-             T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws):
+             T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work):
     """:func:`_loop` with its kernels given as :func:`kernel_addresses` ``fns``."""
     return run_loop(_PLANT_AT(fns[0], fns[1]), _OUTPUT_AT(fns[2], fns[3]), _PROJECT_AT(fns[4], fns[5]),
                     _MEASURE_AT(fns[6], fns[7]), _ACTUATOR_AT(fns[8], fns[9]), _DISCRETE_AT(fns[10], fns[11]),
                     _DISCRETE_AT(fns[12], fns[13]), _CONTROLLER_AT(fns[14], fns[15]), _REFERENCE_AT(fns[16], fns[17]),
                     pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
-                    T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws)
+                    T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work)
 
 
 #: :data:`run_loop` with the kernels as one address vector (``_LOOP_SIG`` otherwise).
-run_loop_at = kernel(_loop_at, _LOOP_SIG.return_type(_ivec, *_LOOP_SIG.args[N_KERNELS:]), **OPTIONS)
+run_loop_at = kernel(_loop_at, _LOOP_SIG.return_type(_ivec, *_LOOP_SIG.args[N_KERNELS:]), _nrt=False, **OPTIONS)
 
 
 class LoopOutput(NamedTuple):
@@ -573,6 +615,14 @@ def allocate_log(n_steps: int, log_every: int, widths):
     return out
 
 
+def work_vector(flight) -> np.ndarray:
+    """A working vector for the loop flying ``flight`` (:func:`work_size` entries)."""
+    f = flight
+    return np.empty(work_size.py_func(f.x0.shape[0], f.actuator.state.shape[0], f.xc0.shape[0],
+                                      f.environment.state.shape[0], f.sensor.state.shape[0], f.ref_size, f.aux_size,
+                                      len(f.signal_names), f.flags))
+
+
 def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=None) -> LoopOutput:
     """Allocate the log and fly a wired :class:`~.flight.Flight`.
 
@@ -591,7 +641,8 @@ def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=Non
         *kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
         f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds,
         f.flags, f.dt, n_steps, log_every, *logs, *((MODE_LOG, _NONE, _NONE, _NONE) if metrics is None
-                                                     else (MODE_LOG | MODE_METRICS, *metrics)), 0, -1, _NONE)
+                                                     else (MODE_LOG | MODE_METRICS, *metrics)), 0, -1, _NONE,
+        work_vector(f))
     if f.callback is not None:  # a controller written in Python raised: its exception, now the loop is out
         f.callback.reraise()
     t, x, r, u, xc, a, s, xp = (arr[:rows] for arr in logs)

@@ -60,6 +60,7 @@ class Stepper:
         self.actuator_params = f.actuator.params.copy()  # a block's scratch (a delay line) is written
         self._layout = engine.workspace_layout(f.ref_size, int(f.flags[engine.F_MEAS]))
         self.ws = np.zeros(self._layout["size"])
+        self._work = engine.work_vector(f)
         n_xp = 0 if f.plant.state_is_output else f.x0.shape[0]
         widths = (1, Y_SIZE, f.ref_size, engine.CMD_SIZE, f.xc0.shape[0], f.aux_size, len(f.signal_names), n_xp)
         self._logs = (engine.allocate_log(self.n_steps, self.log_every, widths) if log
@@ -146,7 +147,7 @@ class Stepper:
             self._fns, self.flight.plant.params, self.actuator_params, self.flight.environment.params,
             self.flight.sensor.params, self.controller_params, self.flight.reference.params, self.x, self.xa,
             self.xc, self.se, self.ss, self.flight.u0, self.flight.bounds, self.flight.flags, self.flight.dt, self.n_steps,
-            self.log_every, *self._logs, mode, *self._metrics, self.k, kp, self.ws)
+            self.log_every, *self._logs, mode, *self._metrics, self.k, kp, self.ws, self._work)
         self._started = True
         if self.flight.callback is not None:  # a controller written in Python raised: its exception
             self.flight.callback.reraise()
