@@ -1,4 +1,4 @@
-"""Regenerate every shipped tuned gain set (``fxtquad/tuning/data/gains``) and time it.
+"""Regenerate every shipped tuned gain set (``fxtquad/control/data/gains``) and time it.
 
 For each shipped objective (``track-ideal``, ``track-real``) this runs what
 

@@ -9,7 +9,8 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "fxtquad"
 #: package -> packages it must never import (directly, at any depth of the module).
-_ABOVE_BLOCKS = {"scenario", "simulation", "campaign", "experiments", "reporting", "codegen", "cli", "envs"}
+_ABOVE_BLOCKS = {"scenario", "simulation", "campaign", "experiments", "reporting", "codegen", "cli", "envs", "tuning",
+                 "bench"}
 FORBIDDEN = {
     # the block contract and the compiler: leaves (the error type is all they may import)
     "blocks": {"plant", "actuators", "environment", "sensors", "control", "reference", "metrics", "params",
@@ -23,6 +24,8 @@ FORBIDDEN = {
     "sensors": {"control"} | _ABOVE_BLOCKS,
     "reference": {"plant", "control"} | _ABOVE_BLOCKS,
     "control": _ABOVE_BLOCKS,
+    # a scenario is data about blocks: it names them, never what flies, tunes or reports them
+    "scenario": {"simulation", "campaign", "experiments", "reporting", "codegen", "cli", "envs", "tuning", "bench"},
     "reporting": {"experiments", "cli", "envs"},
     "simulation": {"experiments", "reporting", "cli", "envs"},
     "metrics": {"experiments", "reporting", "cli", "simulation.simulate", "envs"},
@@ -94,3 +97,63 @@ def test_no_import_cycle_inside_a_package(package):
     for node in sorted(graph):
         if node not in state:
             visit(node, [node])
+
+
+#: Package cycles known and being removed on another branch (the benchmark suite and the tuning
+#: objective share the suite loader); every other cycle across packages fails.
+KNOWN_CYCLES = {("bench", "tuning"), ("tuning", "bench")}
+
+
+def _package_graph() -> dict:
+    """top-level package (or module) -> the other ones it imports (function bodies included) -> files."""
+    graph: dict = {}
+    for path in SRC.rglob("*.py"):
+        rel = path.relative_to(SRC).with_suffix("").parts
+        me = rel[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            mods = []
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = list(rel[:len(rel) - node.level])
+                if node.module is None and not base:  # ``from . import x`` at the top: x are packages
+                    mods = [a.name for a in node.names]
+                else:
+                    mods = [".".join(base + ([node.module] if node.module else []))]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("fxtquad."):
+                mods = [node.module[len("fxtquad."):]]
+            for mod in mods:
+                other = mod.split(".")[0]
+                if other and other != me:
+                    graph.setdefault(me, {}).setdefault(other, set()).add(str(path.relative_to(SRC)))
+    return graph
+
+
+def test_no_import_cycle_across_packages():
+    """No package imports one that imports it back (at any depth, through function-level imports too)."""
+    graph = _package_graph()
+
+    def reaches(a, target):
+        seen, todo = set(), [a]
+        while todo:
+            for d in graph.get(todo.pop(), {}):
+                if d == target:
+                    return True
+                if d not in seen:
+                    seen.add(d)
+                    todo.append(d)
+        return False
+
+    bad = [f"{a} -> {b} ({', '.join(sorted(files))})" for a, deps in sorted(graph.items())
+           for b, files in sorted(deps.items()) if (a, b) not in KNOWN_CYCLES and reaches(b, a)]
+    assert not bad, "import cycles across packages: " + "; ".join(bad)
+
+
+def test_the_cycle_test_sees_a_cycle(tmp_path, monkeypatch):
+    """The test above fails on a circle: two packages importing each other."""
+    for name, other in (("alpha", "beta"), ("beta", "alpha")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text(f"def f():\n    from ..{other} import g\n")
+    monkeypatch.setitem(globals(), "SRC", tmp_path)
+    graph = _package_graph()
+    assert graph == {"alpha": {"beta": {"alpha/__init__.py"}}, "beta": {"alpha": {"beta/__init__.py"}}}
+    with pytest.raises(AssertionError, match="alpha -> beta"):
+        test_no_import_cycle_across_packages()

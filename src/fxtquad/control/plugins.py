@@ -289,7 +289,7 @@ def make_controller(name: str, gains=None, *, vehicle: str = "paper") -> Control
     gains : mapping, gains model or str, optional
         Validated against the controller's gains class (unknown names refused); ``"tuned"``
         (or ``"tuned:OBJECTIVE"``) takes the shipped tuned set for ``vehicle``
-        (:mod:`fxtquad.tuning.shipped`).
+        (:mod:`fxtquad.control.tuned`).
     vehicle : str
         Vehicle preset whose tuned set ``"tuned"`` means.
 
@@ -307,8 +307,8 @@ def make_controller(name: str, gains=None, *, vehicle: str = "paper") -> Control
         controller, or a reference whose controller's ``name`` is another registered controller's.
     """
     factory = resolve(name)
-    from ..tuning.shipped import is_tuned_ref
-    from ..tuning.shipped import resolve as resolve_tuned
+    from .tuned import is_tuned_ref
+    from .tuned import resolve as resolve_tuned
 
     if is_tuned_ref(gains):
         gains = resolve_tuned(gains, name, vehicle)

@@ -223,7 +223,7 @@ class ModelSection(BaseModel):
             raise InputError(validation_message(err, prefix="model")) from None
 
 
-#: ``[controller] gains = "tuned"`` (or ``"tuned:OBJECTIVE"``): the shipped tuned set (fxtquad.tuning.shipped).
+#: ``[controller] gains = "tuned"`` (or ``"tuned:OBJECTIVE"``): the shipped tuned set (fxtquad.control.tuned).
 TunedRef = Annotated[str, StringConstraints(pattern=r"^tuned(:[A-Za-z0-9._-]+)?$")]
 
 
@@ -518,7 +518,7 @@ def with_gains_file(sc: Scenario, path, controller: str | None = None) -> Scenar
     InputError
         Unreadable or invalid file, or a table where a gain value is expected.
     """
-    from ..tuning.shipped import is_tuned_ref
+    from ..control.tuned import is_tuned_ref
 
     data = str(path)
     if not (is_tuned_ref(data) and not os.path.lexists(data)):  # --gains tuned: the shipped tuned set

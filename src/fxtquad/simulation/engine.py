@@ -144,36 +144,6 @@ def _copy_states(x, xa, xc, se, ss, x_to, xa_to, xc_to, se_to, ss_to):
         ss_to[i] = ss[i]
 
 
-def _log_row(lr, t, y, x, r, u, aux, xc, sig, env, mv, ym, has_env, has_sensor, T, X, R, U, XC, A, S, XP):
-    """Write one logged row ``lr`` (see :func:`_loop` for the columns)."""
-    T[lr, 0] = t
-    for i in range(Y_SIZE):
-        X[lr, i] = y[i]
-    for i in range(XP.shape[1]):
-        XP[lr, i] = x[i]
-    for i in range(r.shape[0]):
-        R[lr, i] = r[i]
-    for i in range(CMD_SIZE):
-        U[lr, i] = u[i]
-    for i in range(aux.shape[0]):
-        A[lr, i] = aux[i]
-    for i in range(xc.shape[0]):
-        XC[lr, i] = xc[i]
-    j = sig.shape[0]
-    for i in range(j):
-        S[lr, i] = sig[i]
-    if has_env:
-        for i in range(ENV_SIZE):
-            S[lr, j + i] = env[i]
-        j += ENV_SIZE
-    for i in range(mv.shape[0]):
-        S[lr, j + i] = mv[i]
-    j += mv.shape[0]
-    if has_sensor:
-        for i in range(ym.shape[0]):
-            S[lr, j + i] = ym[i]
-
-
 def _pause_into(ws, r, y, ym, env):
     """Save a paused step's reference, output (and measurements), sensor output and environment into ``ws``."""
     w_y = 2 + r.shape[0]
@@ -217,10 +187,7 @@ def _check_start(x, xc, bounds, na):
     return 0, -1, math.nan
 
 
-_b = types.boolean
 copy_states = kernel(_copy_states, types.void(*[_vec] * 10), _nrt=False, **OPTIONS)
-log_row = kernel(_log_row, types.void(types.int64, types.float64, *[_vec] * 10, _b, _b, *[_mat] * 8), _nrt=False,
-                 **OPTIONS)
 pause_into = kernel(_pause_into, types.void(*[_vec] * 5), _nrt=False, **OPTIONS)
 check_start = kernel(_check_start, types.Tuple((types.int64, types.int64, types.float64))(_vec, _vec, _vec, types.int64),
                      _nrt=False, **OPTIONS)
@@ -426,10 +393,35 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if k == next_log or k == n_steps or not finite_u or status != 0:
             if k == next_log:
                 next_log += log_every
-            if log_rows:
-                # last_only: row 0 ends holding the last row
-                log_row(0 if last_only else row, t, y, x, r, u, aux, xc, sig, env, mv, ym, has_env, has_sensor,
-                        T, X, R, U, XC, A, S, XP)
+            if log_rows:  # written here, not by a called kernel: a call with two dozen arrays per row is slow
+                lr = 0 if last_only else row  # last_only: row 0 ends holding the last row
+                T[lr, 0] = t
+                for i in range(Y_SIZE):
+                    X[lr, i] = y[i]
+                for i in range(n_xp):
+                    XP[lr, i] = x[i]
+                for i in range(ref_size):
+                    R[lr, i] = r[i]
+                for i in range(CMD_SIZE):
+                    U[lr, i] = u[i]
+                for i in range(n_aux):
+                    A[lr, i] = aux[i]
+                for i in range(nc):
+                    XC[lr, i] = xc[i]
+                for i in range(n_asig):
+                    S[lr, i] = sig[i]
+                j = n_asig
+                if has_env:
+                    for i in range(ENV_SIZE):
+                        S[lr, j + i] = env[i]
+                    j += ENV_SIZE
+                if has_meas:
+                    for i in range(n_meas):
+                        S[lr, j + i] = mv[i]
+                    j += n_meas
+                if has_sensor:
+                    for i in range(ny):
+                        S[lr, j + i] = ym[i]
             if fold:
                 accumulate(t, y, r, u, aux, sig, mp, ev, acc)
             row += 1

@@ -1,110 +1,16 @@
-"""The tuned gain sets that ship with fxtquad, and ``gains = "tuned"``.
+"""Writing the shipped tuned gain sets from a ``fxtquad tune`` directory, and their table.
 
-Each set is ``fxtquad/tuning/data/gains/<objective>/<vehicle>/<controller>.toml``: a
-``[provenance]`` table (command, seed, budget, fxtquad version, objective and its hash, best
-trial, default and tuned cost on train and test) and a ``[gains]`` table (the complete gains,
-flat keys). They are written by :func:`install` from a finished ``fxtquad tune`` directory
-(``benchmarks/regenerate_tuned.py`` regenerates every one; docs/tuning.md).
-
-``gains = "tuned"`` (``[controller] gains``, ``fxtquad run --gains tuned``,
-``make_controller(name, "tuned", vehicle=...)``) takes the set of the controller for the
-flight's vehicle preset; ``"tuned:OBJECTIVE"`` names the objective when several have a set for
-that vehicle (today each vehicle has one: ``track-ideal`` for ``paper``, ``track-real`` for the
-real-motor presets).
+The sets themselves, and ``gains = "tuned"``, are :mod:`fxtquad.control.tuned`'s (a controller's
+gains are resolved where controllers are built); their names are re-exported here.
 """
 
 from __future__ import annotations
 
-import functools
 import json
-import re
-import tomllib
-from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
-from ..errors import InputError
-
-GAINS_DIR = "data/gains"
-#: Trials per study of the shipped sets: every one flattened well before it (docs/tuning.md).
-SHIPPED_BUDGET = 300
-#: Seed of the shipped sets.
-SHIPPED_SEED = 0
-#: What ``gains = ...`` accepts instead of a table: ``tuned`` or ``tuned:<objective>``.
-TUNED_PATTERN = r"^tuned(:[A-Za-z0-9._-]+)?$"
-_TUNED = re.compile(TUNED_PATTERN)
-
-
-@dataclass(frozen=True)
-class TunedSet:
-    """One shipped set: where it applies, its gains and where they come from."""
-
-    objective: str
-    vehicle: str
-    controller: str
-    gains: dict
-    provenance: dict
-
-
-def is_tuned_ref(value) -> bool:
-    """Whether ``value`` is ``"tuned"`` or ``"tuned:<objective>"``."""
-    return isinstance(value, str) and _TUNED.match(value) is not None
-
-
-def _root():
-    return resources.files(__package__).joinpath(GAINS_DIR)
-
-
-def tuned_sets() -> list[TunedSet]:
-    """Every shipped set, sorted by objective, vehicle and controller."""
-    return list(_read_sets())
-
-
-@functools.cache
-def _read_sets() -> tuple:
-    out = []
-    root = _root()
-    if not root.is_dir():
-        return out
-    for obj in sorted(root.iterdir(), key=lambda p: p.name):
-        if not obj.is_dir():
-            continue
-        for veh in sorted(obj.iterdir(), key=lambda p: p.name):
-            if not veh.is_dir():
-                continue
-            for f in sorted(veh.iterdir(), key=lambda p: p.name):
-                if f.name.endswith(".toml"):
-                    data = tomllib.loads(f.read_text(encoding="utf-8"))
-                    out.append(TunedSet(obj.name, veh.name, f.name[:-5], dict(data["gains"]),
-                                        dict(data.get("provenance", {}))))
-    return tuple(out)
-
-
-def tuned_set(controller: str, vehicle: str, objective: str | None = None) -> TunedSet:
-    """The shipped set of ``controller`` for ``vehicle`` (of ``objective``, or the only objective with one).
-
-    Raises
-    ------
-    InputError
-        No set, or several objectives with one and none named.
-    """
-    sets = [s for s in tuned_sets() if s.controller == controller and s.vehicle == vehicle
-            and (objective is None or s.objective == objective)]
-    if len(sets) == 1:
-        return sets[0]
-    if not sets:
-        have = sorted({f"{s.objective}/{s.vehicle}" for s in tuned_sets() if s.controller == controller})
-        what = f" of objective {objective!r}" if objective else ""
-        raise InputError(f"gains: no tuned gains of {controller!r}{what} for vehicle {vehicle!r} "
-                         f"(tuned sets of {controller!r}: {', '.join(have) or 'none'}; see fxtquad list)")
-    raise InputError(f"gains: {controller!r} has tuned gains for vehicle {vehicle!r} from several objectives "
-                     f"({', '.join(s.objective for s in sets)}); write gains = \"tuned:OBJECTIVE\"")
-
-
-def resolve(ref: str, controller: str, vehicle: str) -> dict:
-    """The gains table ``ref`` (``"tuned"`` or ``"tuned:OBJECTIVE"``) stands for."""
-    objective = ref.split(":", 1)[1] if ":" in ref else None
-    return dict(tuned_set(controller, vehicle, objective).gains)
+from ..control.tuned import (GAINS_DIR, SHIPPED_BUDGET, SHIPPED_SEED, TUNED_PATTERN, TunedSet, _read_sets,  # noqa: F401
+                             gains_root, is_tuned_ref, resolve, tuned_set, tuned_sets)
 
 
 def install(tune_dir, dest=None) -> list[Path]:
@@ -126,7 +32,7 @@ def install(tune_dir, dest=None) -> list[Path]:
 
     src = Path(tune_dir)
     data = json.loads((src / "tuning.json").read_text(encoding="utf-8"))
-    root = Path(dest) if dest is not None else Path(str(_root()))
+    root = Path(dest) if dest is not None else Path(str(gains_root()))
     obj = data["objective"]
     written = []
     for e in data["studies"]:
