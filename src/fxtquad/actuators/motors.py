@@ -45,8 +45,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from ..blocks import Block, jit_actuator, jit_helper
 from ..params import segments
 
-#: Length of a command and of the applied inputs (eq. 5 inputs).
-INPUT_SIZE = 4
+#: Length of a command and of the applied inputs (eq. 5 inputs; :mod:`fxtquad.layout`).
+from ..layout import INPUT_SIZE  # noqa: E402
 #: Largest input delay [s].
 MAX_DELAY = 10.0
 

@@ -45,7 +45,7 @@ from .._jit import atan2, jit_controller, sincos
 from ..errors import InputError
 from ..params import numeric_fields, pack_fields
 from ..plant.vehicle import Vehicle
-from ..reference.base import ACC, JERK, POS, REF_SIZE, SNAP, VEL, YAW, YAW_ACC, YAW_RATE
+from ..layout import REF  # the reference layout, re-exported for law authors
 from ._common import MODEL_FIELDS, limit_demand, sigp, thrust_and_attitude, wrap
 from .base import AUX_SIZE, KernelController
 
@@ -53,21 +53,6 @@ from .base import AUX_SIZE, KernelController
 #: mass [kg], gravity [m/s^2], inertias [kg m^2], the eq. 6 moment gain [m or 1].
 VEHICLE_FIELDS = MODEL_FIELDS
 
-
-def _reference_layout():
-    names = []
-    for sl, quantity in ((POS, ""), (VEL, "v"), (ACC, "a"), (JERK, "j"), (SNAP, "s")):
-        names += [f"{quantity}{axis}" for axis in "xyz"][: sl.stop - sl.start]
-    idx = list(range(POS.start, SNAP.stop)) + [YAW, YAW_RATE, YAW_ACC]
-    cls = namedtuple("ReferenceLayout", names + ["yaw", "yaw_rate", "yaw_acc"])
-    out = cls(*idx)
-    assert len(out) == REF_SIZE
-    return out
-
-
-#: Index of each reference entry in ``r``: ``x, y, z`` [m], ``vx..vz`` [m/s], ``ax..az`` [m/s^2],
-#: ``jx..jz`` [m/s^3], ``sx..sz`` [m/s^4], ``yaw`` [rad], ``yaw_rate`` [rad/s], ``yaw_acc`` [rad/s^2].
-REF = _reference_layout()
 
 
 def _vehicle_quantity(name: str) -> bool:

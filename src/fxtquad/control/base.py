@@ -50,8 +50,8 @@ from ..params import pack_fields
 from ..plant.vehicle import Vehicle
 
 AUX_SIZE = 2
-#: Entries of the eq. 7 state at the start of every controller's ``x``.
-STATE_SIZE = 12
+#: Entries of the eq. 7 state at the start of every controller's ``x`` (:mod:`fxtquad.layout`).
+from ..layout import STATE_SIZE  # noqa: E402
 
 
 @dataclass(frozen=True)

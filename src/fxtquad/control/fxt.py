@@ -41,6 +41,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..layout import REF
 from .._jit import jit_controller, jit_helper
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, thrust_and_attitude, wrap
@@ -189,25 +190,25 @@ def fxt_law(x, xc, r, g, dax, day, daz, dm1, dm2, dm3, u, dxc, aux):
     o = IBS.filter if integral else BS.filter  # offset of the command-filter states
     epsp = g[G.eps_pos]
     epsa = g[G.eps_att]
-    ex = r[0] - x[X]
-    ey = r[1] - x[Y]
-    ez = r[2] - x[Z]
+    ex = r[REF.x] - x[X]
+    ey = r[REF.y] - x[Y]
+    ez = r[REF.z] - x[Z]
     xi0 = xc[IBS.integral] if integral else 0.0
     xi1 = xc[IBS.integral + 1] if integral else 0.0
     xi2 = xc[IBS.integral + 2] if integral else 0.0
     cp = g[G.cross_pos]
     bp = g[G.band_pos]
     ba = g[G.band_att]
-    ax, dxi0 = fxt_channel(ex, r[3] - x[DX], r[6], xi0, g[G.k1_xy], g[G.k2_xy], g[G.ki1_xy], g[G.ki2_xy], epsp,
+    ax, dxi0 = fxt_channel(ex, r[REF.vx] - x[DX], r[REF.ax], xi0, g[G.k1_xy], g[G.k2_xy], g[G.ki1_xy], g[G.ki2_xy], epsp,
                            integral, bp, cp)
-    ay, dxi1 = fxt_channel(ey, r[4] - x[DY], r[7], xi1, g[G.k1_xy], g[G.k2_xy], g[G.ki1_xy], g[G.ki2_xy], epsp,
+    ay, dxi1 = fxt_channel(ey, r[REF.vy] - x[DY], r[REF.ay], xi1, g[G.k1_xy], g[G.k2_xy], g[G.ki1_xy], g[G.ki2_xy], epsp,
                            integral, bp, cp)
-    az, dxi2 = fxt_channel(ez, r[5] - x[DZ], r[8], xi2, g[G.k1_z], g[G.k2_z], g[G.ki1_z], g[G.ki2_z], epsp,
+    az, dxi2 = fxt_channel(ez, r[REF.vz] - x[DZ], r[REF.az], xi2, g[G.k1_z], g[G.k2_z], g[G.ki1_z], g[G.ki2_z], epsp,
                            integral, bp, cp)
     ax = ax - dax
     ay = ay - day
     az = az - daz
-    psi_d = r[15]
+    psi_d = r[REF.yaw]
     u1, phi_d, theta_d = thrust_and_attitude(ax, ay, az, psi_d, x[PHI], x[THETA], g[M.m], g[M.g],
                                              g[G.tilt_max], g[G.fz_min])
     # command filter on the desired roll and pitch
@@ -230,7 +231,7 @@ def fxt_law(x, xc, r, g, dax, day, daz, dm1, dm2, dm3, u, dxc, aux):
                              epsa, integral, ba, 1.0)
     vth, dxi4 = fxt_channel(eth, dth_f - x[DTHETA], ddth_f, xi4, g[G.k1_att], g[G.k2_att], g[G.ki1_att], g[G.ki2_att],
                             epsa, integral, ba, 1.0)
-    vpsi, dxi5 = fxt_channel(epsi, r[16] - x[DPSI], r[17], xi5, g[G.k1_yaw], g[G.k2_yaw], g[G.ki1_yaw], g[G.ki2_yaw],
+    vpsi, dxi5 = fxt_channel(epsi, r[REF.yaw_rate] - x[DPSI], r[REF.yaw_acc], xi5, g[G.k1_yaw], g[G.k2_yaw], g[G.ki1_yaw], g[G.ki2_yaw],
                              epsa, integral, ba, 1.0)
     jx = g[M.Jx]
     jy = g[M.Jy]

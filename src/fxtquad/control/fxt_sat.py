@@ -38,6 +38,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..layout import REF
 from .._jit import jit_controller, jit_helper, sincos
 from ..errors import InputError
 from ..params import field_layout, pack_fields, segments, tunable
@@ -381,9 +382,9 @@ def fxt_sat_law(x, xc, r, g, dax, day, daz, dm1, dm2, dm3, u, dxc, aux):
     xi0 = xc[IBS.integral] if integral else 0.0
     xi1 = xc[IBS.integral + 1] if integral else 0.0
     xi2 = xc[IBS.integral + 2] if integral else 0.0
-    ax, dxi0 = sat_channel(r[0] - x[X], r[3] - x[DX], r[6], xi0, g, OFF + D.xy_ka1, integral)
-    ay, dxi1 = sat_channel(r[1] - x[Y], r[4] - x[DY], r[7], xi1, g, OFF + D.xy_ka1, integral)
-    az, dxi2 = sat_channel(r[2] - x[Z], r[5] - x[DZ], r[8], xi2, g, OFF + D.z_ka1, integral)
+    ax, dxi0 = sat_channel(r[REF.x] - x[X], r[REF.vx] - x[DX], r[REF.ax], xi0, g, OFF + D.xy_ka1, integral)
+    ay, dxi1 = sat_channel(r[REF.y] - x[Y], r[REF.vy] - x[DY], r[REF.ay], xi1, g, OFF + D.xy_ka1, integral)
+    az, dxi2 = sat_channel(r[REF.z] - x[Z], r[REF.vz] - x[DZ], r[REF.az], xi2, g, OFF + D.z_ka1, integral)
     ax = ax - dax
     ay = ay - day
     az = az - daz
@@ -393,7 +394,7 @@ def fxt_sat_law(x, xc, r, g, dax, day, daz, dm1, dm2, dm3, u, dxc, aux):
     fx, fy, fz = limit_demand(ax, ay, gg + az, g[G.fz_min], g[OFF + D.tilt_max])
     cut_xy = fx != ax or fy != ay
     cut_z = fz != gg + az
-    psi_d = r[15]
+    psi_d = r[REF.yaw]
     s, c = sincos(psi_d)
     h_fwd = fx * c + fy * s
     h_lat = fx * s - fy * c
@@ -419,7 +420,7 @@ def fxt_sat_law(x, xc, r, g, dax, day, daz, dm1, dm2, dm3, u, dxc, aux):
     xi5 = xc[IBS.integral + 5] if integral else 0.0
     vphi, dxi3 = sat_channel(phi_f - x[PHI], dphi_f - x[DPHI], ddphi_f, xi3, g, OFF + D.att_ka1, integral)
     vth, dxi4 = sat_channel(th_f - x[THETA], dth_f - x[DTHETA], ddth_f, xi4, g, OFF + D.att_ka1, integral)
-    vpsi, dxi5 = sat_channel(wrap(psi_d - x[PSI]), r[16] - x[DPSI], r[17], xi5, g, OFF + D.yaw_ka1, integral)
+    vpsi, dxi5 = sat_channel(wrap(psi_d - x[PSI]), r[REF.yaw_rate] - x[DPSI], r[REF.yaw_acc], xi5, g, OFF + D.yaw_ka1, integral)
     jx = g[M.Jx]
     jy = g[M.Jy]
     jz = g[M.Jz]

@@ -53,6 +53,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..layout import REF
 from .._jit import jit_controller, jit_helper
 from ..params import field_layout, pack_fields, segments, tunable
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, SPECIFIC_FORCE, THETA, X, Y, Z
@@ -208,13 +209,13 @@ def indi_kernel(t, x, xc, r, g, u, dxc, aux):
     d2 = xc[S.a + 2] - xc[S.t + 2]
     kp = m * g[OFF + D.kp_pos]
     kd = m * g[OFF + D.kd_pos]
-    F0, F1, F2 = desired_force(x[X] - r[0], x[Y] - r[1], x[Z] - r[2], x[DX] - r[3], x[DY] - r[4], x[DZ] - r[5],
-                               r[6] - d0, r[7] - d1, r[8] - d2, m, gg, kp, kd, g[OFF + D.tilt_max], g[G.fz_min])
+    F0, F1, F2 = desired_force(x[X] - r[REF.x], x[Y] - r[REF.y], x[Z] - r[REF.z], x[DX] - r[REF.vx], x[DY] - r[REF.vy], x[DZ] - r[REF.vz],
+                               r[REF.ax] - d0, r[REF.ay] - d1, r[REF.az] - d2, m, gg, kp, kd, g[OFF + D.tilt_max], g[G.fz_min])
     W0 = x[DPHI]
     W1 = x[DTHETA]
     W2 = x[DPSI]
-    Rd, eR, wr, ar, c = attitude_reference(R, F0, F1, F2, m * r[9], m * r[10], m * r[11], m * r[12], m * r[13],
-                                           m * r[14], r[15], r[16], r[17], W0, W1, W2)
+    Rd, eR, wr, ar, c = attitude_reference(R, F0, F1, F2, m * r[REF.jx], m * r[REF.jy], m * r[REF.jz], m * r[REF.sx], m * r[REF.sy],
+                                           m * r[REF.sz], r[REF.yaw], r[REF.yaw_rate], r[REF.yaw_acc], W0, W1, W2)
     # inner loop: desired angular acceleration, then the increment on the filtered moments
     kpa = g[OFF + D.kp_att]
     kda = g[OFF + D.kd_att]

@@ -42,6 +42,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import ConfigDict, Field
 
+from ..layout import REF
 from .._jit import jit_controller
 from ..actuators.motors import mix4, motor_forces4, _clip
 from ..params import field_layout, pack_fields, segments, tunable
@@ -118,14 +119,14 @@ def l1se3_kernel(t, x, xc, r, g, u, dxc, aux):
     # baseline: se3, with the unmatched force estimate subtracted from its demand if asked
     im = 1.0 / m
     un = 1.0 if g[G.compensate_unmatched] > 0.5 else 0.0
-    F0, F1, F2 = desired_force(x[X] - r[0], x[Y] - r[1], x[Z] - r[2], x[DX] - r[3], x[DY] - r[4], x[DZ] - r[5],
-                               r[6] - un * xc[S.cp] * im, r[7] - un * xc[S.cp + 1] * im,
-                               r[8] - un * xc[S.cp + 2] * im, m, gg, g[G.kx], g[G.kv], g[G.tilt_max], g[G.fz_min])
+    F0, F1, F2 = desired_force(x[X] - r[REF.x], x[Y] - r[REF.y], x[Z] - r[REF.z], x[DX] - r[REF.vx], x[DY] - r[REF.vy], x[DZ] - r[REF.vz],
+                               r[REF.ax] - un * xc[S.cp] * im, r[REF.ay] - un * xc[S.cp + 1] * im,
+                               r[REF.az] - un * xc[S.cp + 2] * im, m, gg, g[G.kx], g[G.kv], g[G.tilt_max], g[G.fz_min])
     W0 = x[DPHI]
     W1 = x[DTHETA]
     W2 = x[DPSI]
-    Rd, eR, wr, ar, c = attitude_reference(R, F0, F1, F2, m * r[9], m * r[10], m * r[11], m * r[12], m * r[13],
-                                           m * r[14], r[15], r[16], r[17], W0, W1, W2)
+    Rd, eR, wr, ar, c = attitude_reference(R, F0, F1, F2, m * r[REF.jx], m * r[REF.jy], m * r[REF.jz], m * r[REF.sx], m * r[REF.sy],
+                                           m * r[REF.sz], r[REF.yaw], r[REF.yaw_rate], r[REF.yaw_acc], W0, W1, W2)
     M0, M1, M2 = geometric_moment(eR, wr, ar, c, W0, W1, W2, jx, jy, jz, g[G.kR], g[G.kW])
     f = F0 * R[2] + F1 * R[5] + F2 * R[8] - xc[S.cf]
     u[0] = f if f > 0.0 else 0.0

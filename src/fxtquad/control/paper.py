@@ -30,6 +30,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..layout import REF
 from .._jit import jit_controller, jit_helper, sincos
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE
@@ -133,16 +134,16 @@ def paper_kernel(t, x, xc, r, g, u, dxc, aux):
     b3 = kk / jz
     of = N_CH if use_int else 0  # alpha filters (6), then the phi_d, theta_d filters (2)
     # ---- altitude (eqs. 51-61) ------------------------------------------
-    ez = r[2] - x[Z]
-    _, dal4, t4 = channel(ez, xc[3] if use_int else 0.0, r[5], x[DZ], xc[of + 3], k, literal, use_int, eps, tau)
+    ez = r[REF.z] - x[Z]
+    _, dal4, t4 = channel(ez, xc[3] if use_int else 0.0, r[REF.vz], x[DZ], xc[of + 3], k, literal, use_int, eps, tau)
     cc = math.cos(x[PHI]) * math.cos(x[THETA])
     u1 = (dal4 + g[M.g] + t4) * m / cc  # cc > 0 below 90 deg of tilt
     # ---- horizontal (eqs. 64-77) ----------------------------------------
-    ex = r[0] - x[X]
-    _, dal5, t5 = channel(ex, xc[4] if use_int else 0.0, r[3], x[DX], xc[of + 4], k, literal, use_int, eps, tau)
+    ex = r[REF.x] - x[X]
+    _, dal5, t5 = channel(ex, xc[4] if use_int else 0.0, r[REF.vx], x[DX], xc[of + 4], k, literal, use_int, eps, tau)
     ux = (dal5 + t5) * m * inv(u1, eps)
-    ey = r[1] - x[Y]
-    _, dal6, t6 = channel(ey, xc[5] if use_int else 0.0, r[4], x[DY], xc[of + 5], k, literal, use_int, eps, tau)
+    ey = r[REF.y] - x[Y]
+    _, dal6, t6 = channel(ey, xc[5] if use_int else 0.0, r[REF.vy], x[DY], xc[of + 5], k, literal, use_int, eps, tau)
     uy = (dal6 + t6) * m * inv(u1, eps)
     # ---- inverse solution (eq. 78) --------------------------------------
     spsi, cpsi = sincos(x[PSI])  # eq. 78 uses the measured yaw x_5
@@ -166,8 +167,8 @@ def paper_kernel(t, x, xc, r, g, u, dxc, aux):
     _, dal2, t2 = channel(eth, xc[1] if use_int else 0.0, dtheta_d, x[DTHETA], xc[of + 1], k, literal, use_int,
                            eps, tau)
     u3 = (t2 + dal2 - x[DPHI] * x[DPSI] * a2) / b2
-    epsi = r[15] - x[PSI]
-    _, dal3, t3 = channel(epsi, xc[2] if use_int else 0.0, r[16], x[DPSI], xc[of + 2], k, literal, use_int,
+    epsi = r[REF.yaw] - x[PSI]
+    _, dal3, t3 = channel(epsi, xc[2] if use_int else 0.0, r[REF.yaw_rate], x[DPSI], xc[of + 2], k, literal, use_int,
                            eps, tau)
     u4 = (t3 + dal3 - x[DPHI] * x[DTHETA] * a3) / b3
     u[0] = u1

@@ -22,6 +22,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..layout import REF
 from .._jit import jit_controller
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, thrust_and_attitude, wrap
@@ -69,13 +70,13 @@ def pid_kernel(t, x, xc, r, g, u, dxc, aux):
     imp = g[G.i_max_pos]
     ima = g[G.i_max_att]
     # position loop -------------------------------------------------------
-    ex = r[0] - x[X]
-    ey = r[1] - x[Y]
-    ez = r[2] - x[Z]
-    ax = r[6] + g[G.kp_xy] * ex + g[G.kd_xy] * (r[3] - x[DX]) + g[G.ki_xy] * xc[0]
-    ay = r[7] + g[G.kp_xy] * ey + g[G.kd_xy] * (r[4] - x[DY]) + g[G.ki_xy] * xc[1]
-    az = r[8] + g[G.kp_z] * ez + g[G.kd_z] * (r[5] - x[DZ]) + g[G.ki_z] * xc[2]
-    psi_d = r[15]
+    ex = r[REF.x] - x[X]
+    ey = r[REF.y] - x[Y]
+    ez = r[REF.z] - x[Z]
+    ax = r[REF.ax] + g[G.kp_xy] * ex + g[G.kd_xy] * (r[REF.vx] - x[DX]) + g[G.ki_xy] * xc[0]
+    ay = r[REF.ay] + g[G.kp_xy] * ey + g[G.kd_xy] * (r[REF.vy] - x[DY]) + g[G.ki_xy] * xc[1]
+    az = r[REF.az] + g[G.kp_z] * ez + g[G.kd_z] * (r[REF.vz] - x[DZ]) + g[G.ki_z] * xc[2]
+    psi_d = r[REF.yaw]
     u1, phi_d, theta_d = thrust_and_attitude(ax, ay, az, psi_d, x[PHI], x[THETA], m, g[M.g],
                                              g[G.tilt_max], g[G.fz_min])
     # attitude loop -------------------------------------------------------
@@ -84,7 +85,7 @@ def pid_kernel(t, x, xc, r, g, u, dxc, aux):
     epsi = wrap(psi_d - x[PSI])
     aphi = g[G.kp_att] * ephi - g[G.kd_att] * x[DPHI] + g[G.ki_att] * xc[3]
     ath = g[G.kp_att] * eth - g[G.kd_att] * x[DTHETA] + g[G.ki_att] * xc[4]
-    apsi = g[G.kp_yaw] * epsi + g[G.kd_yaw] * (r[16] - x[DPSI]) + g[G.ki_yaw] * xc[5]
+    apsi = g[G.kp_yaw] * epsi + g[G.kd_yaw] * (r[REF.yaw_rate] - x[DPSI]) + g[G.ki_yaw] * xc[5]
     k = g[M.moment_gain]
     u[0] = u1
     u[1] = g[M.Jx] * aphi / k

@@ -54,6 +54,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..layout import REF
 from .._jit import jit_controller, jit_helper, sincos
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, limit_demand
@@ -272,15 +273,15 @@ def se3_kernel(t, x, xc, r, g, u, dxc, aux):
     jy = g[M.Jy]
     jz = g[M.Jz]
     R = zyx_matrix(x[PHI], x[THETA], x[PSI])
-    F0, F1, F2 = desired_force(x[X] - r[0], x[Y] - r[1], x[Z] - r[2],
-                               x[DX] - r[3], x[DY] - r[4], x[DZ] - r[5],
-                               r[6], r[7], r[8], m, g[M.g], g[G.kx], g[G.kv], g[G.tilt_max], g[G.fz_min])
+    F0, F1, F2 = desired_force(x[X] - r[REF.x], x[Y] - r[REF.y], x[Z] - r[REF.z],
+                               x[DX] - r[REF.vx], x[DY] - r[REF.vy], x[DZ] - r[REF.vz],
+                               r[REF.ax], r[REF.ay], r[REF.az], m, g[M.g], g[G.kx], g[G.kv], g[G.tilt_max], g[G.fz_min])
     # body rates = Euler rates (the simplified model's assumption, see module docstring)
     W0 = x[DPHI]
     W1 = x[DTHETA]
     W2 = x[DPSI]
-    Rd, eR, wr, ar, c = attitude_reference(R, F0, F1, F2, m * r[9], m * r[10], m * r[11], m * r[12], m * r[13],
-                                           m * r[14], r[15], r[16], r[17], W0, W1, W2)
+    Rd, eR, wr, ar, c = attitude_reference(R, F0, F1, F2, m * r[REF.jx], m * r[REF.jy], m * r[REF.jz], m * r[REF.sx], m * r[REF.sy],
+                                           m * r[REF.sz], r[REF.yaw], r[REF.yaw_rate], r[REF.yaw_acc], W0, W1, W2)
     M0, M1, M2 = geometric_moment(eR, wr, ar, c, W0, W1, W2, jx, jy, jz, g[G.kR], g[G.kW])
     k = g[M.moment_gain]
     f = F0 * R[2] + F1 * R[5] + F2 * R[8]

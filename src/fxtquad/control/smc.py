@@ -47,6 +47,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..layout import REF
 from .._jit import jit_controller, jit_helper
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, thrust_and_attitude, wrap
@@ -131,10 +132,10 @@ def smc_kernel(t, x, xc, r, g, u, dxc, aux):
     """Sliding-mode law with a boundary layer (module docstring)."""
     m = g[M.m]
     # position loop -------------------------------------------------------
-    ax = smc_accel(r[0] - x[X], r[3] - x[DX], r[6], g[G.lam_xy], g[G.k_xy], g[G.eta_xy], g[G.phi_xy])
-    ay = smc_accel(r[1] - x[Y], r[4] - x[DY], r[7], g[G.lam_xy], g[G.k_xy], g[G.eta_xy], g[G.phi_xy])
-    az = smc_accel(r[2] - x[Z], r[5] - x[DZ], r[8], g[G.lam_z], g[G.k_z], g[G.eta_z], g[G.phi_z])
-    psi_d = r[15]
+    ax = smc_accel(r[REF.x] - x[X], r[REF.vx] - x[DX], r[REF.ax], g[G.lam_xy], g[G.k_xy], g[G.eta_xy], g[G.phi_xy])
+    ay = smc_accel(r[REF.y] - x[Y], r[REF.vy] - x[DY], r[REF.ay], g[G.lam_xy], g[G.k_xy], g[G.eta_xy], g[G.phi_xy])
+    az = smc_accel(r[REF.z] - x[Z], r[REF.vz] - x[DZ], r[REF.az], g[G.lam_z], g[G.k_z], g[G.eta_z], g[G.phi_z])
+    psi_d = r[REF.yaw]
     u1, phi_d, theta_d = thrust_and_attitude(ax, ay, az, psi_d, x[PHI], x[THETA], m, g[M.g],
                                              g[G.tilt_max], g[G.fz_min])
     # desired-attitude differentiator (declared state xc = filtered phi_d, theta_d)
@@ -144,7 +145,7 @@ def smc_kernel(t, x, xc, r, g, u, dxc, aux):
     # attitude loop -------------------------------------------------------
     aphi = smc_accel(phi_d - x[PHI], dphi_d - x[DPHI], 0.0, g[G.lam_att], g[G.k_att], g[G.eta_att], g[G.phi_att])
     ath = smc_accel(theta_d - x[THETA], dtheta_d - x[DTHETA], 0.0, g[G.lam_att], g[G.k_att], g[G.eta_att], g[G.phi_att])
-    apsi = smc_accel(wrap(psi_d - x[PSI]), r[16] - x[DPSI], r[17], g[G.lam_yaw], g[G.k_yaw], g[G.eta_yaw], g[G.phi_yaw])
+    apsi = smc_accel(wrap(psi_d - x[PSI]), r[REF.yaw_rate] - x[DPSI], r[REF.yaw_acc], g[G.lam_yaw], g[G.k_yaw], g[G.eta_yaw], g[G.phi_yaw])
     jx = g[M.Jx]
     jy = g[M.Jy]
     jz = g[M.Jz]

@@ -36,6 +36,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from .._jit import sincos
+from ..layout import ENV_FORCE, ENV_NAMES, ENV_SIZE, ENV_TORQUE, ENV_WIND
 from ..blocks import Block, jit_discrete, jit_helper
 from ..validation import bounded_float, vec3, zeros3
 from ..params import segments
@@ -52,9 +53,9 @@ MAX_GUSTS = 16
 #: Floor on the airspeed that carries the frozen turbulence field past the vehicle [m/s].
 AIRSPEED_FLOOR = 1.0
 #: Output layout of the block.
-WIND, FORCE, TORQUE = slice(0, 3), slice(3, 6), slice(6, 9)
-OUT_SIZE = 9
-SIGNALS = ("wind_x", "wind_y", "wind_z", "fd_x", "fd_y", "fd_z", "td_x", "td_y", "td_z")
+WIND, FORCE, TORQUE = slice(ENV_WIND, ENV_WIND + 3), slice(ENV_FORCE, ENV_FORCE + 3), slice(ENV_TORQUE, ENV_TORQUE + 3)
+OUT_SIZE = ENV_SIZE
+SIGNALS = ENV_NAMES
 
 
 class Gust(BaseModel):

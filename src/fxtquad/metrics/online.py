@@ -26,6 +26,7 @@ import numpy as np
 
 from numba import types
 
+from ..layout import REF
 from .._jit import OPTIONS, f8, jit_helper, kernel, vec
 from ..plant.quadrotor import PHI, PSI, THETA, X, Y, Z
 from .core import AXES, COMMAND_GRACE, FAIL_DISTANCE, RECOVERY_TOL, SETTLING_TOL, TRANSIENT, _SAFE
@@ -202,10 +203,10 @@ def accumulate(t, y, r, u, aux, sig, mp, ev, acc):
         acc[A.rows_after] += 1.0
     tol = mp[P.tol]
     exact = False
-    e0 = r[0] - y[X]
-    e1 = r[1] - y[Y]
-    e2 = r[2] - y[Z]
-    e3 = _wrapped(r[15] - y[PSI])
+    e0 = r[REF.x] - y[X]
+    e1 = r[REF.y] - y[Y]
+    e2 = r[REF.z] - y[Z]
+    e3 = _wrapped(r[REF.yaw] - y[PSI])
     for j in range(4):
         e = e0 if j == 0 else (e1 if j == 1 else (e2 if j == 2 else e3))
         exact = exact or _unsafe(e)

@@ -39,22 +39,17 @@ from .payload import gravity_torque, payload_params
 from ..blocks import PlantBlock, jit_measure, jit_output, jit_plant, null_project
 from ..actuators.motors import mixer, motor_forces, motor_forces_of  # noqa: F401  (eq. 5, re-exported)
 
-PHI, DPHI, THETA, DTHETA, PSI, DPSI, Z, DZ, X, DX, Y, DY = range(12)
-STATE_SIZE = 12
-STATE_NAMES = ("phi", "dphi", "theta", "dtheta", "psi", "dpsi", "z", "dz", "x", "dx", "y", "dy")
+from ..layout import (DPHI, DPSI, DTHETA, DX, DY, DZ, INPUT_SIZE, PHI, PLANT_INPUT_SIZE, PSI,  # noqa: F401
+                      SPECIFIC_FORCE, STATE_NAMES, STATE_SIZE, THETA, U_FORCE, U_TORQUE, U_WIND, X, Y, Z)
 #: Column names of the time series, in a user-friendly order, with their state index.
 STATE_COLUMNS = (
     ("x", X), ("y", Y), ("z", Z), ("dx", DX), ("dy", DY), ("dz", DZ),
     ("phi", PHI), ("theta", THETA), ("psi", PSI), ("dphi", DPHI), ("dtheta", DTHETA), ("dpsi", DPSI),
 )
-INPUT_SIZE = 4
-#: Plant input: applied eq. 5 inputs (4), wind (3), external force (3), external torque (3).
-PLANT_INPUT_SIZE = 13
-U_WIND, U_FORCE, U_TORQUE = 4, 7, 10
-#: The plants' measurement (:attr:`fxtquad.blocks.PlantBlock.measurements`): the
-#: specific force an accelerometer at the centre of mass reads, body axes [m/s^2],
-#: ``f_b = R^T (a + g e3)`` (thrust, drag, wind and external force over m; no gravity).
-SPECIFIC_FORCE = ("ax", "ay", "az")
+# The plant input (applied eq. 5 inputs, wind, external force, external torque), the sizes and
+# the plants' measurement (:attr:`fxtquad.blocks.PlantBlock.measurements`: the specific force an
+# accelerometer at the centre of mass reads, body axes [m/s^2], ``f_b = R^T (a + g e3)``) are
+# :mod:`fxtquad.layout`'s.
 #: Limit group of each state (see ``[limits]``): position, velocity, angle, rate.
 STATE_GROUPS = ("angle", "rate", "angle", "rate", "angle", "rate",
                 "position", "velocity", "position", "velocity", "position", "velocity")

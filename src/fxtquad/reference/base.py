@@ -33,13 +33,7 @@ from pydantic import ConfigDict
 
 from ..blocks import Registry
 
-REF_SIZE = 18
-POS = slice(0, 3)
-VEL = slice(3, 6)
-ACC = slice(6, 9)
-JERK = slice(9, 12)
-SNAP = slice(12, 15)
-YAW, YAW_RATE, YAW_ACC = 15, 16, 17
+from ..layout import ACC, JERK, POS, REF, REF_SIZE, SNAP, VEL, YAW, YAW_ACC, YAW_RATE  # noqa: F401  (the layout)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel
 
+from ..layout import REF
 from .._jit import sincos
 from ..blocks import jit_reference
 from ..validation import Angle, Length, Rate, Speed, Vec3Length, bounded_float
@@ -27,24 +28,24 @@ def spiral_kernel(t, p, r):
     sx, cx = sincos(ax)
     sy, cy = sincos(ay)
     w2 = w * w
-    r[0] = rad * sx
-    r[1] = rad * sy
-    r[2] = p[3] + p[4] * t
-    r[3] = rad * w * cx
-    r[4] = rad * w * cy
-    r[5] = p[4]
-    r[6] = -rad * w2 * sx
-    r[7] = -rad * w2 * sy
-    r[8] = 0.0
-    r[9] = -rad * w2 * w * cx
-    r[10] = -rad * w2 * w * cy
-    r[11] = 0.0
-    r[12] = rad * w2 * w2 * sx
-    r[13] = rad * w2 * w2 * sy
-    r[14] = 0.0
-    r[15] = p[5]
-    r[16] = 0.0
-    r[17] = 0.0
+    r[REF.x] = rad * sx
+    r[REF.y] = rad * sy
+    r[REF.z] = p[3] + p[4] * t
+    r[REF.vx] = rad * w * cx
+    r[REF.vy] = rad * w * cy
+    r[REF.vz] = p[4]
+    r[REF.ax] = -rad * w2 * sx
+    r[REF.ay] = -rad * w2 * sy
+    r[REF.az] = 0.0
+    r[REF.jx] = -rad * w2 * w * cx
+    r[REF.jy] = -rad * w2 * w * cy
+    r[REF.jz] = 0.0
+    r[REF.sx] = rad * w2 * w2 * sx
+    r[REF.sy] = rad * w2 * w2 * sy
+    r[REF.sz] = 0.0
+    r[REF.yaw] = p[5]
+    r[REF.yaw_rate] = 0.0
+    r[REF.yaw_acc] = 0.0
 
 
 @jit_reference
@@ -52,10 +53,10 @@ def setpoint_kernel(t, p, r):
     """Constant position and yaw: p = [x, y, z (m), psi (rad)]; all derivatives zero."""
     for i in range(18):
         r[i] = 0.0
-    r[0] = p[0]
-    r[1] = p[1]
-    r[2] = p[2]
-    r[15] = p[3]
+    r[REF.x] = p[0]
+    r[REF.y] = p[1]
+    r[REF.z] = p[2]
+    r[REF.yaw] = p[3]
 
 
 @jit_reference
@@ -76,18 +77,18 @@ def figure_eight_kernel(t, p, r):
     q2 = q * q
     for i in range(18):
         r[i] = 0.0
-    r[0] = rad * s1
-    r[1] = h * s2
-    r[2] = p[2]
-    r[3] = rad * w * c1
-    r[4] = h * q * c2
-    r[6] = -rad * w2 * s1
-    r[7] = -h * q2 * s2
-    r[9] = -rad * w2 * w * c1
-    r[10] = -h * q2 * q * c2
-    r[12] = rad * w2 * w2 * s1
-    r[13] = h * q2 * q2 * s2
-    r[15] = p[3]
+    r[REF.x] = rad * s1
+    r[REF.y] = h * s2
+    r[REF.z] = p[2]
+    r[REF.vx] = rad * w * c1
+    r[REF.vy] = h * q * c2
+    r[REF.ax] = -rad * w2 * s1
+    r[REF.ay] = -h * q2 * s2
+    r[REF.jx] = -rad * w2 * w * c1
+    r[REF.jy] = -h * q2 * q * c2
+    r[REF.sx] = rad * w2 * w2 * s1
+    r[REF.sy] = h * q2 * q2 * s2
+    r[REF.yaw] = p[3]
 
 
 def figure_eight(radius: float = 1.0, period: float = 10.0, z: float = 0.0, yaw: float = 0.0) -> Reference:

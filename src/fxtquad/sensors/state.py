@@ -28,14 +28,13 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from ..blocks import Block, Registry, jit_discrete
 from ..validation import vec3, zeros3
 from ..params import segments
-from ..plant.quadrotor import (DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, SPECIFIC_FORCE, STATE_NAMES, STATE_SIZE,
-                               THETA, X, Y, Z)
+from ..layout import (ACCEL_SIZE, DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, SENSOR_SIZE,  # noqa: F401
+                      SPECIFIC_FORCE, STATE_NAMES, STATE_SIZE, THETA, X, Y, Z)
 
 NonNeg = Field(0.0, ge=0, le=1e3, allow_inf_nan=False)
 Bias3 = vec3(-1e3, 1e3)  # m, m/s, rad, rad/s or m/s^2
 #: Entries of the accelerometer group (after the eq. 7 state) and the most entries a sensor reads.
-ACCEL_SIZE = len(SPECIFIC_FORCE)
-MAX_SIZE = STATE_SIZE + ACCEL_SIZE
+MAX_SIZE = SENSOR_SIZE
 
 #: eq. 7 indices of each group, in x, y, z / roll, pitch, yaw order.
 GROUPS = {"position": (X, Y, Z), "velocity": (DX, DY, DZ), "attitude": (PHI, THETA, PSI),

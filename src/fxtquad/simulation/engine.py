@@ -57,6 +57,7 @@ from numba.extending import intrinsic
 
 from ..blocks import (ACTUATOR_FN, CONTROLLER_FN, DISCRETE_FN, MEASURE_FN, OPTIONS, OUTPUT_FN, PLANT_FN,
                       PROJECT_FN, REFERENCE_FN, jit_helper, kernel)
+from ..layout import ENV_SIZE, INPUT_SIZE, STATE_SIZE
 from ..metrics.online import accumulate
 
 STATUS_COMPLETED = 0
@@ -86,9 +87,8 @@ F_OUTPUT, F_ENV, F_SENSOR, F_CTRL_EVERY, F_PROJECT, F_MEAS = range(6)
 N_FLAGS = 6
 #: Size of the eq. 7 state the controller sees, of the controller's command, and of
 #: the environment's output (wind 3, force 3, torque 3).
-Y_SIZE = 12
-CMD_SIZE = 4
-ENV_SIZE = 9
+Y_SIZE = STATE_SIZE
+CMD_SIZE = INPUT_SIZE
 
 _vec = types.float64[::1]
 _ivec = types.int64[::1]
