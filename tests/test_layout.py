@@ -17,6 +17,8 @@ FORBIDDEN = {
                "validation", "outputs"} | _ABOVE_BLOCKS,
     "_jit": {"plant", "actuators", "environment", "sensors", "control", "reference", "metrics", "blocks",
              "errors"} | _ABOVE_BLOCKS,
+    # the signals' layouts: a leaf below everything (every kernel indexes by its names)
+    "layout": {p.stem for p in SRC.iterdir() if p.suffix == ".py" or (p / "__init__.py").exists()} - {"layout"},
     # the block packages import the contract at the top, never what is built on them
     "plant": _ABOVE_BLOCKS,
     "actuators": {"control"} | _ABOVE_BLOCKS,

@@ -59,7 +59,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import jit_helper
 from ..params import segments, tunable
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA
+from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA
 from ._common import M
 from .observer import CHANNELS, DHAT_NAMES, IM, RATE_INDEX, applied_input, input_model_vector, model_accelerations
 

@@ -38,11 +38,10 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..layout import REF
+from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from .._jit import jit_controller, jit_helper, sincos
 from ..errors import InputError
 from ..params import field_layout, pack_fields, segments, tunable
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import COS_TILT_FLOOR, M, MODEL_SIZE, limit_demand, model_vector, wrap
 from .base import KernelController
 from .fxt import BS, IBS, FxtIBS, fxt_phi, lemma1_tmax, state_layout

@@ -53,10 +53,9 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..layout import REF
+from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, SPECIFIC_FORCE, THETA, X, Y, Z
 from .._jit import jit_controller, jit_helper
 from ..params import field_layout, pack_fields, segments, tunable
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, SPECIFIC_FORCE, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
 from .base import STATE_SIZE, InitRecipe, KernelController
 from .fxt_sat import allocate, authority

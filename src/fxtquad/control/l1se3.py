@@ -42,11 +42,10 @@ from __future__ import annotations
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from ..layout import REF
+from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from .._jit import jit_controller
 from ..actuators.motors import mix4, motor_forces4, _clip
 from ..params import field_layout, pack_fields, segments, tunable
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
 from .base import InitRecipe, KernelController
 from .se3 import SE3Gains, _cross, attitude_reference, desired_force, geometric_moment, zyx_angles, zyx_matrix

@@ -52,7 +52,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from .._jit import jit_helper, sincos
 from ..actuators.motors import mix4, motor_forces4
 from ..params import segments, tunable
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA
+from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA
 from ._common import M
 
 _P = dict(gt=0, allow_inf_nan=False)

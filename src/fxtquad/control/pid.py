@@ -22,9 +22,8 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..layout import REF
+from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from .._jit import jit_controller
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, thrust_and_attitude, wrap
 from ..params import field_layout, tunable
 from .base import KernelController

@@ -38,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import jit_controller, sincos
 from ..params import segments
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, PHI, THETA
+from ..layout import DPHI, DPSI, DTHETA, PHI, THETA
 from ._common import MODEL_SIZE, M, model_vector
 from .base import KernelController
 

@@ -17,7 +17,7 @@ import numpy as np
 from numba import types
 
 from .._jit import OPTIONS, kernel, vec
-from ..plant.quadrotor import PHI, PSI, THETA, X, Y, Z
+from ..layout import PHI, PSI, THETA, X, Y, Z
 
 AXES = ("x", "y", "z", "yaw")
 #: Default transient window [s] excluded by the ``*_after`` statistics.

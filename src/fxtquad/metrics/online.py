@@ -26,9 +26,8 @@ import numpy as np
 
 from numba import types
 
-from ..layout import REF
+from ..layout import PHI, PSI, REF, THETA, X, Y, Z
 from .._jit import OPTIONS, f8, jit_helper, kernel, vec
-from ..plant.quadrotor import PHI, PSI, THETA, X, Y, Z
 from .core import AXES, COMMAND_GRACE, FAIL_DISTANCE, RECOVERY_TOL, SETTLING_TOL, TRANSIENT, _SAFE
 
 #: Metric parameters (the ``mp`` vector): transient window [s], settling and recovery bands
