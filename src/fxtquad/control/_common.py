@@ -5,6 +5,7 @@
 * :func:`sigp` -- the smooth fixed-time power ``sig_eps(z)^a`` and its first two
   derivatives, finite everywhere (no division by an error).
 * :func:`wrap` -- an angle error wrapped to [-pi, pi).
+* :func:`clip`, :func:`cross` -- a scalar clipped to a band; the cross product of two 3-vectors.
 
 Parameter vectors: every built-in controller's packed parameters start with the
 nominal vehicle model, :data:`MODEL_SIZE` entries in this order:
@@ -19,6 +20,22 @@ from collections import namedtuple
 import numpy as np
 
 from .._jit import jit_helper, sincos
+
+@jit_helper
+def clip(v, lo, hi):
+    """``v`` clipped to ``[lo, hi]`` (``lo`` below, ``hi`` above; NaN passes through)."""
+    if v < lo:
+        return lo
+    if v > hi:
+        return hi
+    return v
+
+
+@jit_helper
+def cross(a0, a1, a2, b0, b1, b2):
+    """``a x b`` of two 3-vectors given by their components, as a 3-tuple."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
 
 #: The nominal-model block: these Vehicle attributes, in this order, at the start of every
 #: built-in controller's parameters; ``M.<name>`` is the index of each.

@@ -44,11 +44,11 @@ from pydantic import ConfigDict, Field
 
 from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from .._jit import jit_controller
-from ..actuators.motors import mix4, motor_forces4, _clip
+from ..actuators.motors import mix4, motor_forces4
 from ..params import field_layout, pack_fields, segments, tunable
-from ._common import M, MODEL_SIZE, model_vector
+from ._common import M, MODEL_SIZE, clip, cross, model_vector
 from .base import InitRecipe, KernelController
-from .se3 import SE3Gains, _cross, attitude_reference, desired_force, geometric_moment, zyx_angles, zyx_matrix
+from .se3 import SE3Gains, attitude_reference, desired_force, geometric_moment, zyx_angles, zyx_matrix
 
 
 class L1SE3Gains(SE3Gains):
@@ -140,7 +140,7 @@ def l1se3_kernel(t, x, xc, r, g, u, dxc, aux):
     lo = g[OFF + D.force_min]
     hi = g[OFF + D.force_max]
     f1, f2, f3, f4 = motor_forces4(u[0], u[1], u[2], u[3], l)
-    a0, a1, a2, a3 = mix4(_clip(f1, lo, hi), _clip(f2, lo, hi), _clip(f3, lo, hi), _clip(f4, lo, hi), l)
+    a0, a1, a2, a3 = mix4(clip(f1, lo, hi), clip(f2, lo, hi), clip(f3, lo, hi), clip(f4, lo, hi), l)
     itau = g[OFF + D.itau]
     if itau > 0.0:
         dxc[S.mu] = (a0 - xc[S.mu]) * itau
@@ -171,7 +171,7 @@ def l1se3_kernel(t, x, xc, r, g, u, dxc, aux):
     sw1 = -kad * ew1
     sw2 = -kad * ew2
     # predictor
-    g0, g1, g2 = _cross(W0, W1, W2, jx * W0, jy * W1, jz * W2)  # W x J W
+    g0, g1, g2 = cross(W0, W1, W2, jx * W0, jy * W1, jz * W2)  # W x J W
     tm = a0 * im
     dxc[S.v] = tm * R[2] + sv0 - a_s * ev0
     dxc[S.v + 1] = tm * R[5] + sv1 - a_s * ev1

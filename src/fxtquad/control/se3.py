@@ -56,7 +56,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from .._jit import jit_controller, jit_helper, sincos
-from ._common import M, MODEL_SIZE, limit_demand
+from ._common import M, MODEL_SIZE, cross, limit_demand
 from ..params import field_layout, tunable
 from .base import KernelController
 
@@ -92,11 +92,6 @@ class SE3Gains(BaseModel):
 
 #: Index of each gain in the packed parameters (after the model block), from SE3Gains's fields.
 G = field_layout(SE3Gains, MODEL_SIZE)
-
-
-@jit_helper
-def _cross(a0, a1, a2, b0, b1, b2):
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @jit_helper
@@ -164,7 +159,7 @@ def desired_attitude(F0, F1, F2, dF0, dF1, dF2, ddF0, ddF1, ddF2, psi, dpsi, ddp
         b30, b31, b32 = c0, c1, c2
     sp, cp = sincos(psi)
     # b1d orthogonal to y_c = (-sin psi, cos psi, 0): the ZYX yaw of Rd is psi
-    v0, v1, v2 = _cross(-sp, cp, 0.0, b30, b31, b32)
+    v0, v1, v2 = cross(-sp, cp, 0.0, b30, b31, b32)
     nv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     if nv > _TINY:
         b10 = v0 / nv
@@ -172,7 +167,7 @@ def desired_attitude(F0, F1, F2, dF0, dF1, dF2, ddF0, ddF1, ddF2, psi, dpsi, ddp
         b12 = v2 / nv
     else:  # b3d parallel to y_c: the heading x_c is orthogonal to it
         b10, b11, b12 = cp, sp, 0.0
-    b20, b21, b22 = _cross(b30, b31, b32, b10, b11, b12)
+    b20, b21, b22 = cross(b30, b31, b32, b10, b11, b12)
     Rd = (b10, b20, b30, b11, b21, b31, b12, b22, b32)
     # tilt part of Wd, dWd from db3d, ddb3d (feed-forward derivatives of F)
     if n > _TINY:
@@ -250,14 +245,14 @@ def attitude_reference(R, F0, F1, F2, dF0, dF1, dF2, ddF0, ddF1, ddF2, psi, dpsi
     ar0 = E[0] * dWd[0] + E[3] * dWd[1] + E[6] * dWd[2]
     ar1 = E[1] * dWd[0] + E[4] * dWd[1] + E[7] * dWd[2]
     ar2 = E[2] * dWd[0] + E[5] * dWd[1] + E[8] * dWd[2]
-    c0, c1, c2 = _cross(W0, W1, W2, wr0, wr1, wr2)
+    c0, c1, c2 = cross(W0, W1, W2, wr0, wr1, wr2)
     return Rd, eR, (wr0, wr1, wr2), (ar0, ar1, ar2), (c0, c1, c2)
 
 
 @jit_helper
 def geometric_moment(eR, wr, ar, c, W0, W1, W2, jx, jy, jz, kR, kW):
     """Lee et al.'s moment ``-kR eR - kW (W - wr) + W x J W - J (c - ar)`` [N m] (see :func:`attitude_reference`)."""
-    g0, g1, g2 = _cross(W0, W1, W2, jx * W0, jy * W1, jz * W2)  # W x J W
+    g0, g1, g2 = cross(W0, W1, W2, jx * W0, jy * W1, jz * W2)  # W x J W
     M0 = -kR * eR[0] - kW * (W0 - wr[0]) + g0 - jx * (c[0] - ar[0])
     M1 = -kR * eR[1] - kW * (W1 - wr[1]) + g1 - jy * (c[1] - ar[1])
     M2 = -kR * eR[2] - kW * (W2 - wr[2]) + g2 - jz * (c[2] - ar[2])
