@@ -30,7 +30,7 @@ from fxtquad.errors import InputError
 from fxtquad.plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from fxtquad.plant.vehicle import get_vehicle
 from fxtquad.simulation import simulate
-from fxtquad.simulation.batch import _arrays
+from fxtquad.simulation.engine import flight_arrays as _arrays
 from fxtquad.simulation.flight import wire
 
 #: Random blocks on (turbulence, a noisy delayed sensor), so that seeds matter.

@@ -22,7 +22,7 @@ should too. The rules are those of :mod:`fxtquad.control.base`:
                source (``kernel.py_func``) on the first cases (1e-9 relative); a law written
                in Python flown by the compiled loop against the uncompiled engine.
 ``hover``      the shipped ``hover`` scenario is flown to completion with zero error.
-``spiral``     the shipped ``spiral`` is flown to completion (a law that ``may_diverge``: to
+``spiral``     the shipped ``spiral`` is flown to completion (a law in :data:`MAY_DIVERGE`: to
                a status).
 
 A failed check reports its first counter-example in one line. A law that raises fails the
@@ -329,10 +329,15 @@ def _check_twin(ctrl, ev, xs, rs, xcs, sc_short) -> Check:
     return Check("twin", rule, True)
 
 
+#: Laws whose flights may leave the envelope (the paper's law as printed, and as evidently meant:
+#: errata E8-E16): their ``spiral`` check asks for a status, not a completed flight.
+MAY_DIVERGE = frozenset({"paper-literal", "paper-intended"})
+
+
 def _check_flight(ctrl, scenario: str, exact: bool) -> Check:
     from .simulation import simulate
 
-    may = getattr(ctrl, "may_diverge", False)
+    may = ctrl.name in MAY_DIVERGE
     rule = (f"the shipped {scenario!r} scenario completes with zero error" if exact else
             f"the shipped {scenario!r} scenario " + ("ends with a status (the law may diverge)" if may
                                                      else "completes"))

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
-from .emit import DOUBLE_ATOL, DOUBLE_RTOL, FLOAT_RTOL, FLOAT_UNSUPPORTED, CExport, c_identifier, generate
+from .emit import DOUBLE_ATOL, DOUBLE_RTOL, FLOAT_RTOL, FLOAT_UNSUPPORTED, CExport, c_identifier, float_accurate, generate
 from .translate import UnsupportedError
 
 _C_KEYWORDS = frozenset("""auto break case char const continue default do double else enum extern float for goto
@@ -147,7 +147,7 @@ def check_export(ctrl, vehicle, export: CExport, n: int = 100_000, seed: int = 1
         raise InputError(f"--check: the exported C does not compile strictly: {first.strip()[:300]}") from None
     d = compare_with_kernel(ctrl, vehicle, f64, n, seed)
     s = compare_with_kernel(ctrl, vehicle, f32, n, seed)
-    single_ok = None if not ctrl.c_float_accurate else (s.nonfinite_mismatch == 0
+    single_ok = None if not float_accurate(ctrl) else (s.nonfinite_mismatch == 0
                                                              and s.worst_scaled <= FLOAT_RTOL)
     return CheckReport(d, s, d.within(DOUBLE_RTOL, DOUBLE_ATOL), single_ok)
 

@@ -44,16 +44,14 @@ DOUBLE_ATOL = 1e-15
 #: the origin: a position of 50 m is only known to 4e-6 m in float, so an error of 1e-3 m
 #: is computed to ~3e-3 of itself; without such cases the float build agrees to <= 4e-5.
 FLOAT_RTOL = 5e-3
-def _float_unsupported() -> frozenset:
-    from ..control.plugins import REGISTRY, builtin_names
+#: Controllers whose float build is not claimed to be accurate: the paper's law regularises 1/v
+#: with eps = 1e-6, units of v^2, below single-precision resolution of its terms.
+FLOAT_UNSUPPORTED = frozenset({"paper-literal", "paper-intended"})
 
-    return frozenset(n for n in builtin_names() if not REGISTRY[n].c_float_accurate)
 
-
-#: Built-in controllers whose float build is not claimed to be accurate (their classes say
-#: ``c_float_accurate = False``: the paper's law regularises 1/v with eps = 1e-6, units of v^2,
-#: below single-precision resolution of its terms).
-FLOAT_UNSUPPORTED = _float_unsupported()
+def float_accurate(ctrl) -> bool:
+    """Whether ``export-c`` claims the single-precision build of ``ctrl`` accurate (``--check`` tests it then)."""
+    return ctrl.name not in FLOAT_UNSUPPORTED
 
 
 def init_recipe(ctrl: Controller) -> InitRecipe:
@@ -320,7 +318,7 @@ def _readme(name, up, ctrl, nc, vehicle_label, gains_label, version) -> str:
     period_note = ("" if ctrl.period is None else
                    f"\nIts implicit observer step is built for a control period of {ctrl.period!r} s "
                    f"(`fxo_period` of the gains): call `{name}_update` with exactly that `dt`.")
-    if not ctrl.c_float_accurate:
+    if not float_accurate(ctrl):
         float_claim = ("the float build compiles but is not accurate for this law (its 1/v regularisation, "
                        "eps = 1e-6, is below single precision): use the double build")
     else:

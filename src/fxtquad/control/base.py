@@ -89,15 +89,9 @@ class Controller(ABC):
     #: How the controller was named when it is not a registered name (``"module:attr"``, set
     #: by :func:`fxtquad.control.make_controller`): what a written scenario calls it.
     spec: str | None = None
-    #: The law may leave the flight envelope (the paper's printed law): the contract asks its
-    #: flights to end with a status, not to complete.
-    may_diverge: bool = False
-    #: Flown in the reproduction's fixed-time check (settling from 0.1-100 m initial errors).
-    in_fixed_time_check: bool = False
-    #: Has a stated settling bound on limited motors (the reproduction's real-motor check).
-    bound_on_limited_motors: bool = False
-    #: Whether ``export-c`` claims its single-precision build accurate (``--check`` tests it then).
-    c_float_accurate: bool = True
+    # Which experiment flies a law, whether the contract lets it diverge and whether its C float
+    # build is accurate are those modules' lists (experiments.paper.FIXED_TIME_CONTROLLERS,
+    # experiments.saturation.SAT_CONTROLLERS, contract.MAY_DIVERGE, codegen.emit.FLOAT_UNSUPPORTED).
     #: Plant measurements the law reads after the eq. 7 state (rule 5), e.g. ``("ax", "ay", "az")``.
     measured: tuple[str, ...] = ()
     #: Fields of :attr:`gains_class` this law never reads (``fxt-bs``: its integral stage's);

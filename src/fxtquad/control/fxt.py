@@ -273,7 +273,6 @@ class FxtIBS(KernelController):
     kernel = staticmethod(fxt_kernel)
     gains_class = FxtGains
     _integral = True
-    in_fixed_time_check = True
 
     @classmethod
     def fixed_gains(cls) -> dict:

@@ -135,8 +135,6 @@ class _DoMixin:
     ``BaseLaw.params`` from the base law's part of the gains), then the observer's block.
     """
 
-    in_fixed_time_check = False  # the base laws are checked; their observer variants are not
-    bound_on_limited_motors = False
 
     #: Whether the observer clips the command to the nominal motors' limits (a base law that does
     #: not allocate: the motors cut what it commands); the -sat laws allocate, their commands fit.

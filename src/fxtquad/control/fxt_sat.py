@@ -464,7 +464,6 @@ class FxtIBSSat(KernelController):
     kernel = staticmethod(fxt_sat_kernel)
     gains_class = FxtSatGains
     _integral = True
-    bound_on_limited_motors = True
 
     @classmethod
     def fixed_gains(cls) -> dict:

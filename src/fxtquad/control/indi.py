@@ -278,7 +278,6 @@ class INDI(KernelController):
     gains_class = IndiGains
     state_names = STATE_NAMES
     measured = SPECIFIC_FORCE
-    in_fixed_time_check = True
 
     def __init__(self, gains: IndiGains | None = None):
         self.gains = self.make_gains(gains)

@@ -208,7 +208,6 @@ class L1SE3(KernelController):
     """
 
     name = "l1-se3"
-    in_fixed_time_check = True
     kernel = staticmethod(l1se3_kernel)
     gains_class = L1SE3Gains
     state_names = STATE_NAMES

@@ -207,8 +207,6 @@ class PaperLaw(KernelController):
 
     kernel = staticmethod(paper_kernel)
     gains_class = PaperGains
-    may_diverge = True  # as printed (and as evidently meant) the law diverges: errata E8-E16
-    c_float_accurate = False  # its 1/v regularisation (eps = 1e-6) is below single precision
 
     def __init__(self, gains: PaperGains | None = None, *, literal: bool | None = None,
                  integral: bool | None = None, name: str | None = None):

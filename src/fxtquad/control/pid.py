@@ -116,7 +116,6 @@ class PID(KernelController):
     state_names = ("int_ex", "int_ey", "int_ez", "int_ephi", "int_etheta", "int_epsi")
     kernel = staticmethod(pid_kernel)
     gains_class = PIDGains
-    in_fixed_time_check = True
 
     def __init__(self, gains: PIDGains | None = None):
         self.gains = self.make_gains(gains)

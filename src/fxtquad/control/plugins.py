@@ -356,8 +356,8 @@ def builtin_names() -> list[str]:
 def names_where(attribute: str, names=None) -> list[str]:
     """The names among ``names`` (default: the built-ins) whose controller class sets ``attribute`` true.
 
-    For the experiments' selections (``in_fixed_time_check``, ``bound_on_limited_motors``, ...),
-    read from the classes instead of lists kept by hand.
+    A selection by a class attribute (e.g. a flag of one's own plugins); the experiments keep
+    their own lists of the laws they fly.
     """
     if names is None:
         return [e.name for e in Registry.entries(REGISTRY) if e.source == BUILTIN and getattr(e.value, attribute, False)]

@@ -303,7 +303,6 @@ class SE3(KernelController):
     state_names = ()
     kernel = staticmethod(se3_kernel)
     gains_class = SE3Gains
-    in_fixed_time_check = True
 
     def __init__(self, gains: SE3Gains | None = None):
         self.gains = self.make_gains(gains)

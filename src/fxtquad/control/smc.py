@@ -175,7 +175,6 @@ class SMC(KernelController):
     state_names = ("phi_d_filt", "theta_d_filt")
     kernel = staticmethod(smc_kernel)
     gains_class = SMCGains
-    in_fixed_time_check = True
 
     def __init__(self, gains: SMCGains | None = None):
         self.gains = self.make_gains(gains)

@@ -35,9 +35,9 @@ from ..params import field_layout, numeric_fields, pack_fields, segments
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ..scenario.config import Scenario, load_scenario, parse_scenario
 from ..simulation import engine
-from ..simulation.engine import _CONTROLLER_AT, CONTROLLER_ADDRESS
+from ..simulation.engine import CONTROLLER_ADDRESS, controller_at, flight_arrays, log_widths
 from ..plant.registry import plant_block
-from ..simulation.batch import OUT_SIZE, _arrays, run_batch_at
+from ..simulation.batch import OUT_SIZE, run_batch_at
 from ..simulation.flight import assemble, environment_and_sensor, environment_on
 from .config import DEFAULT_CONTROL_RATE, TASKS, EnvConfig, Reward
 
@@ -296,7 +296,7 @@ class Setup:
         return f, y0
 
     def start(self, root: int, k: int, rows, b: int) -> np.ndarray:
-        """Write episode ``(root, K)`` into row ``b`` of the stacked arrays ``rows`` (:func:`_arrays` order).
+        """Write episode ``(root, K)`` into row ``b`` of the stacked arrays ``rows`` (:func:`~fxtquad.simulation.engine.flight_arrays` order).
 
         Only what an episode changes is computed again: the plant state, the controller's state and
         command, and the environment and sensor blocks when the scenario has them (they draw their
@@ -367,7 +367,7 @@ run_kernel = kernel(_run, types.void(
 
 def _first(rows, fns, Y0, XC0, WS, r_at, PC, n_aux, U):
     """``U[j]``: the controller block's command at t = 0 on row ``rows[j]``'s true initial state (:meth:`Fleet.run`)."""
-    ctrl = _CONTROLLER_AT(fns[CONTROLLER_ADDRESS], fns[CONTROLLER_ADDRESS + 1])
+    ctrl = controller_at(fns[CONTROLLER_ADDRESS], fns[CONTROLLER_ADDRESS + 1])
     dxc = np.zeros(XC0.shape[1])
     aux = np.zeros(n_aux)
     for j in range(rows.shape[0]):
@@ -405,11 +405,10 @@ class Fleet:
         self._run = _entry(run_kernel)
         self._command = _entry(command_kernel)
         self._first = _entry(first_kernel)
-        self._rows = [np.ascontiguousarray(np.tile(np.asarray(a, dtype=float), (self.n, 1))) for a in _arrays(f)]
+        self._rows = [np.ascontiguousarray(np.tile(np.asarray(a, dtype=float), (self.n, 1))) for a in flight_arrays(f)]
         (self.PP, self.PA, self.PE, self.PS, self.PC, self.PR, self.X0, self.XA0, self.XC0, self.SE0, self.SS0,
          self.U0, self.BOUNDS) = self._rows
-        n_xp = 0 if f.plant.state_is_output else f.x0.shape[0]
-        widths = (1, engine.Y_SIZE, f.ref_size, engine.CMD_SIZE, f.xc0.shape[0], f.aux_size, len(f.signal_names), n_xp)
+        widths = log_widths(f)
         lay = engine.workspace_layout(f.ref_size, int(f.flags[engine.F_MEAS]))
         self.k = np.zeros(self.n, dtype=np.int64)
         self.Y0 = np.zeros((self.n, 12))

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from .._parallel import fork_map
-from ..control import REGISTRY, builtin_names, make_controller, names_where
+from ..control import REGISTRY, builtin_names, make_controller
 from ..control.fxt import settling_bound
 from ..control.paper import PaperIntended, PaperLiteral
 from ..metrics import settling_time, tracking_errors
@@ -33,8 +33,9 @@ from .timing import call_overhead, time_controller
 
 #: Controllers of Table 2, in report order: every built-in, in registration order (plugins are not the paper's).
 CONTROLLERS = tuple(builtin_names())
-#: Controllers of the fixed-time check: those whose class says ``in_fixed_time_check``.
-FIXED_TIME_CONTROLLERS = tuple(names_where("in_fixed_time_check"))
+#: Controllers of the fixed-time check (settling from 0.1-100 m initial errors): the laws that state a
+#: settling-time bound or are the usual baselines for one.
+FIXED_TIME_CONTROLLERS = ("fxt-ibs", "fxt-bs", "smc", "se3", "pid", "indi", "l1-se3")
 FIXED_TIME_E0 = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
 DIRECTIONS = {
     "x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z-up": (0.0, 0.0, 1.0), "z-down": (0.0, 0.0, -1.0),

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..control import REGISTRY, builtin_names, names_where
+from ..control import REGISTRY, builtin_names
 from ..control.fxt_sat import FxtSatGains, settling_bound_sat, settling_curve_bound
 from ..metrics import tracking_errors
 from ..metrics.core import TRANSIENT
@@ -38,8 +38,8 @@ from .report import claims_table
 REAL_PRESETS = tuple(n for n, v in PRESETS.items() if v.actuators.limited)
 #: The ideal vehicle of Table 2.
 IDEAL_PRESET = "paper"
-#: The saturation-aware laws with a stated bound on limited motors (their classes say ``bound_on_limited_motors``).
-SAT_CONTROLLERS = tuple(names_where("bound_on_limited_motors"))
+#: The saturation-aware laws with a stated bound on limited motors (the real-motor check flies them).
+SAT_CONTROLLERS = ("fxt-ibs-sat", "fxt-bs-sat")
 #: Vehicle of the fixed-time and wind checks.
 CHECK_PRESET = "paper-limited"
 #: Length of each fixed-time run on paper-limited [s] (the slowest measured settling is ~35 s).

@@ -31,7 +31,7 @@ from ..metrics.online import ACC_SIZE, finish, metric_params, needs_exact, new_a
 from . import engine
 from .engine import (_ACTUATOR_AT, _CONTROLLER_AT, _DISCRETE_AT, _MEASURE_AT, _OUTPUT_AT, _PLANT_AT, _PROJECT_AT,
                      _REFERENCE_AT, CMD_SIZE, MODE_LAST, MODE_LOG, MODE_METRICS, N_KERNELS, Y_SIZE, run_loop,
-                     work_size)
+                     flight_arrays, log_widths, work_size)
 from .result import Status
 
 _vec = types.float64[::1]
@@ -138,16 +138,10 @@ class _Out(NamedTuple):  # what describe() reads of a loop's outcome
     X: np.ndarray
 
 
-def _arrays(f):
-    """A flight's per-flight arrays, in the order :func:`_batch` takes them stacked."""
-    return (f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
-            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds)
-
-
 def _key(flight, n_steps, log_every):
     """Flights that may share one compiled call: same kernels, same array shapes, same clock."""
     f = flight
-    return (tuple(id(k) for k in f.block_kernels()), tuple(a.shape for a in _arrays(f)), tuple(f.flags), f.dt, n_steps,
+    return (tuple(id(k) for k in f.block_kernels()), tuple(a.shape for a in flight_arrays(f)), tuple(f.flags), f.dt, n_steps,
             log_every, f.aux_size, f.ref_size, len(f.signal_names), f.plant.state_is_output)
 
 
@@ -223,10 +217,8 @@ def _fly_group(members) -> list[BatchResult]:
     MP = _stack(mps)
     ACC = new_accumulator(len(members))
     OUT = np.zeros((len(members), OUT_SIZE))
-    n_xp = 0 if f0.plant.state_is_output else f0.x0.shape[0]
-    widths = (1, Y_SIZE, f0.ref_size, CMD_SIZE, f0.xc0.shape[0], f0.aux_size, len(f0.signal_names), n_xp)
-    logs = [np.zeros((1, w)) for w in widths]
-    stacked = [_stack(column) for column in zip(*(_arrays(f) for f in flights))]
+    logs = [np.zeros((1, w)) for w in log_widths(f0)]
+    stacked = [_stack(column) for column in zip(*(flight_arrays(f) for f in flights))]
     t0 = time.perf_counter()
     B = len(members)
     modes = np.full(B, MODE_LOG | MODE_LAST | MODE_METRICS, dtype=np.int64)

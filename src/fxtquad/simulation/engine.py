@@ -537,6 +537,9 @@ def _function_at(fn_type):
                                              CONTROLLER_FN, REFERENCE_FN))
 #: Where the controller's two addresses are in a :func:`kernel_addresses` vector.
 CONTROLLER_ADDRESS = 2 * BLOCK_FN_TYPES.index(CONTROLLER_FN)
+#: ``controller_at(c_addr, jit_addr)`` in compiled code: the controller kernel at those addresses
+#: (``fns[CONTROLLER_ADDRESS]``, ``fns[CONTROLLER_ADDRESS + 1]``), for a caller that calls it itself.
+controller_at = _CONTROLLER_AT
 
 
 def kernel_addresses(dispatchers) -> np.ndarray:
@@ -592,6 +595,91 @@ class LoopOutput(NamedTuple):
 _NONE = np.zeros(0)
 
 
+class LoopArgs(NamedTuple):
+    """The loop's arguments after its kernels, by name (:func:`_loop` says what each is).
+
+    Built by :func:`loop_args`, for every caller of the loop (:func:`run`, the
+    :class:`~.stepper.Stepper`); the batch stacks the per-flight ones (:func:`flight_arrays`).
+    """
+
+    pp: np.ndarray
+    pa: np.ndarray
+    pe: np.ndarray
+    ps: np.ndarray
+    pc: np.ndarray
+    pr: np.ndarray
+    x0: np.ndarray
+    xa0: np.ndarray
+    xc0: np.ndarray
+    se0: np.ndarray
+    ss0: np.ndarray
+    u0: np.ndarray
+    bounds: np.ndarray
+    flags: np.ndarray
+    dt: float
+    n_steps: int
+    log_every: int
+    T: np.ndarray
+    X: np.ndarray
+    R: np.ndarray
+    U: np.ndarray
+    XC: np.ndarray
+    A: np.ndarray
+    S: np.ndarray
+    XP: np.ndarray
+    mode: int
+    mp: np.ndarray
+    ev: np.ndarray
+    acc: np.ndarray
+    k0: int
+    k_pause: int
+    ws: np.ndarray
+    work: np.ndarray
+
+
+def flight_arrays(flight) -> tuple:
+    """A flight's own arrays, in the loop's order: the six blocks' parameters (plant, actuator,
+    environment, sensor, controller, reference), the five initial states (plant, actuator, controller,
+    environment, sensor), the first command and the bounds."""
+    f = flight
+    return (f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
+            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds)
+
+
+def log_widths(flight) -> tuple:
+    """Column counts of the loop's eight log arrays ``T, X, R, U, XC, A, S, XP`` for ``flight``."""
+    f = flight
+    n_xp = 0 if f.plant.state_is_output else f.x0.shape[0]
+    return (1, Y_SIZE, f.ref_size, CMD_SIZE, f.xc0.shape[0], f.aux_size, len(f.signal_names), n_xp)
+
+
+def loop_args(flight, n_steps: int, log_every: int, logs, metrics=None, *, mode: int = MODE_LOG, k0: int = 0,
+              k_pause: int = -1, ws=_NONE, arrays=None, work=None) -> LoopArgs:
+    """The :class:`LoopArgs` of a flight.
+
+    Parameters
+    ----------
+    flight : Flight
+    n_steps, log_every : int
+    logs : sequence of 8 ndarray
+        ``T, X, R, U, XC, A, S, XP`` (:func:`allocate_log` of :func:`log_widths`).
+    metrics : tuple, optional
+        ``(mp, ev, acc)``: the online metrics (:data:`MODE_METRICS` is added to ``mode``).
+    mode, k0, k_pause, ws
+        As :func:`_loop` takes them.
+    arrays : tuple, optional
+        The flight's arrays (:func:`flight_arrays` order) when the caller keeps its own copies
+        (a flight flown in segments); default the flight's.
+    work : ndarray, optional
+        The working vector (default: a new one, :func:`work_vector`).
+    """
+    f = flight
+    mp, ev, acc = metrics if metrics is not None else (_NONE, _NONE, _NONE)
+    return LoopArgs(*(arrays if arrays is not None else flight_arrays(f)), f.flags, f.dt, int(n_steps),
+                    int(log_every), *logs, mode | (MODE_METRICS if metrics is not None else 0), mp, ev, acc, int(k0),
+                    int(k_pause), ws, work if work is not None else work_vector(f))
+
+
 def allocate_log(n_steps: int, log_every: int, widths):
     """Log arrays of the given column counts, ``n_steps // log_every + 2`` rows each, from one buffer.
 
@@ -624,17 +712,10 @@ def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=Non
     accumulator ``acc`` (:mod:`fxtquad.metrics.online`), in place.
     """
     f = flight
-    n_xp = 0 if f.plant.state_is_output else f.x0.shape[0]
-    widths = (1, Y_SIZE, f.ref_size, CMD_SIZE, f.xc0.shape[0], f.aux_size, len(f.signal_names), n_xp)
-    logs = allocate_log(n_steps, log_every, widths)
+    logs = allocate_log(n_steps, log_every, log_widths(f))
     loop = run_loop if compiled else _loop
     kernels = f.kernels(compiled, loop=run_loop)
-    status, k, fail_index, fail_value, rows = loop(
-        *kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
-        f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds,
-        f.flags, f.dt, n_steps, log_every, *logs, *((MODE_LOG, _NONE, _NONE, _NONE) if metrics is None
-                                                     else (MODE_LOG | MODE_METRICS, *metrics)), 0, -1, _NONE,
-        work_vector(f))
+    status, k, fail_index, fail_value, rows = loop(*kernels, *loop_args(f, n_steps, log_every, logs, metrics))
     if f.callback is not None:  # a controller written in Python raised: its exception, now the loop is out
         f.callback.reraise()
     t, x, r, u, xc, a, s, xp = (arr[:rows] for arr in logs)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 from . import engine
-from .engine import MODE_LOG, MODE_METRICS, MODE_PAUSE, MODE_RESUME, STATUS_PAUSED, LoopOutput, Y_SIZE
+from .engine import MODE_LOG, MODE_PAUSE, MODE_RESUME, STATUS_PAUSED, LoopOutput, Y_SIZE
 
 
 class Stepper:
@@ -60,13 +60,16 @@ class Stepper:
         self.actuator_params = f.actuator.params.copy()  # a block's scratch (a delay line) is written
         self._layout = engine.workspace_layout(f.ref_size, int(f.flags[engine.F_MEAS]))
         self.ws = np.zeros(self._layout["size"])
-        self._work = engine.work_vector(f)
-        n_xp = 0 if f.plant.state_is_output else f.x0.shape[0]
-        widths = (1, Y_SIZE, f.ref_size, engine.CMD_SIZE, f.xc0.shape[0], f.aux_size, len(f.signal_names), n_xp)
+        widths = engine.log_widths(f)
         self._logs = (engine.allocate_log(self.n_steps, self.log_every, widths) if log
                       else [np.zeros((0, w)) for w in widths])
-        self._mode = (MODE_LOG if log else 0) | (MODE_METRICS if metrics is not None else 0)
-        self._metrics = metrics if metrics is not None else (engine._NONE, engine._NONE, engine._NONE)
+        # the loop's arguments, with this flight's own copies of what a segment writes
+        self._args = engine.loop_args(
+            f, self.n_steps, self.log_every, self._logs, metrics, mode=MODE_LOG if log else 0, ws=self.ws,
+            arrays=(f.plant.params, self.actuator_params, f.environment.params, f.sensor.params,
+                    self.controller_params, f.reference.params, self.x, self.xa, self.xc, self.se, self.ss, f.u0,
+                    f.bounds))
+        self._mode = self._args.mode
         # the kernels' addresses are looked up once, here (engine.kernel_addresses), and the lean
         # entry is called through its compiled entry point: no per-call type dispatch of its arguments
         self._kernels = f.kernels(True, loop=engine.run_loop_at)  # keeps the dispatchers alive
@@ -143,11 +146,7 @@ class Stepper:
             raise ValueError(f"pause step {kp}: must be a multiple of the controller period ({self.every} steps) "
                              f"after the current step {self.k}")
         mode = self._mode | MODE_PAUSE | (MODE_RESUME if self._started else 0)
-        status, k, fi, fv, rows = self._loop(
-            self._fns, self.flight.plant.params, self.actuator_params, self.flight.environment.params,
-            self.flight.sensor.params, self.controller_params, self.flight.reference.params, self.x, self.xa,
-            self.xc, self.se, self.ss, self.flight.u0, self.flight.bounds, self.flight.flags, self.flight.dt, self.n_steps,
-            self.log_every, *self._logs, mode, *self._metrics, self.k, kp, self.ws, self._work)
+        status, k, fi, fv, rows = self._loop(self._fns, *self._args._replace(mode=mode, k0=self.k, k_pause=kp))
         self._started = True
         if self.flight.callback is not None:  # a controller written in Python raised: its exception
             self.flight.callback.reraise()
