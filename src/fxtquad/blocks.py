@@ -183,6 +183,10 @@ class Entry:
     doc: str = ""
 
 
+class PluginWarning(UserWarning):
+    """A plugin could not be loaded (the message is one line; the plugin is skipped)."""
+
+
 class Registry:
     """The named entries of one slot (plants, references, sensors, controllers, ...).
 
@@ -197,12 +201,58 @@ class Registry:
         Where the names are given, for messages (``"plant.model"``, ``"controller"``, ...).
     what : str, optional
         What an entry is, for messages (default: the last part of ``slot``).
+    group : str, optional
+        The entry-point group whose entries (``name = "module:attr"``, in an installed package's
+        ``[project.entry-points."GROUP"]``) are registered on first use, as their package's;
+        one that fails to load is skipped with one line (:class:`PluginWarning`), the others work.
     """
 
-    def __init__(self, slot: str, what: str | None = None):
+    def __init__(self, slot: str, what: str | None = None, group: str | None = None):
         self.slot = slot
         self.what = what or slot.split(".")[-1]
+        self.group = group
         self._entries: dict[str, Entry] = {}
+        self.failures: dict[str, str] = {}
+        self._plugins = "pending" if group else "done"
+
+    def load_plugins(self) -> None:
+        """Register the entries of the entry-point group, once (see :meth:`reset_plugins`)."""
+        if self._plugins != "pending":
+            return
+        self._plugins = "loading"
+        try:
+            from importlib.metadata import entry_points
+
+            for ep in entry_points(group=self.group):
+                dist = getattr(ep, "dist", None)
+                where = f"{dist.name} {dist.version}" if dist is not None else "an installed package"
+                source = f"{where} (entry point {ep.value})"
+                try:
+                    value = ep.load()
+                    if self._entries.get(ep.name) is None or self._entries[ep.name].value is not value:
+                        self.register(ep.name, value, source=source)
+                except Exception as err:  # noqa: BLE001 - a broken plugin must not break the rest
+                    import warnings
+
+                    from .errors import one_line
+
+                    why = (str(err).removeprefix(f"{self.slot}: ") if isinstance(err, InputError)
+                           else f"{type(err).__name__}: {err}")
+                    msg = one_line(f"{self.what} plugin {ep.name!r} from {source} skipped: {why}")
+                    self.failures[ep.name] = msg
+                    warnings.warn(msg, PluginWarning, stacklevel=2)
+        finally:
+            self._plugins = "done"
+
+    def reset_plugins(self) -> None:
+        """Forget the entries the group registered and their failures; they load again on next use (tests)."""
+        if not self.group:
+            return
+        for e in list(self._entries.values()):
+            if "(entry point " in e.source:
+                self._entries.pop(e.name, None)
+        self.failures.clear()
+        self._plugins = "pending"
 
     def register(self, name: str, value, *, source: str = "fxtquad", doc: str = "", replace: bool = False):
         """Add ``name`` -> ``value``; returns ``value`` (usable as a decorator's body).
@@ -233,6 +283,9 @@ class Registry:
         InputError
             Unknown name (the message lists the registered ones).
         """
+        self.load_plugins()
+        if name not in self._entries and name in self.failures:
+            raise InputError(self.failures[name])
         try:
             return self._entries[name]
         except (KeyError, TypeError):
@@ -245,10 +298,12 @@ class Registry:
 
     def names(self) -> list[str]:
         """Registered names, in registration order."""
+        self.load_plugins()
         return list(self._entries)
 
     def entries(self) -> list[Entry]:
         """Registered entries, in registration order."""
+        self.load_plugins()
         return list(self._entries.values())
 
     def source(self, name: str) -> str:
@@ -256,22 +311,27 @@ class Registry:
         return self.entry(name).source
 
     def __contains__(self, name) -> bool:
+        self.load_plugins()
         try:
             return name in self._entries
         except TypeError:
             return False
 
     def __getitem__(self, name):
+        self.load_plugins()
         return self._entries[name].value
 
     def __iter__(self):
+        self.load_plugins()
         return iter(list(self._entries))
 
     def __len__(self) -> int:
+        self.load_plugins()
         return len(self._entries)
 
     def items(self):
         """``(name, value)`` pairs, in registration order."""
+        self.load_plugins()
         return [(e.name, e.value) for e in self._entries.values()]
 
     def values(self):

@@ -37,7 +37,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from ..blocks import Registry
+from ..blocks import PluginWarning, Registry
 from ..errors import InputError, one_line
 from .base import Controller
 
@@ -45,10 +45,6 @@ from .base import Controller
 ENTRY_POINT_GROUP = "fxtquad.controllers"
 #: Source of the controllers that ship with fxtquad.
 BUILTIN = "fxtquad"
-
-
-class PluginWarning(UserWarning):
-    """A plugin could not be loaded (the message is one line; the plugin is skipped)."""
 
 
 def _describe(err: BaseException) -> str:

@@ -116,8 +116,8 @@ def von_karman(component: int, time_scale: float):
 #: of one velocity component (0 u, 1 v, 2 w) for the time scale T = L / V [s], coefficients in
 #: descending powers of s, at most :data:`ORDER` poles. The filter is calibrated to the
 #: component's intensity and discretised exactly by :func:`discrete_filter`; a new model is one
-#: registered function.
-TURBULENCE = Registry("wind.turbulence", "turbulence model")
+#: registered function (or an installed package's, entry-point group ``fxtquad.turbulence``).
+TURBULENCE = Registry("wind.turbulence", "turbulence model", group="fxtquad.turbulence")
 TURBULENCE.register("dryden", dryden)
 TURBULENCE.register("von-karman", von_karman)
 

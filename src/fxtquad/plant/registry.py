@@ -17,7 +17,9 @@ from .quadrotor import eq6_plant
 from .rigid_body import rigid_body_plant
 
 #: Plant model name -> block builder. ``"paper-eq6"`` (the default) is the paper's design model.
-PLANTS = Registry("plant.model", "plant")
+#: Plants by name; an installed package adds its own under the entry-point group ``fxtquad.plants``
+#: (a builder of the signature of :func:`~.quadrotor.eq6_plant`, returning a PlantBlock).
+PLANTS = Registry("plant.model", "plant", group="fxtquad.plants")
 PLANTS.register("paper-eq6", eq6_plant)
 PLANTS.register("rigid-body", rigid_body_plant)
 #: The plant a scenario flies when ``[plant]`` is absent.

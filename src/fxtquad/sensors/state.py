@@ -45,7 +45,9 @@ GROUPS = {"position": (X, Y, Z), "velocity": (DX, DY, DZ), "attitude": (PHI, THE
 #: :func:`sensor_block`'s; a builder that also measures the specific force takes the keyword
 #: ``specific_force``, asked for only when the controller reads it). ``"state"`` (the default)
 #: is this module's sensor of the eq. 7 state and the accelerometer.
-SENSORS = Registry("sensors.model", "sensor model")
+#: Sensor models by name; an installed package adds its own under the entry-point group
+#: ``fxtquad.sensors`` (a builder of the signature of :func:`sensor_block`, returning a Block).
+SENSORS = Registry("sensors.model", "sensor model", group="fxtquad.sensors")
 #: The sensor model a ``[sensors]`` table without ``model`` means.
 DEFAULT_SENSOR = "state"
 
