@@ -685,6 +685,16 @@ def pure_python(fn, _done=None):
     return copy
 
 
+@njit(inline="always", **OPTIONS)
+def clip(v, lo, hi):
+    """``v`` clipped to ``[lo, hi]`` (``lo`` below, ``hi`` above; NaN passes through)."""
+    if v < lo:
+        return lo
+    if v > hi:
+        return hi
+    return v
+
+
 # --- a fused sine/cosine ------------------------------------------------------
 # The plant needs sin and cos of the same three angles at every RK4 stage; libm's
 # separate calls are about half the cost of a simulation step. This is fdlibm's

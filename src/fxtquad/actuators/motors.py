@@ -42,6 +42,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from .._jit import clip as _clip
 from ..blocks import Block, jit_actuator, jit_helper
 from ..params import segments
 
@@ -174,15 +175,6 @@ def mix4(f1, f2, f3, f4, l):
 def motor_forces(u, l, f):
     """Invert eq. 5 into ``f`` (4,) [N] from ``u`` (4,) (array form of :func:`motor_forces4`)."""
     f[0], f[1], f[2], f[3] = motor_forces4(u[0], u[1], u[2], u[3], l)
-
-
-@jit_helper
-def _clip(v, lo, hi):
-    if v < lo:
-        return lo
-    if v > hi:
-        return hi
-    return v
 
 
 @jit_helper

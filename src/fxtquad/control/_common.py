@@ -19,17 +19,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._jit import jit_helper, sincos
-
-@jit_helper
-def clip(v, lo, hi):
-    """``v`` clipped to ``[lo, hi]`` (``lo`` below, ``hi`` above; NaN passes through)."""
-    if v < lo:
-        return lo
-    if v > hi:
-        return hi
-    return v
-
+from .._jit import clip, jit_helper, sincos  # noqa: F401  (clip: a law helper too)
 
 @jit_helper
 def cross(a0, a1, a2, b0, b1, b2):
