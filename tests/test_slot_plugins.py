@@ -27,14 +27,18 @@ from fxtquad.sensors.state import sensor_block
 
 
 def my_plant(vehicle, y0, drag=(0.0, 0.0, 0.0), environment=False, dt=0.0, payload=None):
-    """eq. 6 under another name."""
+    """eq. 6 under another name (no payload: it does not declare the capability)."""
     return eq6_plant(vehicle, y0, drag, environment, dt, payload)
 
 
 def biased_sensor(spec, dt, n, x0, rng, **kw):
+    # declared: it measures the specific force too (the state sensor's accelerometer)
     """The state sensor with a 0.1 m bias on x added to whatever the scenario gives."""
     return sensor_block(spec.model_copy(update={"position_bias": (spec.position_bias[0] + 0.1,
                                                                   *spec.position_bias[1:])}), dt, n, x0, rng, **kw)
+
+
+biased_sensor.capabilities = ("specific_force",)
 
 
 def dryden_again(component, time_scale):
@@ -123,3 +127,14 @@ def test_a_plugin_that_fails_to_load_is_one_line_and_the_rest_work(installed):
     with pytest.raises(InputError, match="ModuleNotFoundError") as err:
         SENSORS.get("broken")
     assert "\n" not in str(err.value)
+
+
+def test_capabilities_are_declared_not_guessed(installed):
+    from fxtquad.errors import InputError
+
+    assert SENSORS.can("biased", "specific_force") and SENSORS.can("state", "specific_force")
+    assert PLANTS.can("paper-eq6", "payload") and not PLANTS.can("my-eq6", "payload")
+    payload = {"mass": 0.1, "start": 1.0}
+    with pytest.raises(InputError, match="the plant 'my-eq6' cannot carry a payload"):
+        simulate(_short(plant={"model": "my-eq6"}, payload=payload), "fxt-ibs")
+    assert simulate(_short(payload=payload), "fxt-ibs").status.value == "completed"

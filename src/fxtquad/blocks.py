@@ -181,6 +181,9 @@ class Entry:
     value: object
     source: str
     doc: str = ""
+    #: What it declares it can do beyond the slot's contract (a plant: ``"payload"``; a sensor
+    #: model: ``"specific_force"``): the value's ``capabilities`` attribute, or given at registration.
+    capabilities: frozenset = frozenset()
 
 
 class PluginWarning(UserWarning):
@@ -254,8 +257,12 @@ class Registry:
         self.failures.clear()
         self._plugins = "pending"
 
-    def register(self, name: str, value, *, source: str = "fxtquad", doc: str = "", replace: bool = False):
+    def register(self, name: str, value, *, source: str = "fxtquad", doc: str = "", replace: bool = False,
+                 capabilities=None):
         """Add ``name`` -> ``value``; returns ``value`` (usable as a decorator's body).
+
+        ``capabilities`` (default: the value's ``capabilities`` attribute, if any) is what the entry
+        declares it can do (:meth:`can`), never guessed from its signature.
 
         Raises
         ------
@@ -267,9 +274,14 @@ class Registry:
         old = self._entries.get(name)
         if old is not None and not replace:
             raise InputError(f"{self.slot}: {name!r} from {source} collides with {name!r} from {old.source}")
+        caps = frozenset(getattr(value, "capabilities", ()) if capabilities is None else capabilities)
         self._entries[name] = Entry(name, value, source, doc or (getattr(value, "__doc__", "") or "").strip()
-                                    .split("\n")[0])
+                                    .split("\n")[0], caps)
         return value
+
+    def can(self, name, capability: str) -> bool:
+        """Whether the entry ``name`` declares ``capability`` (see :meth:`entry` for unknown names)."""
+        return capability in self.entry(name).capabilities
 
     def unregister(self, name: str) -> None:
         """Remove ``name`` (no error if absent)."""

@@ -20,8 +20,8 @@ from .rigid_body import rigid_body_plant
 #: Plants by name; an installed package adds its own under the entry-point group ``fxtquad.plants``
 #: (a builder of the signature of :func:`~.quadrotor.eq6_plant`, returning a PlantBlock).
 PLANTS = Registry("plant.model", "plant", group="fxtquad.plants")
-PLANTS.register("paper-eq6", eq6_plant)
-PLANTS.register("rigid-body", rigid_body_plant)
+PLANTS.register("paper-eq6", eq6_plant, capabilities={"payload"})
+PLANTS.register("rigid-body", rigid_body_plant, capabilities={"payload"})
 #: The plant a scenario flies when ``[plant]`` is absent.
 DEFAULT_PLANT = "paper-eq6"
 
@@ -44,7 +44,8 @@ def plant_block(model: str, vehicle, y0, drag=(0.0, 0.0, 0.0), environment: bool
     dt : float
         Integration step [s] (the rigid body's singularity look-ahead).
     payload : Payload, optional
-        ``[payload]``; passed only when set, so a builder without the keyword still serves
+        ``[payload]``; passed only when set, to a plant that declares the ``"payload"`` capability
+        (:meth:`~fxtquad.blocks.Registry.can`), so a builder without the keyword still serves
         scenarios without one.
 
     Returns
@@ -59,9 +60,7 @@ def plant_block(model: str, vehicle, y0, drag=(0.0, 0.0, 0.0), environment: bool
     build = PLANTS.get(model)
     if payload is None:
         return build(vehicle, y0, drag, environment, dt)
-    try:
-        return build(vehicle, y0, drag, environment, dt, payload=payload)
-    except TypeError as err:
-        if "payload" not in str(err):
-            raise
-        raise InputError(f"payload: the plant {model!r} cannot carry a payload") from None
+    if not PLANTS.can(model, "payload"):
+        raise InputError(f"payload: the plant {model!r} cannot carry a payload (it does not declare the "
+                         "'payload' capability)")
+    return build(vehicle, y0, drag, environment, dt, payload=payload)

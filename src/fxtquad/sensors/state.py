@@ -228,4 +228,4 @@ def sensor_block(sensors: Sensors, dt: float, n_steps: int, y0, rng, specific_fo
     return Block("sensors", sensor_kernel, p, state, tuple(f"{n}_meas" for n in names))
 
 
-SENSORS.register(DEFAULT_SENSOR, sensor_block)
+SENSORS.register(DEFAULT_SENSOR, sensor_block, capabilities={"specific_force"})

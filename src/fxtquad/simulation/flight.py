@@ -9,7 +9,6 @@ advances time.
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass
 
 import numpy as np
@@ -255,7 +254,7 @@ def _sensor(sc, dt, n, x0, rng, plant, actuator, u0, n_meas) -> Block:
     build = SENSORS.get(sc.sensors.model)
     if not n_meas:
         return build(sc.sensors, dt, n, x0, rng)
-    if "specific_force" not in inspect.signature(build).parameters:  # a sensor model without an accelerometer
+    if not SENSORS.can(sc.sensors.model, "specific_force"):  # a sensor model without an accelerometer
         raise InputError(f"sensors.model: {sc.sensors.model!r} does not measure the specific force the controller "
                          "reads")
     return build(sc.sensors, dt, n, x0, rng, specific_force=_measurement(plant, _applied(actuator, u0))[:n_meas])
