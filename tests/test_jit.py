@@ -140,3 +140,40 @@ def test_pure_python_runs_the_whole_law_uncompiled_with_the_same_numbers():
         py(0.0, x, xc, r, g, *out_p)
         for a, b in zip(out_c, out_p):
             np.testing.assert_allclose(b, a, rtol=1e-13, atol=1e-300)
+
+
+def test_warm_async_compiles_a_callee_first_and_waits_for_what_is_needed(tmp_path, monkeypatch):
+    """Background compilation: the caller's job runs after its callee's and loads it from the cache;
+    a kernel this process asks for is waited for (not compiled twice) and loaded from the cache."""
+    import textwrap
+
+    from fxtquad import _jit
+
+    (tmp_path / "bg_kernels.py").write_text(textwrap.dedent('''
+        from numba import types
+        from fxtquad._jit import kernel
+
+        def _inner(x):
+            return x + 1.0
+
+        inner = kernel(_inner, types.float64(types.float64))
+
+        def _outer(x):
+            return inner(x) * 2.0
+
+        outer = kernel(_outer, types.float64(types.float64))
+    '''))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import bg_kernels
+
+    ks = [bg_kernels.outer, bg_kernels.inner]
+    bg = _jit.warm_async(ks, first=[bg_kernels.outer], workers=2)
+    try:
+        assert bg is not None and bg._deps[id(bg_kernels.outer)] == {id(bg_kernels.inner)}
+        assert bg_kernels.outer(1.0) == 4.0
+    finally:
+        _jit.end_async(bg)
+    assert _jit._BACKGROUND is None and bg.remaining == 0
+    for k in ks:  # both came from the workers' cache entries, compiled once each
+        assert sum(k.dispatcher.stats.cache_hits.values()) == 1 and not k.dispatcher.stats.cache_misses
+    assert _jit.warm_async(ks) is None  # nothing missing any more
