@@ -542,13 +542,14 @@ def warm_async(kernels=None, first=(), workers: int | None = None):
     return _BACKGROUND
 
 
-def end_async(bg) -> None:
-    """Wait for a :func:`warm_async` compilation and end its workers (nothing if ``bg`` is None)."""
+def end_async(bg, wait: bool = True) -> None:
+    """End a :func:`warm_async` compilation (nothing if ``bg`` is None): wait for its jobs, or
+    (``wait=False``, the caller is failing) stop its workers at once."""
     global _BACKGROUND
     if bg is None:
         return
     try:
-        bg.join()
+        bg.join() if wait else bg.stop()
     except BaseException:
         bg.stop()
         raise

@@ -72,10 +72,12 @@ def run_all(progress=None, sections=SECTIONS) -> Reproduction:
             seconds[s.key] = time.perf_counter() - t1
             done[s.key], flights[s.key] = out.result, out.flights
             extra.update(out.extra)
-    finally:
-        t1 = time.perf_counter()
-        end_async(bg)  # the kernels no section needed, for the next run (nothing left, usually)
-        seconds["compile"] += time.perf_counter() - t1
+    except BaseException:
+        end_async(bg, wait=False)
+        raise
+    t1 = time.perf_counter()
+    end_async(bg)  # the kernels no section needed, for the next run (nothing left, usually)
+    seconds["compile"] += time.perf_counter() - t1
     res = {"fxtquad_version": __version__, "generated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
            **extra}
     for s in sections:
