@@ -15,6 +15,12 @@ flat keys). They are written by :func:`fxtquad.tuning.shipped.install` from a fi
 flight's vehicle preset; ``"tuned:OBJECTIVE"`` names the objective when several have a set for
 that vehicle (today each vehicle has one: ``track-ideal`` for ``paper``, ``track-real`` for the
 real-motor presets).
+
+A set is tuned for its objective's training flights, and only for them. A flight that
+``gains = "tuned"`` would give a set to, and that has a condition those flights never had
+(wind, a sensor model, drag, ...: :func:`flight_conditions`), is refused in one line naming the
+objective (:func:`check_fits`); ``"tuned:OBJECTIVE"`` names the set and flies it anyway. Each set
+keeps its training flights' conditions in its provenance (``conditions``).
 """
 
 from __future__ import annotations
@@ -111,5 +117,67 @@ def resolve(ref: str, controller: str, vehicle: str) -> dict:
 
 
 
-__all__ = ["GAINS_DIR", "SHIPPED_BUDGET", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "gains_root", "is_tuned_ref",
-           "resolve", "tuned_set", "tuned_sets"]
+def flight_conditions(sc) -> tuple[str, ...]:
+    """What a flight adds to the paper's ideal case (sorted names; empty for Table 2's spiral).
+
+    Parameters
+    ----------
+    sc : Scenario
+    """
+    from ..plant.registry import DEFAULT_PLANT
+
+    act = sc.actuators
+    vehicle = sc.vehicle.model_dump(exclude={"preset"}, exclude_none=True)
+    found = {
+        "wind": sc.wind.active, "drag": sc.aero.active, "force or torque disturbance": sc.disturbance.active,
+        "sensor model": sc.sensors is not None, "rotor faults": sc.faults is not None,
+        "payload": sc.payload is not None, "model error": not sc.model.is_plant,
+        "input delay": bool(act.delay), "motor overrides": any(v is not None for v in
+                                                               (act.force_min, act.force_max, act.time_constant)),
+        "vehicle overrides": bool(vehicle), f"plant {sc.plant.model}": sc.plant.model != DEFAULT_PLANT,
+        "controller rate below 1/dt": sc.controller_every() != 1,
+    }
+    return tuple(sorted(k for k, v in found.items() if v))
+
+
+def set_conditions(t: TunedSet) -> tuple[str, ...] | None:
+    """The conditions ``t`` was tuned under (its provenance's ``conditions``, which
+    :func:`fxtquad.tuning.shipped.install` writes); None for a set written without them."""
+    if "conditions" in t.provenance:
+        return tuple(t.provenance["conditions"])
+    return None
+
+
+def check_fits(ref: str, controller: str, sc) -> None:
+    """Refuse ``gains = "tuned"`` for a flight outside what the set was tuned for (module docstring).
+
+    Parameters
+    ----------
+    ref : str
+        ``"tuned"`` (checked) or ``"tuned:OBJECTIVE"`` (the caller named the set: not checked).
+    controller : str
+    sc : Scenario
+        The flight.
+
+    Raises
+    ------
+    InputError
+        No set, or the flight has a condition the set's training flights do not (one line).
+    """
+    if ":" in ref:
+        return
+    t = tuned_set(controller, sc.vehicle.preset)
+    conditions = set_conditions(t)
+    if conditions is None:  # a set installed without its conditions: nothing to check against
+        return
+    covered = set(conditions)
+    extra = [c for c in flight_conditions(sc) if c not in covered]
+    if extra:
+        had = ", ".join(covered) if covered else "none (ideal flights)"
+        raise InputError(f"gains: the tuned set of {controller!r} for vehicle {t.vehicle!r} was tuned for objective "
+                         f"{t.objective!r}, whose training flights have no {', '.join(extra)} (their conditions: "
+                         f"{had}); fly default gains, or gains = \"tuned:{t.objective}\" to fly this set anyway")
+
+
+__all__ = ["GAINS_DIR", "SHIPPED_BUDGET", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "check_fits",
+           "flight_conditions", "gains_root", "is_tuned_ref", "resolve", "set_conditions", "tuned_set", "tuned_sets"]

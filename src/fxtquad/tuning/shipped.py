@@ -6,11 +6,24 @@ gains are resolved where controllers are built); their names are re-exported her
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
 from ..control.tuned import (GAINS_DIR, SHIPPED_BUDGET, SHIPPED_SEED, TUNED_PATTERN, TunedSet, _read_sets,  # noqa: F401
-                             gains_root, is_tuned_ref, resolve, tuned_set, tuned_sets)
+                             check_fits, flight_conditions, gains_root, is_tuned_ref, resolve, set_conditions,
+                             tuned_set, tuned_sets)
+from ..errors import InputError
+
+
+@functools.cache
+def objective_conditions(objective: str, vehicle: str) -> tuple[str, ...]:
+    """The conditions of a shipped objective's training flights for ``vehicle`` (union, sorted): what
+    :func:`install` writes into a set's provenance (``conditions``, which :func:`check_fits` reads)."""
+    from .objective import load_objective
+
+    flights = load_objective(objective).train.flights(None if vehicle == "any" else vehicle)
+    return tuple(sorted({c for sc in flights for c in flight_conditions(sc)}))
 
 
 def install(tune_dir, dest=None) -> list[Path]:
@@ -47,6 +60,10 @@ def install(tune_dir, dest=None) -> list[Path]:
                 "test_default": e["default"]["test"], "test_tuned": e["tuned"]["test"],
                 "wall_time": e["wall_time"], "flattened_at": e["flattened_at"],
                 "last_third_gain": e["last_third_gain"]}
+        try:  # what the set is tuned for (check_fits); a custom objective outside the package has no name to load
+            prov["conditions"] = list(objective_conditions(obj["name"], vehicle))
+        except InputError:
+            pass
         path = root / obj["name"] / vehicle / f"{e['controller']}.toml"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(tomli_w.dumps({"provenance": prov, "gains": e["best_gains"]}), encoding="utf-8")
@@ -84,5 +101,6 @@ def shipped_table_md() -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["SHIPPED_BUDGET", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "install", "is_tuned_ref", "resolve",
-           "shipped_table_md", "tuned_set", "tuned_sets"]
+__all__ = ["SHIPPED_BUDGET", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "check_fits", "flight_conditions", "install",
+           "is_tuned_ref", "objective_conditions", "resolve", "set_conditions", "shipped_table_md", "tuned_set",
+           "tuned_sets"]
