@@ -45,8 +45,9 @@ DOUBLE_ATOL = 1e-15
 #: is computed to ~3e-3 of itself; without such cases the float build agrees to <= 4e-5.
 FLOAT_RTOL = 5e-3
 #: Controllers whose float build is not claimed to be accurate: the paper's law regularises 1/v
-#: with eps = 1e-6, units of v^2, below single-precision resolution of its terms.
-FLOAT_UNSUPPORTED = frozenset({"paper-literal", "paper-intended"})
+#: with eps = 1e-6, units of v^2, below single-precision resolution of its terms; the Crazyflie
+#: firmware laws end in integer PWM counts, one count apart in single precision.
+FLOAT_UNSUPPORTED = frozenset({"paper-literal", "paper-intended", "cf-pid", "cf-mellinger"})
 
 
 def float_accurate(ctrl) -> bool:
