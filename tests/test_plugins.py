@@ -158,7 +158,7 @@ def test_a_plugin_that_fails_to_load_is_one_line_and_the_rest_work(install, tmp_
     res = invoke("list")
     assert res.exit_code == 0
     assert res.stderr.splitlines() == [f"warning: {w.message}" for w in caught]
-    assert res.stdout.splitlines()[0].endswith(", l1-se3, ep-pd")
+    assert res.stdout.splitlines()[0].endswith(", cf-mellinger, ep-pd")
     # the rest fly; the broken one is the one-line error it was
     assert invoke("run", "-s", "hover", "-c", "ep-pd", "-o", tmp_path / "ok").exit_code == 0
     res = invoke("run", "-s", "hover", "-c", "broken", "-o", tmp_path / "no")

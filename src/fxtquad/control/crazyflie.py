@@ -47,11 +47,11 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._jit import jit_helper, sincos
+from .._jit import clip, jit_helper, sincos
 from ..actuators.thrust_map import FIRMWARE_MAPS, PWM_MAX, ThrustMap, compensated_pwm, motor_thrust
 from ..errors import InputError
 from ..params import segments
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, PHI, THETA
+from ..layout import DPHI, DPSI, DTHETA, PHI, THETA
 from ..plant.vehicle import PRESETS
 
 #: The firmware's tick [s] (1 kHz, sheet 1.1).
@@ -147,14 +147,8 @@ def trunc(v):
     return math.floor(v) if v >= 0.0 else math.ceil(v)
 
 
-@jit_helper
-def clamp(v, lo, hi):
-    """``v`` within ``[lo, hi]``."""
-    if v < lo:
-        return lo
-    if v > hi:
-        return hi
-    return v
+#: ``v`` within ``[lo, hi]``: the one clip of the package (the firmware's constrain()).
+clamp = clip
 
 
 @jit_helper
