@@ -34,6 +34,12 @@ FORBIDDEN = {
     "codegen": {"experiments", "reporting", "cli", "envs"},
     # the learning environments sit on the engine and the blocks, beside the campaigns
     "envs": {"experiments", "reporting", "cli"},
+    # campaigns and tuning sit below the benchmark: the suites and the patch language are scenario data
+    "campaign": {"bench", "tuning", "experiments", "cli", "envs"},
+    "tuning": {"bench", "experiments", "cli", "envs"},
+    "scenario.suite": {"bench", "campaign", "tuning", "experiments", "reporting", "cli", "envs"},
+    "scenario.patch": {"bench", "campaign", "tuning", "experiments", "reporting", "cli", "envs", "control",
+                       "simulation"},
 }
 
 
@@ -49,7 +55,7 @@ def _imports(path: Path, package: str):
 
 
 def _files(package: str):
-    mod = SRC / f"{package}.py"
+    mod = SRC / f"{package.replace('.', '/')}.py"
     return [mod] if mod.exists() else sorted((SRC / package).rglob("*.py"))
 
 
@@ -101,9 +107,8 @@ def test_no_import_cycle_inside_a_package(package):
             visit(node, [node])
 
 
-#: Package cycles known and being removed on another branch (the benchmark suite and the tuning
-#: objective share the suite loader); every other cycle across packages fails.
-KNOWN_CYCLES = {("bench", "tuning"), ("tuning", "bench")}
+#: Package cycles tolerated (none): every cycle across packages fails.
+KNOWN_CYCLES: set = set()
 
 
 def _package_graph() -> dict:

@@ -35,12 +35,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import jit_controller, jit_helper, sincos
 from ..params import field_layout, pack_fields, segments, tunable
-from ..layout import DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
+from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
-from .base import InitRecipe, KernelController
-from .cf_pid import _relaxed
-from .crazyflie import (ATT_DIVIDER, GRAVITY, H, TICK, CrazyflieHardware, check_period, clamp, firmware_inputs,
-                        gyro_filter, hardware_vector, held_int, phase, trunc)
+from .crazyflie import (ATT_DIVIDER, GRAVITY, H, TICK, FirmwareController, clamp, firmware_inputs, gain,
+                        gyro_filter, hardware_vector, held_outputs, phase, trunc)
 from ._common import cross
 from .se3 import attitude_error, zyx_angles, zyx_matrix
 
@@ -49,9 +47,6 @@ _TINY = 1e-12
 #: Saturation of the torque outputs (``controller_mellinger.c:284-315``).
 TORQUE_LIMIT = 32000.0
 
-
-def _gain(default, low, high, log=True, limit=False):
-    return Field(default, ge=0, allow_inf_nan=False, json_schema_extra=tunable(low, high, log=log, limit=limit))
 
 
 class CfMellingerGains(BaseModel):
@@ -66,23 +61,23 @@ class CfMellingerGains(BaseModel):
 
     mass: float = Field(0.029, gt=0, allow_inf_nan=False, json_schema_extra=tunable(0.01, 0.1))
     mass_thrust: float = Field(132000.0, gt=0, allow_inf_nan=False, json_schema_extra=tunable(5e4, 3e5))
-    kp_xy: float = _gain(0.4, 0.04, 4.0)
-    kd_xy: float = _gain(0.2, 0.02, 2.0)
-    ki_xy: float = _gain(0.05, 0.001, 1.0)
-    i_range_xy: float = _gain(2.0, 0.1, 20.0, limit=True)
-    kp_z: float = _gain(1.25, 0.1, 12.0)
-    kd_z: float = _gain(0.4, 0.04, 4.0)
-    ki_z: float = _gain(0.05, 0.001, 1.0)
-    i_range_z: float = _gain(0.4, 0.05, 4.0, limit=True)
-    kR_xy: float = _gain(70000.0, 5000.0, 500000.0)
-    kw_xy: float = _gain(20000.0, 1000.0, 200000.0)
-    ki_m_xy: float = _gain(0.0, 0.0, 5000.0, log=False)
-    i_range_m_xy: float = _gain(1.0, 0.1, 10.0, limit=True)
-    kR_z: float = _gain(60000.0, 5000.0, 500000.0)
-    kw_z: float = _gain(12000.0, 1000.0, 100000.0)
-    ki_m_z: float = _gain(500.0, 10.0, 5000.0)
-    i_range_m_z: float = _gain(1500.0, 10.0, 15000.0, limit=True)
-    kd_omega_rp: float = _gain(200.0, 5.0, 2000.0)
+    kp_xy: float = gain(0.4, 0.04, 4.0)
+    kd_xy: float = gain(0.2, 0.02, 2.0)
+    ki_xy: float = gain(0.05, 0.001, 1.0)
+    i_range_xy: float = gain(2.0, 0.1, 20.0, limit=True)
+    kp_z: float = gain(1.25, 0.1, 12.0)
+    kd_z: float = gain(0.4, 0.04, 4.0)
+    ki_z: float = gain(0.05, 0.001, 1.0)
+    i_range_z: float = gain(0.4, 0.05, 4.0, limit=True)
+    kR_xy: float = gain(70000.0, 5000.0, 500000.0)
+    kw_xy: float = gain(20000.0, 1000.0, 200000.0)
+    ki_m_xy: float = gain(0.0, 0.0, 5000.0, log=False)
+    i_range_m_xy: float = gain(1.0, 0.1, 10.0, limit=True)
+    kR_z: float = gain(60000.0, 5000.0, 500000.0)
+    kw_z: float = gain(12000.0, 1000.0, 100000.0)
+    ki_m_z: float = gain(500.0, 10.0, 5000.0)
+    i_range_m_z: float = gain(1500.0, 10.0, 15000.0, limit=True)
+    kd_omega_rp: float = gain(200.0, 5.0, 2000.0)
 
 
 #: Index of each gain in the packed parameters (after the model block).
@@ -139,15 +134,15 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
     dt = ATT_DIVIDER * TICK
     m = g[G.mass]
     # position part: errors, integrals (z as an offset from its hover preload), desired force
-    ep = (r[REF.x] - x[X], r[REF.y] - x[Y], r[REF.z] - x[Z])
-    ev = (r[REF.vx] - x[DX], r[REF.vy] - x[DY], r[REF.vz] - x[DZ])
+    ep = (r[0] - x[X], r[1] - x[Y], r[2] - x[Z])
+    ev = (r[3] - x[DX], r[4] - x[DY], r[5] - x[DZ])
     iz0 = g[OFF_D + D.iz0]
     ix = clamp(xc[S.ip] + ep[0] * dt, -g[G.i_range_xy], g[G.i_range_xy])
     iy = clamp(xc[S.ip + 1] + ep[1] * dt, -g[G.i_range_xy], g[G.i_range_xy])
     iz = clamp((xc[S.ip + 2] + iz0) + ep[2] * dt, -g[G.i_range_z], g[G.i_range_z])
-    F0 = m * r[REF.ax] + g[G.kp_xy] * ep[0] + g[G.kd_xy] * ev[0] + g[G.ki_xy] * ix
-    F1 = m * r[REF.ay] + g[G.kp_xy] * ep[1] + g[G.kd_xy] * ev[1] + g[G.ki_xy] * iy
-    F2 = m * r[REF.az] + g[G.kp_z] * ep[2] + g[G.kd_z] * ev[2] + g[G.ki_z] * iz + m * GRAVITY
+    F0 = m * r[6] + g[G.kp_xy] * ep[0] + g[G.kd_xy] * ev[0] + g[G.ki_xy] * ix
+    F1 = m * r[7] + g[G.kp_xy] * ep[1] + g[G.kd_xy] * ev[1] + g[G.ki_xy] * iy
+    F2 = m * r[8] + g[G.kp_z] * ep[2] + g[G.kd_z] * ev[2] + g[G.ki_z] * iz + m * GRAVITY
     R = zyx_matrix(x[PHI], x[THETA], x[PSI])
     T = F0 * R[2] + F1 * R[5] + F2 * R[8]
     # desired attitude from the force and the set-point yaw
@@ -160,7 +155,7 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
         zd0 = R[2]
         zd1 = R[5]
         zd2 = R[8]
-    sy, cy = sincos(r[REF.yaw])
+    sy, cy = sincos(r[15])
     y0, y1, y2 = cross(zd0, zd1, zd2, cy, sy, 0.0)
     ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     if ny > _TINY:
@@ -178,7 +173,7 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
     ery = -2.0 * eh[1]  # legacy pitch sign
     erz = 2.0 * eh[2]
     # rate errors (legacy y), their derivative, attitude integrals
-    wd0, wd1, wd2 = flat_rates(r[REF.ax], r[REF.ay], r[REF.az], r[REF.jx], r[REF.jy], r[REF.jz], r[REF.yaw], r[REF.yaw_rate], GRAVITY)
+    wd0, wd1, wd2 = flat_rates(r[6], r[7], r[8], r[9], r[10], r[11], r[15], r[16], GRAVITY)
     ewx = wd0 - wp
     ewy = -(wd1 - wq)
     ewz = wd2 - wr
@@ -242,10 +237,7 @@ def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
         dxc[i] = 0.0
     wp, wq, wr = gyro_filter(x, xc, dxc, S.gyro, tick, g, hw)
     t_h = g[hw + H.t_hover]
-    t_int = t_h + held_int(xc[S.thrust])
-    c_r = held_int(xc[S.roll])
-    c_p = held_int(xc[S.pitch])
-    c_y = held_int(xc[S.yaw])
+    t_int, c_r, c_p, c_y = held_outputs(xc, S.thrust, t_h)  # thrust, roll, pitch, yaw: consecutive states
     aux[0] = xc[S.phi_d]
     aux[1] = xc[S.theta_d]
     if att > 0.0:  # the whole law on the 500 Hz ticks; its outputs held in between
@@ -253,38 +245,16 @@ def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
     firmware_inputs(t_int, c_r, c_p, c_y, g, hw, g[M.moment_gain], u)
 
 
-class CfMellinger(KernelController):
+class CfMellinger(FirmwareController):
     """The Crazyflie firmware's Mellinger controller (module docstring; docs/controllers.md).
 
-    Parameters
-    ----------
-    gains : CfMellingerGains, optional
-        Defaults are the firmware's.
-    hardware : CrazyflieHardware, optional
-        As :class:`~fxtquad.control.cf_pid.CfPID`'s.
-    period : float
-        Call period [s]: the firmware's 1 ms tick or a whole fraction of it.
+    Parameters as :class:`~fxtquad.control.crazyflie.FirmwareController`'s (gains: :class:`CfMellingerGains`).
     """
 
     name = "cf-mellinger"
     kernel = staticmethod(cf_mellinger_kernel)
     gains_class = CfMellingerGains
     state_names = STATE_NAMES
-
-    def __init__(self, gains: CfMellingerGains | None = None, hardware: CrazyflieHardware | None = None,
-                 period: float = TICK):
-        self.gains = self.make_gains(gains)
-        self.hardware = hardware if hardware is not None else CrazyflieHardware()
-        self._period = check_period(self.name, period)
-
-    @property
-    def period(self) -> float:
-        """The call period [s] (contract rule 6)."""
-        return self._period
-
-    def with_period(self, period: float) -> "CfMellinger":
-        """This controller called every ``period`` [s] (a whole fraction of the 1 ms tick)."""
-        return self if float(period) == self._period else type(self)(self.gains, self.hardware, period)
 
     def params(self, vehicle) -> np.ndarray:
         """Model block, gains, the z integral's preload :data:`D`, the hardware block :data:`~.crazyflie.H`."""
@@ -293,14 +263,6 @@ class CfMellinger(KernelController):
         iz0 = ((hw[H.t_hover] + 0.5) / gn.mass_thrust - gn.mass * GRAVITY) / gn.ki_z if gn.ki_z > 0 else 0.0
         iz0 = min(max(iz0, -gn.i_range_z), gn.i_range_z)
         return np.concatenate([model_vector(vehicle), pack_fields(gn), [iz0], hw])
-
-    def initial_state(self, x0, r0, vehicle):
-        """The state after one step from the hovering zero state (:meth:`c_init_recipe`)."""
-        return _relaxed(self, x0, r0, vehicle)
-
-    def c_init_recipe(self):
-        """One pass from the zero state, then ``xc += period * dxc`` on every entry."""
-        return InitRecipe(passes=1, relax=tuple(range(self.state_size)), gain=self._period)
 
 
 __all__ = ["CfMellinger", "CfMellingerGains", "S", "STATE_NAMES", "cf_mellinger_kernel", "flat_rates"]

@@ -1,7 +1,7 @@
 """Flying a gain set on a list of flights: through the batch engine, on this process or a pool.
 
 A trial's flights are independent; :class:`Evaluator` spreads them over the campaign runner's
-worker pool (local processes or Dask, :func:`fxtquad.campaign.runner._executor`: the same pool,
+worker pool (local processes or Dask, :class:`fxtquad.campaign.runner.WorkerPool`: the same pool,
 so its workers die with their command whatever kills it, :mod:`fxtquad.lifeline`) in chunks
 balanced by steps, each chunk one :func:`~fxtquad.simulation.batch.fly_batch` call. A flight's
 numbers do not depend on the flights batched with it, so a trial costs the same, bit for bit,
@@ -11,6 +11,8 @@ with one worker, two, or Dask.
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from ..campaign.flightset import REFUSED  # a flight the law refused to fly: a failed flight
 
 #: The indicators kept of every flight (the objective's cost and constraints are added).
 KEPT = ("position_rms", "position_rms_after", "max_position_error", "saturation_share", "infeasible_command_share",
@@ -27,9 +29,6 @@ class FlightOutcome:
     wall_time: float
 
 
-#: Status of a flight the law refused to fly (its gains are impossible for that flight's vehicle,
-#: e.g. a ``-sat`` law's ``thrust_share`` that leaves no upward acceleration): a failed flight.
-REFUSED = "refused"
 
 
 def fly_flights(controller: str, gains: dict, scenarios, keep=KEPT) -> list[FlightOutcome]:
@@ -39,21 +38,13 @@ def fly_flights(controller: str, gains: dict, scenarios, keep=KEPT) -> list[Flig
     flight whose wiring the law refuses (an :class:`~fxtquad.errors.InputError` for these gains
     on that flight's vehicle) is returned with status :data:`REFUSED`, 0 steps and NaN indicators.
     """
+    from ..campaign.runner import fly_or_refuse
     from ..control import make_controller
     from ..errors import InputError
-    from ..simulation.batch import fly_batch
 
     ctrl = make_controller(controller, gains)
-    try:
-        res = fly_batch([(sc, ctrl) for sc in scenarios])
-    except InputError:  # find the flights the law refuses, fly the others
-        res = []
-        for sc in scenarios:
-            try:
-                res += fly_batch([(sc, ctrl)])
-            except InputError:
-                res.append(None)
-    return [FlightOutcome(REFUSED, 0, {k: float("nan") for k in keep}, 0.0) if r is None else
+    res = fly_or_refuse([(sc, ctrl) for sc in scenarios])
+    return [FlightOutcome(REFUSED, 0, {k: float("nan") for k in keep}, 0.0) if isinstance(r, InputError) else
             FlightOutcome(r.status.value, r.steps, {k: r.metrics[k] for k in keep}, r.wall_time) for r in res]
 
 
@@ -84,14 +75,14 @@ class Evaluator:
 
     def __init__(self, workers: int | None = None, dask: str | None = None):
         from .._parallel import cores
+        from ..campaign.runner import WorkerPool
 
         self.workers = workers or cores()
         self.dask = dask
-        self._pool = None
+        self._pool = WorkerPool(self.workers, dask, warm=False)
 
     def __enter__(self):
-        if self.dask is not None:
-            self._start()  # an unreachable scheduler fails now, before any work
+        self._pool.__enter__()  # an unreachable scheduler fails now, before any work
         return self
 
     def __exit__(self, *exc):
@@ -99,11 +90,7 @@ class Evaluator:
         return False
 
     def _start(self):
-        if self._pool is None:
-            from ..campaign.runner import _executor
-
-            self._pool = _executor(self.workers, self.dask)
-        return self._pool
+        return self._pool.executor()
 
     @property
     def size(self) -> int:
@@ -136,14 +123,7 @@ class Evaluator:
 
     def close(self):
         """Shut the pool down (its workers exit)."""
-        if self._pool is not None:
-            ex, client, _ = self._pool
-            self._pool = None
-            if client is not None:  # Dask's executor has no cancel_futures; closing the client ends its work
-                ex.shutdown(wait=False)
-                client.close()
-            else:
-                ex.shutdown(wait=True, cancel_futures=True)
+        self._pool.close()
 
 
 __all__ = ["Evaluator", "FlightOutcome", "KEPT", "REFUSED", "balance", "fly_flights"]
