@@ -37,7 +37,7 @@ def suite_job(suite, job_id: str, controller: str, gains=None):
     InputError
         One line naming what is not the suite's (``sample: ...``).
     """
-    from .suite import _num  # how ids write a stress value
+    from ..scenario.suite import _num  # how ids write a stress value
 
     try:
         job = suite.job(job_id, controller, gains)  # the id's syntax, its names

@@ -48,7 +48,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import jit_helper, sincos
-from ..actuators.motors import _clip as clamp
+from .._jit import clip as clamp
 from ..actuators.thrust_map import FIRMWARE_MAPS, PWM_MAX, ThrustMap, compensated_pwm, motor_thrust
 from ..errors import InputError
 from ..params import segments, tunable
@@ -372,7 +372,6 @@ class FirmwareController(KernelController):
         Call period [s]: the firmware's 1 ms tick or a whole fraction of it.
     """
 
-    c_float_accurate = False  # integer PWM counts: one count apart in single precision
 
     def __init__(self, gains=None, hardware: CrazyflieHardware | None = None, period: float = TICK):
         self.gains = self.make_gains(gains)

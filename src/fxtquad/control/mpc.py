@@ -314,7 +314,6 @@ class MPC(_HeldPlan, PythonController):
 
     name = "mpc"
     gains_class = MPCGains
-    bound_on_limited_motors = False
     solves_online = True
 
     def _make_solver(self, vehicle) -> "_LinearQP":

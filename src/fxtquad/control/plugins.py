@@ -43,7 +43,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from ..blocks import Registry
+from ..blocks import PluginWarning, Registry
 from ..errors import InputError, one_line
 from ..lifeline import ExitRefused, exit_refused
 from .base import Controller
@@ -52,10 +52,6 @@ from .base import Controller
 ENTRY_POINT_GROUP = "fxtquad.controllers"
 #: Source of the controllers that ship with fxtquad.
 BUILTIN = "fxtquad"
-
-
-class PluginWarning(UserWarning):
-    """A plugin could not be loaded (the message is one line; the plugin is skipped)."""
 
 
 def _describe(err: BaseException) -> str:
@@ -351,7 +347,7 @@ def make_controller(name: str, gains=None, *, vehicle: str = "paper") -> Control
     gains : mapping, gains model or str, optional
         Validated against the controller's gains class (unknown names refused); ``"tuned"``
         (or ``"tuned:OBJECTIVE"``) takes the shipped tuned set for ``vehicle``
-        (:mod:`fxtquad.tuning.shipped`).
+        (:mod:`fxtquad.control.tuned`).
     vehicle : str
         Vehicle preset whose tuned set ``"tuned"`` means.
 
@@ -369,8 +365,8 @@ def make_controller(name: str, gains=None, *, vehicle: str = "paper") -> Control
         controller, or a reference whose controller's ``name`` is another registered controller's.
     """
     factory = resolve(name)
-    from ..tuning.shipped import is_tuned_ref
-    from ..tuning.shipped import resolve as resolve_tuned
+    from .tuned import is_tuned_ref
+    from .tuned import resolve as resolve_tuned
 
     if is_tuned_ref(gains):
         gains = resolve_tuned(gains, name, vehicle)
@@ -418,8 +414,8 @@ def builtin_names() -> list[str]:
 def names_where(attribute: str, names=None) -> list[str]:
     """The names among ``names`` (default: the built-ins) whose controller class sets ``attribute`` true.
 
-    For the experiments' selections (``in_fixed_time_check``, ``bound_on_limited_motors``, ...),
-    read from the classes instead of lists kept by hand.
+    A selection by a class attribute (e.g. a flag of one's own plugins); the experiments keep
+    their own lists of the laws they fly.
     """
     if names is None:
         return [e.name for e in Registry.entries(REGISTRY) if e.source == BUILTIN and getattr(e.value, attribute, False)]

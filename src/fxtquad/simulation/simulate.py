@@ -44,7 +44,7 @@ def prepare(scenario, controller=None, model=None, python: bool | None = None):
     # "tuned" in the gains table: the shipped set for this controller and the flight's vehicle, if tuned for it
     gains = sc.controller.gains if own else None
     if isinstance(gains, str):
-        from ..tuning.shipped import check_fits, is_tuned_ref
+        from ..control.tuned import check_fits, is_tuned_ref
 
         if is_tuned_ref(gains):
             check_fits(gains, str(controller), sc)
