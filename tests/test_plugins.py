@@ -363,6 +363,8 @@ def test_export_c_of_a_user_kernel_and_a_one_line_refusal_naming_the_line(tmp_pa
 # --- the package template -----------------------------------------------------------------------
 def test_new_controller_writes_a_package_that_passes_its_own_test_as_written(tmp_path, monkeypatch):
     pkg = tmp_path / "my-law"
+    for name in [m for m in sys.modules if m == "my_law" or m.startswith("my_law.")]:
+        monkeypatch.delitem(sys.modules, name)  # the docs test's my_law.py, imported first, is not a clash
     res = invoke("new-controller", "my-law", "--out", pkg)
     assert res.exit_code == 0, res.output
     meta = tomllib.loads((pkg / "pyproject.toml").read_text())

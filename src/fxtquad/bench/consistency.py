@@ -14,6 +14,11 @@ What is checked (docs/benchmark.md, "What a scorecard must agree with"):
 * the pooled success by task, vehicle and condition, ``interval_widths`` and the summary
   ``score`` are those of the cells; ``tasks``, ``conditions`` and ``vehicles`` name the
   cells' own; ``flights`` is at least the cells' flights;
+* each cell's ``outcomes`` and ``rms`` (one per flight) agree with ``successes``, and its
+  ``tracking`` (median RMS of the successful flights, and its value) is theirs; the ``score`` and
+  ``tracking_score`` intervals are the same seeded bootstrap of the cells' flights
+  (:func:`fxtquad.bench.score.scores`), ``tracking_score.value`` their mean, ``refused`` the
+  cells' refused flights, ``bootstrap`` this version's settings;
 * each stress margin: its ``status``, ``margin`` and ``bracket`` are what the search's own
   record of flown values (``flown``) gives (:class:`fxtquad.bench.stress.Search`).
 
@@ -24,6 +29,8 @@ What cannot be recomputed from the card (that its flights were flown as it says)
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from ..errors import InputError
 from ..jsonsafe import revive
@@ -83,6 +90,21 @@ def _check_cell(i: int, c) -> None:
     _require(isinstance(fail, list) and len(fail) == min(3, n - k),
              f"{where}: failing lists {len(fail) if isinstance(fail, list) else fail!r} flights, "
              f"expected min(3, n - successes) = {min(3, n - k)}")
+    outcomes, rms = c.get("outcomes"), c.get("rms")
+    _require(isinstance(outcomes, str) and len(outcomes) == n and set(outcomes) <= {"0", "1"}
+             and outcomes.count("1") == k, f"{where}: outcomes is not {n} flights with {k} successes")
+    _require(isinstance(rms, list) and len(rms) == n and all(v is None for v, o in zip(rms, outcomes) if o == "0")
+             and all(v is None or (isinstance(v, (int, float)) and v >= 0) for v in rms),
+             f"{where}: rms is not one position RMS per successful flight (None for the others)")
+    good = [_num(v) for v, o in zip(rms, outcomes) if o == "1"]  # as the bench took it: NaN stays NaN
+    med = float(np.median(good)) if good else math.nan
+    tr = c.get("tracking")
+    _require(isinstance(tr, dict) and _same(tr.get("rms_median"), med)
+             and _same(tr.get("value"), S.tracking_value(med)),
+             f"{where}: tracking {tr!r} is not the median RMS of its successful flights ({med:.6g} m) and its value")
+    ref = c.get("refused")
+    _require(ref is None or (isinstance(ref, dict) and _int(ref.get("flights")) and 1 <= ref["flights"] <= n - k),
+             f"{where}: refused {ref!r} is not a count of its failed flights")
     ms = c.get("metrics")
     _require(isinstance(ms, dict) and set(ms) == set(S.METRICS), f"{where}: metrics are not {', '.join(S.METRICS)}")
     for m, s in ms.items():
@@ -151,6 +173,24 @@ def _check_pooled(card: dict, cells: list) -> None:
     _require(isinstance(sc, dict) and _same(sc.get("value"), value),
              f"score.value = {sc.get('value') if isinstance(sc, dict) else sc!r}, but the cells give {value:.6g} "
              f"({S.SCORE_DEFINITION})")
+    boot = card.get("bootstrap")
+    _require(boot == {"resamples": S.BOOTSTRAP, "confidence": S.CONFIDENCE},
+             f"bootstrap {boot!r} is not this version's ({S.BOOTSTRAP} resamples, {S.CONFIDENCE} confidence)")
+    refused = sum((x["refused"] or {}).get("flights", 0) for x in cells)
+    _require(card.get("refused") == refused, f"refused = {card.get('refused')!r}, but the cells refused {refused}")
+    suite = card.get("suite")
+    _require(isinstance(suite, dict) and isinstance(suite.get("hash"), str), "suite.hash is not a suite's hash")
+    want_score, want_track = S.scores(cells, suite["hash"])  # the intervals: the same seeded bootstrap
+    for key, want in (("score", want_score), ("tracking_score", want_track)):
+        got = card.get(key)
+        _require(isinstance(got, dict) and isinstance(got.get("ci"), list) and len(got["ci"]) == 2
+                 and all(_same(a, b) for a, b in zip(got["ci"], want["ci"])),
+                 f"{key}.ci = {got.get('ci') if isinstance(got, dict) else got!r}, but the cells' bootstrap gives "
+                 f"{want['ci']!r}")
+    tr = card.get("tracking_score")
+    _require(_same(tr.get("value"), want_track["value"]) and _same(tr.get("rms_scale"), want_track["rms_scale"]),
+             f"tracking_score = {tr.get('value')!r} (scale {tr.get('rms_scale')!r}), but the cells give "
+             f"{want_track['value']:.6g} ({S.TRACKING_DEFINITION})")
 
 
 def check_scorecard(card: dict, where: str = "scorecard") -> dict:

@@ -72,10 +72,10 @@ _F = dict(gt=0, allow_inf_nan=False)
 ADAPT = True
 
 
-def _tun(low, high, log=True):
+def _tun(low, high, log=True, limit=False):
     from ..params import tunable
 
-    return tunable(low, high, log=log)
+    return tunable(low, high, log=log, limit=limit)
 
 
 class MPCGains(BaseModel):
@@ -125,10 +125,12 @@ class MPCGains(BaseModel):
     r_force: float = Field(0.5, **_F, json_schema_extra=_tun(1e-3, 100.0))  # 1
     tilt_max: float = Field(math.radians(35.0), gt=0, lt=math.pi / 2, allow_inf_nan=False,
                             json_schema_extra={"tune": {"low": 0.17, "high": 1.2, "log": False, "limit": True}})  # rad
-    q_tilt_slack: float = Field(1e4, **_F)  # 1/rad^2
-    max_iter: int = Field(200, ge=1, le=100_000)
-    tolerance: float = Field(1e-3, gt=0, le=1.0, allow_inf_nan=False)
-    rho: float = Field(0.1, gt=0, le=1e6, allow_inf_nan=False)
+    q_tilt_slack: float = Field(1e4, **_F, json_schema_extra=_tun(1e2, 1e6))  # 1/rad^2
+    # the solver's own numbers: declared ranges, searched only when an objective names them (as limits are)
+    max_iter: int = Field(200, ge=1, le=100_000, json_schema_extra=_tun(20, 2000, limit=True))
+    tolerance: float = Field(1e-3, gt=0, le=1.0, allow_inf_nan=False,
+                             json_schema_extra=_tun(1e-5, 1e-1, limit=True))
+    rho: float = Field(0.1, gt=0, le=1e6, allow_inf_nan=False, json_schema_extra=_tun(1e-3, 10.0, limit=True))
 
 
 def bounds_of(vehicle) -> tuple[float, float]:
