@@ -45,6 +45,10 @@ LEAD = 0.7
 AIRBORNE_ROWS = 30
 #: A setpoint held longer than this many rows stood still (:func:`_setpoint_knots`).
 HOLD_ROWS = 5
+#: Grid of the smoothed setpoint [s] (:func:`smooth_setpoint`): the commander's 100 Hz.
+SMOOTH_STEP = 0.01
+#: Standard deviation of its Gaussian weights [s].
+SMOOTH_WIDTH = 0.1
 #: Bounds of the per-flight thrust trim [-].
 TRIM_RANGE = (0.7, 1.4)
 #: Fixed seed of the estimator-noise draws (flight k takes child k).
@@ -181,6 +185,57 @@ def _setpoint_knots(f: RealFlight, i0: int, i1: int) -> tuple[np.ndarray, np.nda
     return t[keep], sp[keep]
 
 
+def smooth_setpoint(t: np.ndarray, p: np.ndarray, step: float = SMOOTH_STEP,
+                    width: float = SMOOTH_WIDTH) -> tuple[np.ndarray, np.ndarray]:
+    """The logged setpoint knots ``(t, p)`` as the commander's smooth path: times [s] and positions [m]
+    on a ``step`` [s] grid (module docstring).
+
+    The logged samples of the high-level commander's polynomial carry the log's time-stamp jitter
+    (about 0.5 mm at 0.5 m/s); a curve through every sample turns that into accelerations of
+    hundreds of m/s^2 and jerks of 1e4 m/s^3, which the Mellinger flies as feed-forward (its
+    body-rate set-point is jerk / g). Per piece between jumps (faster than
+    :data:`~fxtquad.reference.waypoints.JUMP_SPEED`, kept as steps), each grid point is the
+    local linear least-squares fit of the samples with Gaussian weights of standard deviation
+    ``width`` [s] (within 4 ``width``): smooth in time, unbiased on a straight path, off by
+    ``a width^2 / 2`` in a curve (0.2 mm at 1 m/s^2). Pieces shorter than ``4 width`` stay as logged.
+    """
+    from ..reference.waypoints import JUMP_SPEED
+
+    t = np.asarray(t, float)
+    p = np.asarray(p, float)
+    jump = np.any(np.abs(np.diff(p, axis=0)) > JUMP_SPEED * np.diff(t)[:, None], axis=1)
+    cuts = np.concatenate([[0], np.flatnonzero(jump) + 1, [t.size]])
+    ts, ps = [], []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        tt, pp = t[a:b], p[a:b]
+        if tt[-1] - tt[0] < 4.0 * width:
+            ts.append(tt)
+            ps.append(pp)
+            continue
+        n = max(int(math.floor((tt[-1] - tt[0]) / step + 1e-9)), 1)
+        grid = tt[0] + step * np.arange(n + 1)
+        if tt[-1] - grid[-1] > 0.5 * step:
+            grid = np.append(grid, tt[-1])
+        else:
+            grid[-1] = tt[-1]
+        lo = np.searchsorted(tt, grid - 4.0 * width)
+        hi = np.searchsorted(tt, grid + 4.0 * width, side="right")
+        out = np.empty((grid.size, p.shape[1]))
+        for k, (g, i, j) in enumerate(zip(grid, lo, hi)):
+            dtk = tt[i:j] - g
+            w = np.exp(-0.5 * (dtk / width) ** 2)
+            s0, s1, s2 = w.sum(), (w * dtk).sum(), (w * dtk * dtk).sum()
+            wy = w[:, None] * pp[i:j]
+            det = s0 * s2 - s1 * s1
+            if j - i >= 3 and det > 1e-6 * s0 * s2:
+                out[k] = (s2 * wy.sum(0) - s1 * (dtk[:, None] * wy).sum(0)) / det
+            else:  # inside a hold the log dropped: the straight line between its neighbours
+                out[k] = [np.interp(g, tt, pp[:, c]) for c in range(p.shape[1])]
+        ts.append(grid)
+        ps.append(out)
+    return np.concatenate(ts), np.concatenate(ps)
+
+
 def make_controller_for(name: str, vehicle, vbat: float, model: Identified, trim: float = 1.0):
     """The controller ``name`` for the identified vehicle at battery voltage ``vbat`` [V].
 
@@ -247,7 +302,7 @@ def closed_loop(f: RealFlight, w: tuple[int, int], controller: str, vehicle_name
 
     i0, i1 = w
     s0 = start_row(f, i0)
-    tk, pk = _setpoint_knots(f, s0, i1)
+    tk, pk = smooth_setpoint(*_setpoint_knots(f, s0, i1))
     duration = math.floor((f.t[i1 - 1] - f.t[s0]) / DT) * DT
     vehicle = get_vehicle(vehicle_name)
     vbat = float(np.median(f.vbat[i0:i1]))

@@ -131,6 +131,19 @@ def _hermite_coefficients(t, y):
     out = np.stack([c5, c4, c3, 0.5 * a0, v0, p0])
     jump = np.abs(d) / h > JUMP_SPEED  # a step: hold the value before it, the next piece starts after it
     out[:5, jump] = 0.0
+    # between steps and holds, one quintic spline through the run (not-a-knot ends): the
+    # differences' O(SPAN h)^2 error in v and a would come back as jerk over 1/h^3 (some 100 times
+    # the true jerk at 10 ms pieces), and the Mellinger flies the jerk as its body-rate set-point
+    from scipy.interpolate import make_interp_spline
+
+    stop = np.flatnonzero(jump | (d == 0.0))
+    for a, b in zip(np.r_[0, stop + 1], np.r_[stop, t.size - 1]):  # run of points a..b, pieces a..b-1
+        if b - a + 1 < 2 * NCOEF:
+            continue
+        spl = make_interp_spline(t[a:b + 1], y[a:b + 1], k=DEGREE)
+        for k in range(NCOEF):
+            nu = DEGREE - k
+            out[k, a:b] = spl(t[a:b], nu=nu) / math.factorial(nu)
     return out
 
 
