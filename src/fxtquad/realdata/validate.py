@@ -194,10 +194,11 @@ def smooth_setpoint(t: np.ndarray, p: np.ndarray, step: float = SMOOTH_STEP,
     (about 0.5 mm at 0.5 m/s); a curve through every sample turns that into accelerations of
     hundreds of m/s^2 and jerks of 1e4 m/s^3, which the Mellinger flies as feed-forward (its
     body-rate set-point is jerk / g). Per piece between jumps (faster than
-    :data:`~fxtquad.reference.waypoints.JUMP_SPEED`, kept as steps), each grid point is the
-    local linear least-squares fit of the samples with Gaussian weights of standard deviation
-    ``width`` [s] (within 4 ``width``): smooth in time, unbiased on a straight path, off by
-    ``a width^2 / 2`` in a curve (0.2 mm at 1 m/s^2). Pieces shorter than ``4 width`` stay as logged.
+    :data:`~fxtquad.reference.waypoints.JUMP_SPEED`, kept as steps), the samples are put on the
+    grid by straight lines (a hold stays a hold) and each grid point is the local linear
+    least-squares fit of the grid values with Gaussian weights of standard deviation ``width`` [s]
+    (within 4 ``width``): smooth in time, exact on a straight path, off by about
+    ``a width^2 / 2`` in a curve (5 mm at 1 m/s^2). Pieces shorter than two steps stay as logged.
     """
     from ..reference.waypoints import JUMP_SPEED
 
@@ -208,7 +209,7 @@ def smooth_setpoint(t: np.ndarray, p: np.ndarray, step: float = SMOOTH_STEP,
     ts, ps = [], []
     for a, b in zip(cuts[:-1], cuts[1:]):
         tt, pp = t[a:b], p[a:b]
-        if tt[-1] - tt[0] < 4.0 * width:
+        if tt[-1] - tt[0] < 2.0 * step:
             ts.append(tt)
             ps.append(pp)
             continue
@@ -218,19 +219,16 @@ def smooth_setpoint(t: np.ndarray, p: np.ndarray, step: float = SMOOTH_STEP,
             grid = np.append(grid, tt[-1])
         else:
             grid[-1] = tt[-1]
-        lo = np.searchsorted(tt, grid - 4.0 * width)
-        hi = np.searchsorted(tt, grid + 4.0 * width, side="right")
-        out = np.empty((grid.size, p.shape[1]))
-        for k, (g, i, j) in enumerate(zip(grid, lo, hi)):
-            dtk = tt[i:j] - g
+        filled = np.column_stack([np.interp(grid, tt, pp[:, c]) for c in range(p.shape[1])])  # holds as holds
+        m = int(math.ceil(4.0 * width / step))
+        out = np.empty_like(filled)
+        for k, g in enumerate(grid):
+            i, j = max(k - m, 0), min(k + m + 1, grid.size)
+            dtk = grid[i:j] - g
             w = np.exp(-0.5 * (dtk / width) ** 2)
             s0, s1, s2 = w.sum(), (w * dtk).sum(), (w * dtk * dtk).sum()
-            wy = w[:, None] * pp[i:j]
-            det = s0 * s2 - s1 * s1
-            if j - i >= 3 and det > 1e-6 * s0 * s2:
-                out[k] = (s2 * wy.sum(0) - s1 * (dtk[:, None] * wy).sum(0)) / det
-            else:  # inside a hold the log dropped: the straight line between its neighbours
-                out[k] = [np.interp(g, tt, pp[:, c]) for c in range(p.shape[1])]
+            wy = w[:, None] * filled[i:j]
+            out[k] = (s2 * wy.sum(0) - s1 * (dtk[:, None] * wy).sum(0)) / (s0 * s2 - s1 * s1)
         ts.append(grid)
         ps.append(out)
     return np.concatenate(ts), np.concatenate(ps)

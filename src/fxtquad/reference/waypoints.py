@@ -7,11 +7,12 @@ coefficients and evaluated analytically (with derivatives) inside the compiled
 kernel. Before the first and after the last time the reference holds the end
 point with zero derivatives.
 
-With ``interpolation = "local"`` each interval is instead its own quintic Hermite piece
-through the two points, with the velocity and acceleration at each point from finite
-differences over :data:`SPAN` neighbours on each side (zero at the ends and beside a jump faster than
-:data:`JUMP_SPEED`, and a jump itself is a step: the piece before it holds its value): a sampled stream (a logged setpoint, with steps and holds) played back
-without the ringing a global spline has across a step.
+With ``interpolation = "local"`` the points are instead split at steps (a change faster than
+:data:`JUMP_SPEED` in any position channel: the piece before it holds its value) and at holds (no
+change), and each run between them is its own not-a-knot spline through its points (quintic
+from 6 points, cubic from 4, else straight lines): a sampled stream (a logged setpoint, with
+steps and holds) played back without the ringing a global spline has across a step, and with
+the derivatives of a curve (velocity, acceleration, jerk) rather than of differences.
 
 CSV (UTF-8): a header ``t,x,y,z,yaw`` (yaw in rad) or ``t,x,y,z,yaw_deg`` (degrees),
 times in s strictly increasing from >= 0, positions in m, at least two rows.
@@ -41,8 +42,6 @@ MAX_TIME = 1e7
 MAX_VALUE = 1e6
 #: A change between two points faster than this [m/s, rad/s] is a jump: "local" pieces stop there.
 JUMP_SPEED = 5.0
-#: Points on each side of the "local" pieces' differences.
-SPAN = 3
 
 
 @jit_reference
@@ -93,57 +92,29 @@ def ppoly_kernel(t, p, r):
                 r[15 + d] = acc
 
 
-def _local_derivatives(t, y):
-    """Velocities and accelerations at the points of one channel (module docstring).
+def _local_coefficients(t, y, jump):
+    """(6, n) coefficients, highest power first, of the "local" pieces of one channel (module docstring).
 
-    Differences over :data:`SPAN` points on each side (a logged stream repeats and skips
-    samples, and one-point differences of it are noise), zero at the ends and beside a jump.
+    ``jump`` (n,) marks the steps: such a piece holds the value before it. Between steps and
+    holds (pieces with no change), each run of points gets its own interpolating spline with
+    not-a-knot ends: quintic from 6 points, cubic from 4, else straight lines. Its derivatives
+    are the spline's own; derivatives taken from differences would not do: their ``O(h^2)``
+    error comes back over ``1/h^3`` as jerk inside each piece (some 100 times the true jerk on
+    a sine sampled at 10 ms), and the Mellinger flies the jerk as its body-rate set-point.
     """
-    n = t.size
-    v = np.zeros(n)
-    a = np.zeros(n)
-    m = SPAN
-    if n >= 2 * m + 1:
-        k = np.arange(m, n - m)
-        h0 = t[k] - t[k - m]
-        h1 = t[k + m] - t[k]
-        s0 = (y[k] - y[k - m]) / h0
-        s1 = (y[k + m] - y[k]) / h1
-        v[k] = (y[k + m] - y[k - m]) / (h0 + h1)
-        a[k] = 2.0 * (s1 - s0) / (h0 + h1)
-    slope = np.abs(np.diff(y)) / np.diff(t)
-    for j in np.flatnonzero(slope > JUMP_SPEED):  # near a jump: at rest
-        lo, hi = max(0, j - m + 1), min(n, j + m + 1)
-        v[lo:hi] = 0.0
-        a[lo:hi] = 0.0
-    return v, a
+    from scipy.interpolate import make_interp_spline  # here, not at import: scipy.interpolate costs ~0.5 s
 
-
-def _hermite_coefficients(t, y):
-    """(6, n) coefficients, highest power first, of the local quintic Hermite pieces of one channel."""
-    v, a = _local_derivatives(t, y)
-    h = np.diff(t)
-    p0, p1, v0, v1, a0, a1 = y[:-1], y[1:], v[:-1], v[1:], a[:-1], a[1:]
-    d = p1 - p0
-    c3 = (20.0 * d - (8.0 * v1 + 12.0 * v0) * h - (3.0 * a0 - a1) * h ** 2) / (2.0 * h ** 3)
-    c4 = (-30.0 * d + (14.0 * v1 + 16.0 * v0) * h + (3.0 * a0 - 2.0 * a1) * h ** 2) / (2.0 * h ** 4)
-    c5 = (12.0 * d - 6.0 * (v1 + v0) * h - (a0 - a1) * h ** 2) / (2.0 * h ** 5)
-    out = np.stack([c5, c4, c3, 0.5 * a0, v0, p0])
-    jump = np.abs(d) / h > JUMP_SPEED  # a step: hold the value before it, the next piece starts after it
-    out[:5, jump] = 0.0
-    # between steps and holds, one quintic spline through the run (not-a-knot ends): the
-    # differences' O(SPAN h)^2 error in v and a would come back as jerk over 1/h^3 (some 100 times
-    # the true jerk at 10 ms pieces), and the Mellinger flies the jerk as its body-rate set-point
-    from scipy.interpolate import make_interp_spline
-
-    stop = np.flatnonzero(jump | (d == 0.0))
-    for a, b in zip(np.r_[0, stop + 1], np.r_[stop, t.size - 1]):  # run of points a..b, pieces a..b-1
-        if b - a + 1 < 2 * NCOEF:
+    out = np.zeros((NCOEF, t.size - 1))
+    out[DEGREE] = y[:-1]
+    stop = np.flatnonzero(jump | (np.diff(y) == 0.0))
+    for a, b in zip(np.r_[0, stop + 1], np.r_[stop, t.size - 1]):  # the run's points a..b, pieces a..b-1
+        npts = b - a + 1
+        if npts < 2:
             continue
-        spl = make_interp_spline(t[a:b + 1], y[a:b + 1], k=DEGREE)
-        for k in range(NCOEF):
-            nu = DEGREE - k
-            out[k, a:b] = spl(t[a:b], nu=nu) / math.factorial(nu)
+        k = DEGREE if npts >= NCOEF else 3 if npts >= 4 else 1
+        spl = make_interp_spline(t[a:b + 1], y[a:b + 1], k=k)
+        for nu in range(k + 1):
+            out[DEGREE - nu, a:b] = spl(t[a:b], nu=nu) / math.factorial(nu)
     return out
 
 
@@ -167,7 +138,9 @@ def waypoints_from_arrays(t, xyz, yaw, interpolation: str = "spline") -> Referen
     data = np.column_stack([np.asarray(xyz, float), np.asarray(yaw, float)])
     n = len(t) - 1
     if interpolation == "local":
-        coefs = np.stack([_hermite_coefficients(t, data[:, ch]) for ch in range(4)])
+        steps = np.abs(np.diff(data, axis=0)) > JUMP_SPEED * np.diff(t)[:, None]
+        jump = np.any(steps[:, :3], axis=1)  # a step in the position is one in all three channels
+        coefs = np.stack([_local_coefficients(t, data[:, ch], jump if ch < 3 else steps[:, 3]) for ch in range(4)])
         params = np.concatenate([[float(n)], t, coefs.ravel()])
         if not np.all(np.isfinite(params)):
             raise InputError("reference.file: the waypoints give a non-finite reference")
