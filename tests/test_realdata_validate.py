@@ -90,6 +90,45 @@ def test_local_pieces_pass_through_the_samples_and_hold_a_step():
     assert r[0] == pytest.approx(0.595, abs=1e-9) and r[3] == pytest.approx(1.0, rel=1e-9)  # the ramp's 1 m/s
 
 
+def test_local_pieces_carry_the_curve_s_own_derivatives():
+    # a sine sampled at 10 ms: velocity, acceleration and jerk are the sine's (differences over
+    # three neighbours put a 1e-4 error into v and a, which came back as a jerk of 47 m/s^3 here)
+    t = 0.01 * np.arange(500)
+    ref = waypoints_from_arrays(t, np.column_stack([np.sin(t), 0 * t, 0 * t]), np.zeros(t.size), "local")
+    r = np.zeros(18)
+    for tt in (1.0, 1.003, 2.0071, 3.3333):
+        ref.kernel.py_func(tt, ref.params, r)
+        assert r[0] == pytest.approx(math.sin(tt), abs=1e-9) and r[3] == pytest.approx(math.cos(tt), abs=1e-7)
+        assert r[6] == pytest.approx(-math.sin(tt), abs=1e-5) and r[9] == pytest.approx(-math.cos(tt), abs=1e-3)
+
+
+def test_held_setpoint_is_the_last_sample_with_no_feed_forward():
+    # what the firmware does with a streamed position set-point: hold it, no velocity, acceleration, jerk
+    t = np.array([0.0, 0.01, 0.025, 0.04])
+    y = np.array([0.0, 0.1, -0.2, 0.3])
+    ref = waypoints_from_arrays(t, np.column_stack([y, 2 * y, 3 * y]), np.zeros(t.size), "hold")
+    r = np.zeros(18)
+    for tt, yk in ((0.0, 0.0), (0.005, 0.0), (0.01, 0.1), (0.0249, 0.1), (0.03, -0.2), (0.05, 0.3)):
+        ref.kernel.py_func(tt, ref.params, r)
+        assert tuple(r[0:3]) == pytest.approx((yk, 2 * yk, 3 * yk), abs=1e-15) and not np.any(r[3:15])
+
+
+@pytest.mark.slow
+def test_a_mellinger_flight_flies_as_it_did():
+    # the real vehicle flew every Mellinger trefoil; the simulation used to diverge within 2 s (the
+    # setpoint's derivatives flown as feed-forward the firmware never got)
+    from fxtquad.realdata.validate import EstimatorModel, closed_loop, thrust_trim
+
+    f = _flight("paired-trefoil/mellinger/B9_trefoil_medium_rep3")
+    w = flight_window(f)
+    e = f.position[w[0]:w[1]] - f.setpoint_position[w[0]:w[1]]
+    real = math.sqrt(np.mean(np.sum(e * e, axis=1)))
+    model = load_identified()
+    num, _, status, _ = closed_loop(f, w, "cf-mellinger", "crazyflie-nb", model, EstimatorModel(0.0, 0.0, 0.0),
+                                    seed=1, trim=thrust_trim(model, f, w[0]))
+    assert status == "completed" and abs(num["sim_position_rms"] / real - 1.0) < 0.1
+
+
 def test_setpoint_knots_drop_held_repeats_but_keep_long_holds():
     f = _flight(TREFOIL)
     i0, i1 = flight_window(f)

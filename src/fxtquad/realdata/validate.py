@@ -7,8 +7,10 @@ For every flight below a folder (:func:`validate`):
   3-vector [m/s^2], beside the constant-thrust baseline (the flight's mean measured specific
   force); the angular acceleration from the PWM moments against the differentiated gyro
   (both low-passed at 10 Hz), beside the zero baseline;
-* **closed loop** -- the logged setpoints, held samples dropped, through the waypoint spline
-  (whose derivatives are the commander's velocity and acceleration feed-forward) flown from
+* **closed loop** -- the logged setpoints, held repeats dropped, each held until the next
+  (``interpolation = "hold"``: the flights stream position set-points from the ground, which
+  the firmware holds between packets and which carry no velocity, acceleration or body-rate
+  feed-forward; docs/validation.md gives the evidence) flown from
   the logged state at the window's start by the flight's controller (``auto``: the path's
   hint) in the identified vehicle, at that flight's battery voltage, with the estimator
   model of :class:`EstimatorModel` (latency and noise of the on-board estimate against motion
@@ -45,10 +47,6 @@ LEAD = 0.7
 AIRBORNE_ROWS = 30
 #: A setpoint held longer than this many rows stood still (:func:`_setpoint_knots`).
 HOLD_ROWS = 5
-#: Grid of the smoothed setpoint [s] (:func:`smooth_setpoint`): the commander's 100 Hz.
-SMOOTH_STEP = 0.01
-#: Standard deviation of its Gaussian weights [s].
-SMOOTH_WIDTH = 0.1
 #: Bounds of the per-flight thrust trim [-].
 TRIM_RANGE = (0.7, 1.4)
 #: Fixed seed of the estimator-noise draws (flight k takes child k).
@@ -185,55 +183,6 @@ def _setpoint_knots(f: RealFlight, i0: int, i1: int) -> tuple[np.ndarray, np.nda
     return t[keep], sp[keep]
 
 
-def smooth_setpoint(t: np.ndarray, p: np.ndarray, step: float = SMOOTH_STEP,
-                    width: float = SMOOTH_WIDTH) -> tuple[np.ndarray, np.ndarray]:
-    """The logged setpoint knots ``(t, p)`` as the commander's smooth path: times [s] and positions [m]
-    on a ``step`` [s] grid (module docstring).
-
-    The logged samples of the high-level commander's polynomial carry the log's time-stamp jitter
-    (about 0.5 mm at 0.5 m/s); a curve through every sample turns that into accelerations of
-    hundreds of m/s^2 and jerks of 1e4 m/s^3, which the Mellinger flies as feed-forward (its
-    body-rate set-point is jerk / g). Per piece between jumps (faster than
-    :data:`~fxtquad.reference.waypoints.JUMP_SPEED`, kept as steps), the samples are put on the
-    grid by straight lines (a hold stays a hold) and each grid point is the local linear
-    least-squares fit of the grid values with Gaussian weights of standard deviation ``width`` [s]
-    (within 4 ``width``): smooth in time, exact on a straight path, off by about
-    ``a width^2 / 2`` in a curve (5 mm at 1 m/s^2). Pieces shorter than two steps stay as logged.
-    """
-    from ..reference.waypoints import JUMP_SPEED
-
-    t = np.asarray(t, float)
-    p = np.asarray(p, float)
-    jump = np.any(np.abs(np.diff(p, axis=0)) > JUMP_SPEED * np.diff(t)[:, None], axis=1)
-    cuts = np.concatenate([[0], np.flatnonzero(jump) + 1, [t.size]])
-    ts, ps = [], []
-    for a, b in zip(cuts[:-1], cuts[1:]):
-        tt, pp = t[a:b], p[a:b]
-        if tt[-1] - tt[0] < 2.0 * step:
-            ts.append(tt)
-            ps.append(pp)
-            continue
-        n = max(int(math.floor((tt[-1] - tt[0]) / step + 1e-9)), 1)
-        grid = tt[0] + step * np.arange(n + 1)
-        if tt[-1] - grid[-1] > 0.5 * step:
-            grid = np.append(grid, tt[-1])
-        else:
-            grid[-1] = tt[-1]
-        filled = np.column_stack([np.interp(grid, tt, pp[:, c]) for c in range(p.shape[1])])  # holds as holds
-        m = int(math.ceil(4.0 * width / step))
-        out = np.empty_like(filled)
-        for k, g in enumerate(grid):
-            i, j = max(k - m, 0), min(k + m + 1, grid.size)
-            dtk = grid[i:j] - g
-            w = np.exp(-0.5 * (dtk / width) ** 2)
-            s0, s1, s2 = w.sum(), (w * dtk).sum(), (w * dtk * dtk).sum()
-            wy = w[:, None] * filled[i:j]
-            out[k] = (s2 * wy.sum(0) - s1 * (dtk[:, None] * wy).sum(0)) / (s0 * s2 - s1 * s1)
-        ts.append(grid)
-        ps.append(out)
-    return np.concatenate(ts), np.concatenate(ps)
-
-
 def make_controller_for(name: str, vehicle, vbat: float, model: Identified, trim: float = 1.0):
     """The controller ``name`` for the identified vehicle at battery voltage ``vbat`` [V].
 
@@ -300,7 +249,7 @@ def closed_loop(f: RealFlight, w: tuple[int, int], controller: str, vehicle_name
 
     i0, i1 = w
     s0 = start_row(f, i0)
-    tk, pk = smooth_setpoint(*_setpoint_knots(f, s0, i1))
+    tk, pk = _setpoint_knots(f, s0, i1)
     duration = math.floor((f.t[i1 - 1] - f.t[s0]) / DT) * DT
     vehicle = get_vehicle(vehicle_name)
     vbat = float(np.median(f.vbat[i0:i1]))
@@ -313,7 +262,7 @@ def closed_loop(f: RealFlight, w: tuple[int, int], controller: str, vehicle_name
         data = {
             "scenario": {"name": f"validate {f.file}", "duration": duration, "dt": DT, "seed": seed},
             "vehicle": {"preset": vehicle_name},
-            "reference": {"kind": "waypoints", "file": str(path), "interpolation": "local"},
+            "reference": {"kind": "waypoints", "file": str(path), "interpolation": "hold"},
             "initial": {"position": [float(v) for v in f.position[s0]],
                         "velocity": [float(v) for v in f.velocity[s0]],
                         "attitude": [float(e[0]), float(e[1]), float(e[2])],

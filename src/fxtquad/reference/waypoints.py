@@ -14,6 +14,9 @@ from 6 points, cubic from 4, else straight lines): a sampled stream (a logged se
 steps and holds) played back without the ringing a global spline has across a step, and with
 the derivatives of a curve (velocity, acceleration, jerk) rather than of differences.
 
+With ``interpolation = "hold"`` each point holds until the next (zero velocity, acceleration
+and jerk): a stream of position set-points as a firmware receives it.
+
 CSV (UTF-8): a header ``t,x,y,z,yaw`` (yaw in rad) or ``t,x,y,z,yaw_deg`` (degrees),
 times in s strictly increasing from >= 0, positions in m, at least two rows.
 """
@@ -129,14 +132,19 @@ def waypoints_from_arrays(t, xyz, yaw, interpolation: str = "spline") -> Referen
         Positions [m].
     yaw : (n,) array_like
         Yaw [rad].
-    interpolation : {"spline", "local"}
-        One quintic spline through all points, or local quintic Hermite pieces (module docstring).
+    interpolation : {"spline", "local", "hold"}
+        One quintic spline through all points, a spline per run between steps and holds, or each point held (module docstring).
     """
     from scipy.interpolate import make_interp_spline  # here, not at import: scipy.interpolate costs ~0.5 s
 
     t = np.asarray(t, float)
     data = np.column_stack([np.asarray(xyz, float), np.asarray(yaw, float)])
     n = len(t) - 1
+    if interpolation == "hold":  # one more piece, from the last point on, holds the last value
+        coefs = np.zeros((4, NCOEF, n + 1))
+        coefs[:, DEGREE] = data.T
+        breaks = np.append(t, t[-1] + 1.0)
+        return Reference("waypoints", ppoly_kernel, np.concatenate([[float(n + 1)], breaks, coefs.ravel()]))
     if interpolation == "local":
         steps = np.abs(np.diff(data, axis=0)) > JUMP_SPEED * np.diff(t)[:, None]
         jump = np.any(steps[:, :3], axis=1)  # a step in the position is one in all three channels
@@ -215,12 +223,12 @@ def load_waypoints(path: str | Path, interpolation: str = "spline") -> Reference
 
 
 class WaypointsSpec(BaseModel):
-    """A CSV of t, x, y, z, yaw; ``file`` relative to the scenario file; ``interpolation``: "spline" or "local"."""
+    """A CSV of t, x, y, z, yaw; ``file`` relative to the scenario file; ``interpolation``: "spline", "local" or "hold"."""
 
     model_config = SPEC_CONFIG
     kind: Literal["waypoints"]
     file: str
-    interpolation: Literal["spline", "local"] = "spline"
+    interpolation: Literal["spline", "local", "hold"] = "spline"
 
 
 def _build(spec: WaypointsSpec, base_dir) -> Reference:
