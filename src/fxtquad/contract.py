@@ -22,11 +22,13 @@ should too. The rules are those of :mod:`fxtquad.control.base`:
                source (``kernel.py_func``) on the first cases (1e-9 relative); a law written
                in Python flown by the compiled loop against the uncompiled engine.
 ``hover``      the shipped ``hover`` scenario is flown to completion with zero error.
-``spiral``     the shipped ``spiral`` is flown to completion (a law that ``may_diverge``: to
+``spiral``     the shipped ``spiral`` is flown to completion (a law in :data:`MAY_DIVERGE`: to
                a status).
 
 A failed check reports its first counter-example in one line. A law that raises fails the
-check it raised in, with the exception as the counter-example.
+check it raised in, with the exception as the counter-example; in a flight it ends the flight
+with status ``controller-error``, which fails the flight's check even for a law that
+``may_diverge``.
 """
 
 from __future__ import annotations
@@ -329,10 +331,15 @@ def _check_twin(ctrl, ev, xs, rs, xcs, sc_short) -> Check:
     return Check("twin", rule, True)
 
 
-def _check_flight(ctrl, scenario: str, exact: bool) -> Check:
-    from .simulation import simulate
+#: Laws whose flights may leave the envelope (the paper's law as printed, and as evidently meant:
+#: errata E8-E16): their ``spiral`` check asks for a status, not a completed flight.
+MAY_DIVERGE = frozenset({"paper-literal", "paper-intended"})
 
-    may = getattr(ctrl, "may_diverge", False)
+
+def _check_flight(ctrl, scenario: str, exact: bool) -> Check:
+    from .simulation import Status, simulate
+
+    may = ctrl.name in MAY_DIVERGE
     rule = (f"the shipped {scenario!r} scenario completes with zero error" if exact else
             f"the shipped {scenario!r} scenario " + ("ends with a status (the law may diverge)" if may
                                                      else "completes"))
@@ -349,7 +356,8 @@ def _check_flight(ctrl, scenario: str, exact: bool) -> Check:
         if off:
             return Check(scenario, rule, False, "largest errors: " + ", ".join(f"{k} {v:.3g}" for k, v in off.items()))
         return Check(scenario, rule, True, res.message)
-    ok = may or status == "completed"
+    # a law that may diverge may end with any status but its own failure (it raised)
+    ok = status == "completed" or (may and status != Status.CONTROLLER_ERROR.value)
     return Check(scenario, rule, ok, f"{status}: {res.message}")
 
 

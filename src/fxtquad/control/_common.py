@@ -5,6 +5,7 @@
 * :func:`sigp` -- the smooth fixed-time power ``sig_eps(z)^a`` and its first two
   derivatives, finite everywhere (no division by an error).
 * :func:`wrap` -- an angle error wrapped to [-pi, pi).
+* :func:`clip`, :func:`cross` -- a scalar clipped to a band; the cross product of two 3-vectors.
 
 Parameter vectors: every built-in controller's packed parameters start with the
 nominal vehicle model, :data:`MODEL_SIZE` entries in this order:
@@ -18,7 +19,13 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._jit import jit_helper, sincos
+from .._jit import clip, jit_helper, sincos  # noqa: F401  (clip: a law helper too)
+
+@jit_helper
+def cross(a0, a1, a2, b0, b1, b2):
+    """``a x b`` of two 3-vectors given by their components, as a 3-tuple."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
 
 #: The nominal-model block: these Vehicle attributes, in this order, at the start of every
 #: built-in controller's parameters; ``M.<name>`` is the index of each.

@@ -39,7 +39,8 @@ from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
 from .crazyflie import (ATT_DIVIDER, GRAVITY, H, TICK, FirmwareController, clamp, firmware_inputs, gain,
                         gyro_filter, hardware_vector, held_outputs, phase, trunc)
-from .se3 import _cross, attitude_error, zyx_angles, zyx_matrix
+from ._common import cross
+from .se3 import attitude_error, zyx_angles, zyx_matrix
 
 #: |F_d| [N] and |z_d x x_c| below which the degenerate branches are taken.
 _TINY = 1e-12
@@ -106,14 +107,14 @@ def flat_rates(a0, a1, a2, j0, j1, j2, psi, dpsi, g):
     z1 = b1 / n
     z2 = b2 / n
     sp, cp = sincos(psi)
-    y0, y1, y2 = _cross(z0, z1, z2, cp, sp, 0.0)
+    y0, y1, y2 = cross(z0, z1, z2, cp, sp, 0.0)
     ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     if ny < _TINY:
         return 0.0, 0.0, dpsi * z2
     y0 /= ny
     y1 /= ny
     y2 /= ny
-    x0, x1, x2 = _cross(y0, y1, y2, z0, z1, z2)
+    x0, x1, x2 = cross(y0, y1, y2, z0, z1, z2)
     pj = z0 * j0 + z1 * j1 + z2 * j2
     h0 = (j0 - pj * z0) / n
     h1 = (j1 - pj * z1) / n
@@ -155,7 +156,7 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
         zd1 = R[5]
         zd2 = R[8]
     sy, cy = sincos(r[15])
-    y0, y1, y2 = _cross(zd0, zd1, zd2, cy, sy, 0.0)
+    y0, y1, y2 = cross(zd0, zd1, zd2, cy, sy, 0.0)
     ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     if ny > _TINY:
         y0 /= ny
@@ -165,7 +166,7 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
         y0 = R[1]
         y1 = R[4]
         y2 = R[7]
-    x0, x1, x2 = _cross(y0, y1, y2, zd0, zd1, zd2)
+    x0, x1, x2 = cross(y0, y1, y2, zd0, zd1, zd2)
     Rd = (x0, y0, zd0, x1, y1, zd1, x2, y2, zd2)
     eh, _ = attitude_error(R, Rd)  # vee(...) / 2
     erx = 2.0 * eh[0]

@@ -205,7 +205,7 @@ POS_T = 10 * TICK
 
 def _measurement(name, x) -> float:
     """The measurement element ``name`` of cf-pid reads from the eq. 7 state (firmware units), for its D term."""
-    from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
+    from ..layout import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
 
     c, s = math.cos(x[PSI]), math.sin(x[PSI])
     deg = 180.0 / math.pi

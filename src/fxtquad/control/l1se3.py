@@ -42,13 +42,13 @@ from __future__ import annotations
 import numpy as np
 from pydantic import ConfigDict, Field
 
+from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from .._jit import jit_controller
-from ..actuators.motors import mix4, motor_forces4, _clip
+from ..actuators.motors import mix4, motor_forces4
 from ..params import field_layout, pack_fields, segments, tunable
-from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
-from ._common import M, MODEL_SIZE, model_vector
+from ._common import M, MODEL_SIZE, clip, cross, model_vector
 from .base import InitRecipe, KernelController
-from .se3 import SE3Gains, _cross, attitude_reference, desired_force, geometric_moment, zyx_angles, zyx_matrix
+from .se3 import SE3Gains, attitude_reference, desired_force, geometric_moment, zyx_angles, zyx_matrix
 
 
 class L1SE3Gains(SE3Gains):
@@ -118,14 +118,14 @@ def l1se3_kernel(t, x, xc, r, g, u, dxc, aux):
     # baseline: se3, with the unmatched force estimate subtracted from its demand if asked
     im = 1.0 / m
     un = 1.0 if g[G.compensate_unmatched] > 0.5 else 0.0
-    F0, F1, F2 = desired_force(x[X] - r[0], x[Y] - r[1], x[Z] - r[2], x[DX] - r[3], x[DY] - r[4], x[DZ] - r[5],
-                               r[6] - un * xc[S.cp] * im, r[7] - un * xc[S.cp + 1] * im,
-                               r[8] - un * xc[S.cp + 2] * im, m, gg, g[G.kx], g[G.kv], g[G.tilt_max], g[G.fz_min])
+    F0, F1, F2 = desired_force(x[X] - r[REF.x], x[Y] - r[REF.y], x[Z] - r[REF.z], x[DX] - r[REF.vx], x[DY] - r[REF.vy], x[DZ] - r[REF.vz],
+                               r[REF.ax] - un * xc[S.cp] * im, r[REF.ay] - un * xc[S.cp + 1] * im,
+                               r[REF.az] - un * xc[S.cp + 2] * im, m, gg, g[G.kx], g[G.kv], g[G.tilt_max], g[G.fz_min])
     W0 = x[DPHI]
     W1 = x[DTHETA]
     W2 = x[DPSI]
-    Rd, eR, wr, ar, c = attitude_reference(R, F0, F1, F2, m * r[9], m * r[10], m * r[11], m * r[12], m * r[13],
-                                           m * r[14], r[15], r[16], r[17], W0, W1, W2)
+    Rd, eR, wr, ar, c = attitude_reference(R, F0, F1, F2, m * r[REF.jx], m * r[REF.jy], m * r[REF.jz], m * r[REF.sx], m * r[REF.sy],
+                                           m * r[REF.sz], r[REF.yaw], r[REF.yaw_rate], r[REF.yaw_acc], W0, W1, W2)
     M0, M1, M2 = geometric_moment(eR, wr, ar, c, W0, W1, W2, jx, jy, jz, g[G.kR], g[G.kW])
     f = F0 * R[2] + F1 * R[5] + F2 * R[8] - xc[S.cf]
     u[0] = f if f > 0.0 else 0.0
@@ -140,7 +140,7 @@ def l1se3_kernel(t, x, xc, r, g, u, dxc, aux):
     lo = g[OFF + D.force_min]
     hi = g[OFF + D.force_max]
     f1, f2, f3, f4 = motor_forces4(u[0], u[1], u[2], u[3], l)
-    a0, a1, a2, a3 = mix4(_clip(f1, lo, hi), _clip(f2, lo, hi), _clip(f3, lo, hi), _clip(f4, lo, hi), l)
+    a0, a1, a2, a3 = mix4(clip(f1, lo, hi), clip(f2, lo, hi), clip(f3, lo, hi), clip(f4, lo, hi), l)
     itau = g[OFF + D.itau]
     if itau > 0.0:
         dxc[S.mu] = (a0 - xc[S.mu]) * itau
@@ -171,7 +171,7 @@ def l1se3_kernel(t, x, xc, r, g, u, dxc, aux):
     sw1 = -kad * ew1
     sw2 = -kad * ew2
     # predictor
-    g0, g1, g2 = _cross(W0, W1, W2, jx * W0, jy * W1, jz * W2)  # W x J W
+    g0, g1, g2 = cross(W0, W1, W2, jx * W0, jy * W1, jz * W2)  # W x J W
     tm = a0 * im
     dxc[S.v] = tm * R[2] + sv0 - a_s * ev0
     dxc[S.v + 1] = tm * R[5] + sv1 - a_s * ev1
@@ -208,7 +208,6 @@ class L1SE3(KernelController):
     """
 
     name = "l1-se3"
-    in_fixed_time_check = True
     kernel = staticmethod(l1se3_kernel)
     gains_class = L1SE3Gains
     state_names = STATE_NAMES

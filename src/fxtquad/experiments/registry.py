@@ -7,7 +7,7 @@ order. A new section is one more ``Section(...)`` here (see DEVELOPERS.md, "Repo
 
 from __future__ import annotations
 
-from . import baselines, beyond, real_flights, report, rigid_body, saturation, tuning
+from . import baselines, beyond, embedded, real_flights, report, rigid_body, saturation, tuning
 from .base import Section
 
 SECTIONS: tuple[Section, ...] = (
@@ -41,4 +41,6 @@ SECTIONS: tuple[Section, ...] = (
             run=tuning.run_section, content=tuning.content),
     Section(real_flights.RESULTS_KEY, real_flights.TITLE, "real-flights",
             run=real_flights.run_section, content=real_flights.content),
+    # the Cortex-M4F build of the paper's law (skipped, with the reason, without the ARM tools)
+    embedded.SECTION,
 )
