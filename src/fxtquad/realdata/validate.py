@@ -7,8 +7,10 @@ For every flight below a folder (:func:`validate`):
   3-vector [m/s^2], beside the constant-thrust baseline (the flight's mean measured specific
   force); the angular acceleration from the PWM moments against the differentiated gyro
   (both low-passed at 10 Hz), beside the zero baseline;
-* **closed loop** -- the logged setpoints, held samples dropped, through the waypoint spline
-  (whose derivatives are the commander's velocity and acceleration feed-forward) flown from
+* **closed loop** -- the logged setpoints, held repeats dropped, each held until the next
+  (``interpolation = "hold"``: the flights stream position set-points from the ground, which
+  the firmware holds between packets and which carry no velocity, acceleration or body-rate
+  feed-forward; docs/validation.md gives the evidence) flown from
   the logged state at the window's start by the flight's controller (``auto``: the path's
   hint) in the identified vehicle, at that flight's battery voltage, with the estimator
   model of :class:`EstimatorModel` (latency and noise of the on-board estimate against motion
@@ -260,7 +262,7 @@ def closed_loop(f: RealFlight, w: tuple[int, int], controller: str, vehicle_name
         data = {
             "scenario": {"name": f"validate {f.file}", "duration": duration, "dt": DT, "seed": seed},
             "vehicle": {"preset": vehicle_name},
-            "reference": {"kind": "waypoints", "file": str(path), "interpolation": "local"},
+            "reference": {"kind": "waypoints", "file": str(path), "interpolation": "hold"},
             "initial": {"position": [float(v) for v in f.position[s0]],
                         "velocity": [float(v) for v in f.velocity[s0]],
                         "attitude": [float(e[0]), float(e[1]), float(e[2])],
