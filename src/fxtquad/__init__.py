@@ -22,7 +22,7 @@ from .control import (KernelController, PythonController, Vehicle, compute_metri
                       register)
 from .contract import check_controller  # noqa: E402
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 __all__ = ["InputError", "KernelController", "PythonController", "Scenario", "SimulationResult", "Status", "Vehicle",
            "check_controller", "compute_metrics", "load_scenario", "make_controller", "register", "simulate",
