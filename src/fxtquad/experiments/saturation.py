@@ -81,21 +81,24 @@ def run_motor_table(progress, names=None, table2=None) -> dict:
     ``table2`` (the reproduction's Table 2, the same spiral on the ideal preset) supplies the
     ideal column instead of flying it again.
     """
+    from .._parallel import fork_map
+
     names = list(names if names is not None else builtin_names())
     presets = (IDEAL_PRESET,) + REAL_PRESETS
     ideal = {r["controller"]: r for r in (table2 or {}).get("rows", [])}
-    rows = []
     base = load_scenario("spiral")
-    with progress.task("Beyond the paper: real motors, spiral", len(names) * len(presets)) as step:
-        for preset in presets:
-            sc = base.with_changes(vehicle={"preset": preset})
-            for name in names:
-                if preset == IDEAL_PRESET and name in ideal:
-                    t = ideal[name]
-                    rows.append(_row_of(name, t["status"], t["fail_time"], t["metrics"], vehicle=preset))
-                else:
-                    rows.append(_row(simulate(sc, name), vehicle=preset))
-                step()
+    scenarios = {p: base.with_changes(vehicle={"preset": p}) for p in presets}
+    jobs = [(p, n) for p in presets for n in names]
+
+    def fly(job):  # a row is a few numbers: the flights go to every core (the same arithmetic as here)
+        preset, name = job
+        if preset == IDEAL_PRESET and name in ideal:
+            t = ideal[name]
+            return _row_of(name, t["status"], t["fail_time"], t["metrics"], vehicle=preset)
+        return _row(simulate(scenarios[preset], name), vehicle=preset)
+
+    with progress.task("Beyond the paper: real motors, spiral", len(jobs)) as step:
+        rows = fork_map(fly, jobs, on_result=lambda _: step())
     return {"scenario": "spiral", "presets": list(presets), "ideal": IDEAL_PRESET, "controllers": names,
             "flip_deg": FLIP_DEG, "rows": rows}
 
