@@ -461,6 +461,10 @@ def test_compare_puts_scorecards_side_by_side_and_refuses_other_suites(mini_benc
         assert c["success"]["a_only"] == sum(x == "1" and y == "0" for x, y in zip(ca["outcomes"], cb["outcomes"]))
     card = json.loads((other / "scorecard.json").read_text())
     card["suite"]["hash"] = "0" * 64
+    from fxtquad.bench import score as S
+
+    for key, want in zip(("score", "tracking_score"), S.scores(card["cells"], card["suite"]["hash"])):
+        card[key]["ci"] = want["ci"]  # a consistent card of another suite: its intervals are that suite's bootstrap
     (other / "scorecard.json").write_text(json.dumps(card))
     r = CliRunner().invoke(app, ["bench", "compare", str(out), str(other), "--out", str(tmp_path / "cmp2")])
     assert r.exit_code == 2 and "only scorecards of one suite compare" in r.output
@@ -548,7 +552,7 @@ def test_scorecard_html_renders_offline_in_headless_chromium(mini_bench, tmp_pat
     for fig in ("heat-map", "margins", "rms"):
         start = dom.index(f'<figure id="fig-{fig}"')  # the shared shell's figure anchors
         assert "<svg" in dom[start:dom.index("</figure>", start)]
-    assert "<table>" in dom and "Summary score" in dom
+    assert "<table>" in dom and "Success score" in dom
 
 
 # --- process lifetime ---------------------------------------------------------------------------------

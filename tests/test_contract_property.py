@@ -174,7 +174,9 @@ def check_contract(doc: dict, controller: str) -> str:
         if res.exit_code == 0:
             first = res.stdout.splitlines()[0]
             assert first.split(":")[0] in STATUSES, res.stdout
-            assert res.stderr == ""
+            # the only stderr of a flight that ran: one warning line per event it never reaches
+            assert all(line.startswith("warning: ") and line.endswith("it never happens")
+                       for line in res.stderr.splitlines()), res.stderr
             assert verify_output(out)["complete"] is True
             outcome = "ok"
         else:
