@@ -28,10 +28,8 @@ Three details matter for speed and for a correct cache:
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import inspect
-import signal
 import threading
 import types as _pytypes
 import warnings
@@ -44,6 +42,8 @@ from numba.core.caching import FunctionCache
 from numba.core.errors import NumbaError, NumbaExperimentalFeatureWarning
 from numba.core.extending import _Intrinsic
 from numba.extending import typeof_impl
+
+from .lifeline import deferred_interrupts
 
 #: Compilation options for every kernel: cached on disk; IEEE division semantics
 #: (x/0 gives inf or nan, which the engine turns into a status, instead of raising).
@@ -149,36 +149,6 @@ _REGISTRY: list = []  # every Kernel created, in creation order (what warm() com
 _LOCK = threading.RLock()
 
 
-@contextlib.contextmanager
-def _signals_after():
-    """Ctrl-C and SIGTERM wait until a compilation ends, then act as usual (main thread only).
-
-    LLVM calls back into Python while it compiles (llvmlite's object cache); a KeyboardInterrupt
-    raised inside such a callback is not propagated but printed by ctypes ("Exception ignored on
-    calling ctypes callback function"), the one traceback a Ctrl-C in a first second could print.
-    A kernel compiles in seconds, so the signal is late by at most that.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    got = []
-    old = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        try:
-            old[sig] = signal.signal(sig, lambda signum, _frame: got.append(signum))
-        except (ValueError, OSError):  # pragma: no cover - not settable here
-            pass
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-        if got:
-            signal.raise_signal(got[0])  # now handled by the handler that was in force
-
-
-
-
 class Kernel:
     """A numba kernel with one explicit signature, compiled on first use.
 
@@ -253,7 +223,8 @@ class Kernel:
         for i, opts in enumerate(attempts):
             disp = self._make(opts)
             try:
-                with warnings.catch_warnings(), _signals_after():  # first-class function arguments are "experimental"
+                # a Ctrl-C waits for the compilation: raised inside LLVM's callback into Python, ctypes would print it
+                with warnings.catch_warnings(), deferred_interrupts():  # function arguments are "experimental"
                     warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
                     disp.compile(self.signature)
             except NumbaError:
