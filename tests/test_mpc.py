@@ -1,4 +1,4 @@
-"""The optimisation-based laws ``mpc`` (OSQP) and ``nmpc`` (CasADi, the ``mpc`` extra).
+"""The optimisation-based laws ``mpc`` (OSQP) and ``nmpc`` (acados, the ``mpc`` extra).
 
 Truth checked: the linear model of ``mpc`` against eq. 6 integrated independently; the logged
 motor commands of real flights inside the motor box on every step (they are constraints of the
@@ -19,14 +19,14 @@ import fxtquad
 from fxtquad.cli import app
 from fxtquad.control import make_controller
 from fxtquad.control.mpc import LIN_ANG, LIN_POS, LIN_RATE, LIN_VEL, MPC, command, hover_force, solve_due
-from fxtquad.control.nmpc import MISSING_CASADI, body_rates, casadi_available, quaternion_of
+from fxtquad.control.nmpc import MISSING_ACADOS, body_rates, acados_available, quaternion_of
 from fxtquad.errors import InputError
 from fxtquad.plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z, quadrotor_rhs, \
     plant_params
 from fxtquad.plant.vehicle import PRESETS
 from fxtquad.scenario import load_scenario
 
-needs_casadi = pytest.mark.skipif(not casadi_available(), reason="nmpc needs CasADi: pip install '.[mpc]'")
+needs_acados = pytest.mark.skipif(not acados_available(), reason="nmpc needs acados: pip install '.[mpc]'")
 REAL = ("paper-limited", "crazyflie", "hummingbird")
 #: Rounding of the eq. 5 round trip (forces -> inputs -> forces) the logged commands may show [share of the box].
 ROUNDING = 1e-12
@@ -118,22 +118,22 @@ def test_a_failed_solve_is_a_non_finite_command_not_an_exception():
 
 @pytest.mark.parametrize("name", ["mpc", "nmpc"])
 def test_export_c_refuses_them_in_one_line(name, tmp_path):
-    if name == "nmpc" and not casadi_available():
-        pytest.skip("nmpc needs CasADi")
+    if name == "nmpc" and not acados_available():
+        pytest.skip("nmpc needs acados")
     res = CliRunner().invoke(app, ["export-c", "--controller", name, "--out", str(tmp_path / "c")])
     assert res.exit_code == 2
     assert len(res.stderr.strip().splitlines()) == 1 and "no dependency-free C export" in res.stderr
 
 
-def test_nmpc_without_casadi_says_how_to_install_it(monkeypatch):
+def test_nmpc_without_acados_says_how_to_install_it(monkeypatch):
     import sys
 
     from fxtquad.control import nmpc
 
-    monkeypatch.setitem(sys.modules, "casadi", None)  # import casadi raises ImportError
+    monkeypatch.setitem(sys.modules, "acados", None)  # import acados raises ImportError
     with pytest.raises(InputError, match=r"pip install 'fxtquad\[mpc\]'"):
         nmpc.NMPC()
-    assert "\n" not in MISSING_CASADI
+    assert "\n" not in MISSING_ACADOS
 
 
 def test_quaternion_and_body_rates_of_the_eq7_state():
@@ -174,7 +174,7 @@ def Rx_(a):
     return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
 
 
-@needs_casadi
+@needs_acados
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", REAL)
 def test_nmpc_motor_commands_stay_inside_the_box_on_every_step(preset):
@@ -185,7 +185,7 @@ def test_nmpc_motor_commands_stay_inside_the_box_on_every_step(preset):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["mpc", pytest.param("nmpc", marks=needs_casadi)])
+@pytest.mark.parametrize("name", ["mpc", pytest.param("nmpc", marks=needs_acados)])
 def test_every_nominal_suite_task_on_every_vehicle_completes_inside_the_box(name):
     from fxtquad.bench.suite import load_suite
 

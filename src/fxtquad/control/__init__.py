@@ -36,7 +36,7 @@ from .crazyflie import CrazyflieHardware
 from .indi import INDI, IndiGains
 from .l1se3 import L1SE3, L1SE3Gains
 from .mpc import MPC, MPCGains
-from .nmpc import MISSING_CASADI, NMPC, NMPCGains, casadi_available
+from .nmpc import MISSING_ACADOS, NMPC, NMPCGains, acados_available
 from .observer import ObserverGains
 from .paper import PaperGains, PaperIntended, PaperLiteral
 from .pid import PID, PIDGains
@@ -51,10 +51,10 @@ for _cls in (FxtIBS, FxtBS, FxtIBSSat, FxtBSSat, FxtIBSDo, FxtIBSSatDo, FxtIBSFx
              PaperIntended, SMC, SE3, PID, INDI, L1SE3, CfPID, CfMellinger, MPC):
     REGISTRY.register(_cls.name, _cls)
 del _cls
-if casadi_available():  # nmpc needs the extra; without it, asking for it says how to install it
+if acados_available():  # nmpc needs the extra; without it, asking for it says how to install it
     REGISTRY.register(NMPC.name, NMPC)
 else:
-    REGISTRY.failures[NMPC.name] = MISSING_CASADI
+    REGISTRY.failures[NMPC.name] = MISSING_ACADOS
 
 
 __all__ = ["CfMellinger", "CfMellingerGains", "CfPID", "CfPIDGains", "Controller", "CrazyflieHardware", "ENTRY_POINT_GROUP", "InitRecipe", "KernelController", "KernelLaw", "PythonController",
