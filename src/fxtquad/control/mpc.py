@@ -56,8 +56,9 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..actuators.motors import mix4, motor_forces4
 from ..errors import InputError
+from ..layout import REF
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
-from ..reference.base import ACC, JERK, POS, SNAP, VEL, YAW, YAW_ACC, YAW_RATE
+from ..reference.base import YAW, YAW_ACC, YAW_RATE
 from .base import PythonController
 
 #: Index of each quantity in the linear model's state (module docstring): the world-frame
@@ -69,7 +70,8 @@ PREVIEW_ORDER = 4
 #: Projection slack on "is this a solve time" [share of Ts]: t / Ts within this of an integer.
 SOLVE_SLACK = 1e-6
 _F = dict(gt=0, allow_inf_nan=False)
-ADAPT = True
+#: OSQP's infinity (a bound at or beyond it is none).
+OSQP_INFTY = 1e30
 
 
 def _tun(low, high, log=True, limit=False):
@@ -155,9 +157,16 @@ def command(forces, vehicle) -> np.ndarray:
     """The eq. 5 inputs (4,) of four motor forces [N]: hover's ``(m g, 0, 0, 0)`` plus the mix of the
     deviations from the hover force (equal to eq. 5 of the forces; exact at hover)."""
     fh = hover_force(vehicle)
-    d = np.asarray(forces, float) - fh
-    u1, u2, u3, u4 = mix4(d[0], d[1], d[2], d[3], vehicle.l)
-    return np.array([vehicle.m * vehicle.g + u1, u2, u3, u4])
+    u = np.empty(4)
+    _command(np.asarray(forces, float), fh, vehicle.m * vehicle.g, vehicle.l, u)
+    return u
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _command(f, fh, mg, l, u):
+    """:func:`command` into ``u`` (4,) (``fh`` the hover force [N], ``mg`` the weight [N], ``l`` the arm [m])."""
+    u1, u2, u3, u4 = mix4(f[0] - fh, f[1] - fh, f[2] - fh, f[3] - fh, l)
+    u[0], u[1], u[2], u[3] = mg + u1, u2, u3, u4
 
 
 def solve_due(t: float, period: float, sample_time: float) -> bool:
@@ -188,22 +197,32 @@ def preview(r, taus) -> dict:
         ``pos, vel, acc, jerk, snap`` (n, 3) [m, m/s, m/s^2, m/s^3, m/s^4] and ``yaw, yaw_rate,
         yaw_acc`` (n,) [rad, rad/s, rad/s^2] at ``t + taus``.
     """
-    tau = np.asarray(taus, float)[:, None]
-    d = [r[POS], r[VEL], r[ACC], r[JERK], r[SNAP]]
-    out = {}
-    for name, start in (("pos", 0), ("vel", 1), ("acc", 2), ("jerk", 3), ("snap", 4)):
-        v = np.zeros((len(tau), 3))
-        fact = 1.0
-        for j in range(PREVIEW_ORDER + 1 - start):
-            if j:
-                fact *= j
-            v = v + d[start + j] * (tau ** j / fact)
-        out[name] = v
-    t1 = tau[:, 0]
-    out["yaw"] = r[YAW] + r[YAW_RATE] * t1 + 0.5 * r[YAW_ACC] * t1 * t1
-    out["yaw_rate"] = r[YAW_RATE] + r[YAW_ACC] * t1
-    out["yaw_acc"] = np.full(len(t1), r[YAW_ACC])
+    d, yaw = _preview(np.asarray(r, float), np.asarray(taus, float))
+    out = {name: d[i] for i, name in enumerate(("pos", "vel", "acc", "jerk", "snap"))}
+    out["yaw"], out["yaw_rate"], out["yaw_acc"] = yaw[0], yaw[1], yaw[2]
     return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _preview(r, taus):
+    """:func:`preview` as arrays: ``(5, n, 3)`` position .. snap and ``(3, n)`` yaw, its rate and acceleration."""
+    n = taus.shape[0]
+    d = np.zeros((5, n, 3))
+    yaw = np.empty((3, n))
+    for i in range(n):
+        tau = taus[i]
+        for start in range(PREVIEW_ORDER + 1):
+            fact = 1.0
+            for j in range(PREVIEW_ORDER + 1 - start):
+                if j:
+                    fact *= j
+                c = tau ** j / fact
+                for a in range(3):
+                    d[start, i, a] += r[REF.x + 3 * (start + j) + a] * c
+        yaw[0, i] = r[YAW] + r[YAW_RATE] * tau + 0.5 * r[YAW_ACC] * tau * tau
+        yaw[1, i] = r[YAW_RATE] + r[YAW_ACC] * tau
+        yaw[2, i] = r[YAW_ACC]
+    return d, yaw
 
 
 def inverse_mixer(l: float) -> np.ndarray:
@@ -227,21 +246,18 @@ def reference_forces(acc_z, ang_acc, vehicle) -> np.ndarray:
 def desired_tilt(x, r, g: float) -> np.ndarray:
     """(2,) the roll and pitch [rad] of the reference acceleration about hover (``phi_r = -a_y'/g``,
     ``theta_r = a_x'/g`` in the frame of the measured yaw): what the laws log as their desired attitude."""
+    aux = np.empty(2)
+    _tilt(np.asarray(x, float), np.asarray(r, float), g, aux)
+    return aux
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _tilt(x, r, g, aux):
+    """:func:`desired_tilt` into ``aux`` (2,)."""
     c, s = math.cos(x[PSI]), math.sin(x[PSI])
-    ax, ay = r[ACC][0], r[ACC][1]
-    return np.array([-(-s * ax + c * ay) / g, (c * ax + s * ay) / g])
-
-
-def _wrap(a):
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-
-
-def _turn(v, c, s):
-    """Horizontal components of (n, 3) world vectors turned by ``-psi`` (``c, s = cos, sin psi``)."""
-    out = np.array(v, float, copy=True)
-    out[..., 0] = c * v[..., 0] + s * v[..., 1]
-    out[..., 1] = -s * v[..., 0] + c * v[..., 1]
-    return out
+    ax, ay = r[REF.ax], r[REF.ay]
+    aux[0] = -(-s * ax + c * ay) / g
+    aux[1] = (c * ax + s * ay) / g
 
 
 class _HeldPlan:
@@ -255,9 +271,10 @@ class _HeldPlan:
         self.sample_time = snap_sample_time(self.gains.sample_time, self._period)
         self.state_names = self._layout(self.gains.horizon)
         self._solvers = {}
+        self._vehicle_numbers = {}
 
     def __getstate__(self):
-        return {**self.__dict__, "_solvers": {}}
+        return {**self.__dict__, "_solvers": {}, "_vehicle_numbers": {}}
 
     @property
     def period(self) -> float:
@@ -284,24 +301,49 @@ class _HeldPlan:
         names = tuple(f"plan_F{j + 1}_{k}" for k in range(horizon) for j in range(4))
         return names + tuple(f"motor_F{j + 1}" for j in range(4))
 
+    def _numbers(self, vehicle) -> np.ndarray:
+        """``F_h, m g, l, g, force_floor, force_limit, tau`` of ``vehicle`` (computed once per vehicle)."""
+        v = self._vehicle_numbers.get(vehicle)
+        if v is None:
+            lo, hi = bounds_of(vehicle)
+            v = self._vehicle_numbers[vehicle] = np.array([hover_force(vehicle), vehicle.m * vehicle.g, vehicle.l,
+                                                           vehicle.g, lo, hi, vehicle.actuators.time_constant])
+        return v
+
     def law(self, t, x, xc, r, vehicle):
         n = 4 * self.gains.horizon
-        plan, est = xc[:n], xc[n:n + 4]
         dxc = np.zeros(n + 4)
+        u, aux = np.empty(4), np.empty(2)
         if solve_due(t, self._period, self.sample_time):
             first = t <= 0.0
-            new = self.solver(vehicle).solve(x, plan, est, r, first)
-            dxc[:n] = (new - plan) / self._period
-            forces = new[:4]
-            if first:  # the motors start at the first command (actuator_block): so does the estimate
-                dxc[n:] = (forces - est) / self._period
-                return command(forces, vehicle), dxc, desired_tilt(x, r, vehicle.g)
+            new = self.solver(vehicle).solve(x, xc[:n], xc[n:n + 4], r, first)
+            dxc[:n] = (new - xc[:n]) / self._period
+            _outputs(new, xc[n:], x, r, self._numbers(vehicle), self._period, first, False, u, dxc[n:], aux)
         else:
-            lo, hi = bounds_of(vehicle)
-            forces = np.clip(plan[:4], lo, hi)
-        tau = vehicle.actuators.time_constant
-        dxc[n:] = (forces - est) / tau if tau > 0 else 0.0
-        return command(forces, vehicle), dxc, desired_tilt(x, r, vehicle.g)
+            _outputs(xc, xc[n:], x, r, self._numbers(vehicle), self._period, False, True, u, dxc[n:], aux)
+        return u, dxc, aux
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _outputs(plan, est, x, r, vp, period, first, hold, u, dest, aux):
+    """The command ``u`` (4,) of the plan's first forces (held: projected on the box), the motor estimate's
+    derivative ``dest`` (4,) and the desired tilt ``aux`` (2,) (:func:`command`, :func:`desired_tilt`).
+
+    The first solve sets the estimate to its command in one period (the motors start there:
+    actuator_block); else the estimate follows the command through the lag ``tau`` (none: stays).
+    """
+    fh, mg, l, g, lo, hi, tau = vp[0], vp[1], vp[2], vp[3], vp[4], vp[5], vp[6]
+    f = np.empty(4)
+    for j in range(4):
+        f[j] = min(max(plan[j], lo), hi) if hold else plan[j]
+        if first:
+            dest[j] = (f[j] - est[j]) / period
+        elif tau > 0:
+            dest[j] = (f[j] - est[j]) / tau
+        else:
+            dest[j] = 0.0
+    _command(f, fh, mg, l, u)
+    _tilt(x, r, g, aux)
 
 
 class MPC(_HeldPlan, PythonController):
@@ -417,45 +459,19 @@ class _LinearQP:
         self.solver = osqp.OSQP()
         self.solver.setup(Pq, np.zeros(self.n_var), Acon, self.l.copy(), self.u.copy(), verbose=False,
                           eps_abs=gains.tolerance, eps_rel=gains.tolerance, max_iter=gains.max_iter, rho=gains.rho,
-                          adaptive_rho=ADAPT, adaptive_rho_interval=25, polishing=False, warm_starting=True, check_termination=5,
-                          )
+                          adaptive_rho=True, adaptive_rho_interval=25, polishing=False, warm_starting=True,
+                          check_termination=5)
+        self.ext = self.solver._solver  # OSQP's compiled solver: solve() of the wrapper builds a namespace per call
         self.y0 = np.zeros(len(self.l))
+        self.warm = np.zeros(self.n_var)
         self.rho = gains.rho
         self.taus = ts * np.arange(N + 1)
+        self.W = inverse_mixer(l)
+        self.par = np.array([g, self.fh, self.lo, self.hi, self.tilt, m, vehicle.Jx / k, vehicle.Jy / k,
+                             vehicle.Jz / k])
         from osqp import SolverStatus
 
         self.usable = (SolverStatus.OSQP_SOLVED, SolverStatus.OSQP_SOLVED_INACCURATE, SolverStatus.OSQP_MAX_ITER_REACHED)
-
-    def reference(self, x, r):
-        """``(x0 in model coordinates (nx,), x_r (N+1, nx), F_r (N+1, 4))`` for the measured state ``x``."""
-        veh = self.vehicle
-        g = veh.g
-        psi = x[PSI]
-        c, s = math.cos(psi), math.sin(psi)
-        pv = preview(r, self.taus)
-        n = len(self.taus)
-        xr = np.zeros((n, self.nx))
-        xr[:, LIN_POS:LIN_POS + 3] = _turn(pv["pos"] - r[POS], c, s)
-        xr[:, LIN_VEL:LIN_VEL + 3] = _turn(pv["vel"], c, s)
-        acc = _turn(pv["acc"], c, s)
-        jerk = _turn(pv["jerk"], c, s)
-        snap = _turn(pv["snap"], c, s)
-        xr[:, LIN_ANG] = -acc[:, 1] / g
-        xr[:, LIN_ANG + 1] = acc[:, 0] / g
-        xr[:, LIN_ANG + 2] = _wrap(r[YAW] - psi) + (pv["yaw"] - r[YAW])
-        xr[:, LIN_RATE] = -jerk[:, 1] / g
-        xr[:, LIN_RATE + 1] = jerk[:, 0] / g
-        xr[:, LIN_RATE + 2] = pv["yaw_rate"]
-        ang_acc = np.stack([-snap[:, 1] / g, snap[:, 0] / g, pv["yaw_acc"]], axis=1)
-        fr = reference_forces(acc[:, 2], ang_acc, veh)
-        if self.lag:
-            xr[:, LIN_FORCE:] = fr - self.fh
-        x0 = np.zeros(self.nx)
-        x0[LIN_POS:LIN_POS + 3] = _turn(np.array([x[X] - r[0], x[Y] - r[1], x[Z] - r[2]]), c, s)
-        x0[LIN_VEL:LIN_VEL + 3] = _turn(np.array([x[DX], x[DY], x[DZ]]), c, s)
-        x0[LIN_ANG:LIN_ANG + 3] = (x[PHI], x[THETA], 0.0)
-        x0[LIN_RATE:LIN_RATE + 3] = (x[DPHI], x[DTHETA], x[DPSI])
-        return x0, xr, fr
 
     def solve(self, x, plan, estimate, r, first: bool = False) -> np.ndarray:
         """The new plan (4 N,) of absolute motor forces [N] (NaN when OSQP fails: the flight stops).
@@ -464,39 +480,121 @@ class _LinearQP:
         motor-force states of step 0 are tied to the first input instead of the estimate).
         """
         N, nx = self.N, self.nx
-        x0, xr, fr = self.reference(x, r)
-        if self.lag:
-            x0[LIN_FORCE:] = estimate - self.fh
-        dx0 = x0 - xr[0]
-        fh = self.fh
-        ubar = (fr - fh) / fh  # reference inputs as deviations from hover [F_h]
-        d = _defects(self.A, self.B, xr, ubar)
-        self.l[:nx] = -dx0
-        self.l[nx:self.n_eq] = -d.ravel()
-        self.u[:self.n_eq] = self.l[:self.n_eq]
-        self.l[self.n_eq:self.n_box] = ((self.lo - fr[:-1]) / fh).ravel()
-        self.u[self.n_eq:self.n_box] = ((self.hi - fr[:-1]) / fh).ravel()
-        ang = xr[1:, LIN_ANG:LIN_ANG + 2].ravel()
-        self.l[self.n_box:self.n_tie] = -self.tilt - ang
-        self.u[self.n_box:self.n_tie] = self.tilt - ang
-        if self.lag:
-            free = np.inf if first else 0.0  # the initial motor forces: the estimate, or tied to u_0
-            self.l[LIN_FORCE:nx] -= free
-            self.u[LIN_FORCE:nx] += free
-            self.l[self.n_tie:] = 0.0 if first else -np.inf
-            self.u[self.n_tie:] = 0.0 if first else np.inf
-        # warm start: the last plan shifted by one step, rolled out through the model
-        shifted = (np.concatenate([plan[4:], plan[-4:]]) - fr[:-1].ravel()) / fh
-        dX = _roll_out(self.A, self.B, dx0, shifted.reshape(N, 4), d)
-        self.solver.update(l=self.l, u=self.u)
-        self.solver.update_settings(rho=self.rho)  # the last solve may have adapted it: no memory
-        slack = np.zeros(2 * N)
-        self.solver.warm_start(x=np.concatenate([dX, shifted, slack]), y=self.y0)
-        res = self.solver.solve(raise_error=False)
-        if res.info.status_val not in self.usable or not np.all(np.isfinite(res.x)):
+        fr = _qp_vectors(x, r, plan, estimate, first, self.lag, self.A, self.B, self.taus, self.W, self.par,
+                         self.l, self.u, self.warm)
+        ext = self.ext
+        ext.update_data_vec(q=None, l=self.l, u=self.u)
+        ext.warm_start(self.warm, self.y0)
+        ext.solve()
+        info = ext.info
+        if info.rho_updates:  # OSQP adapted rho in this solve: back to the set-up one (no memory)
+            ext.update_rho(self.rho)
+        du = ext.solution.x[(N + 1) * nx:(N + 1) * nx + 4 * N]
+        if info.status_val not in self.usable or not np.all(np.isfinite(du)):
             return np.full(4 * N, np.nan)
-        du = res.x[(N + 1) * nx:(N + 1) * nx + 4 * N]
-        return np.clip(fr[:-1].ravel() + du * fh, self.lo, self.hi)
+        return np.clip(fr + du * self.fh, self.lo, self.hi)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _wrap_angle(a):
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _qp_vectors(x, r, plan, est, first, lag, A, B, taus, W, par, lo_v, up_v, warm):
+    """The solve's data, compiled: the QP's bounds ``l, u`` and OSQP's warm start, in place; returns ``F_r``
+    (4 N,) [N] of steps 0 .. N-1.
+
+    The reference over the horizon in the frame of the measured yaw (module docstring: ``x_r`` from
+    the flat outputs, ``F_r`` by eq. 5 inverted), the initial deviation, the defects ``d_k``, the
+    motor box and the tilt bounds, and the warm start: the last plan shifted by one step, rolled out
+    through the model. ``par``: ``g, F_h, force_floor, force_limit, tilt_max, m, Jx/k, Jy/k, Jz/k``;
+    ``W`` the inverse mixer (:func:`inverse_mixer`).
+    """
+    g, fh, lo, hi, tilt, m = par[0], par[1], par[2], par[3], par[4], par[5]
+    nx = A.shape[0]
+    n = taus.shape[0]
+    N = n - 1
+    psi = x[PSI]
+    c, s = math.cos(psi), math.sin(psi)
+    d, yaw = _preview(r, taus)
+    xr = np.zeros((n, nx))
+    fr = np.empty((n, 4))
+    ud = np.empty(4)
+    yaw0 = _wrap_angle(r[YAW] - psi)
+    for k in range(n):
+        for q in range(2):  # position, velocity: turned by -psi
+            vx, vy = d[q, k, 0], d[q, k, 1]
+            if q == 0:
+                vx, vy = vx - r[REF.x], vy - r[REF.y]
+            xr[k, 3 * q] = c * vx + s * vy
+            xr[k, 3 * q + 1] = -s * vx + c * vy
+            xr[k, 3 * q + 2] = d[q, k, 2] - (r[REF.z] if q == 0 else 0.0)
+        ax, ay = c * d[2, k, 0] + s * d[2, k, 1], -s * d[2, k, 0] + c * d[2, k, 1]
+        jx, jy = c * d[3, k, 0] + s * d[3, k, 1], -s * d[3, k, 0] + c * d[3, k, 1]
+        sx, sy = c * d[4, k, 0] + s * d[4, k, 1], -s * d[4, k, 0] + c * d[4, k, 1]
+        xr[k, LIN_ANG] = -ay / g
+        xr[k, LIN_ANG + 1] = ax / g
+        xr[k, LIN_ANG + 2] = yaw0 + (yaw[0, k] - r[YAW])
+        xr[k, LIN_RATE] = -jy / g
+        xr[k, LIN_RATE + 1] = jx / g
+        xr[k, LIN_RATE + 2] = yaw[1, k]
+        ud[0] = m * (g + d[2, k, 2])
+        ud[1] = par[6] * (-sy / g)
+        ud[2] = par[7] * (sx / g)
+        ud[3] = par[8] * yaw[2, k]
+        for j in range(4):
+            acc = 0.0
+            for i in range(4):
+                acc += W[j, i] * ud[i]
+            fr[k, j] = acc
+            if lag:
+                xr[k, LIN_FORCE + j] = acc - fh
+    dx0 = np.zeros(nx)
+    ex, ey = x[X] - r[REF.x], x[Y] - r[REF.y]
+    vx, vy = x[DX], x[DY]
+    dx0[LIN_POS], dx0[LIN_POS + 1], dx0[LIN_POS + 2] = c * ex + s * ey, -s * ex + c * ey, x[Z] - r[REF.z]
+    dx0[LIN_VEL], dx0[LIN_VEL + 1], dx0[LIN_VEL + 2] = c * vx + s * vy, -s * vx + c * vy, x[DZ]
+    dx0[LIN_ANG], dx0[LIN_ANG + 1] = x[PHI], x[THETA]
+    dx0[LIN_RATE], dx0[LIN_RATE + 1], dx0[LIN_RATE + 2] = x[DPHI], x[DTHETA], x[DPSI]
+    if lag:
+        for j in range(4):
+            dx0[LIN_FORCE + j] = est[j] - fh
+    for i in range(nx):
+        dx0[i] -= xr[0, i]
+    ub = (fr - fh) / fh
+    dk = _defects(A, B, xr, ub)
+    n_eq = n * nx
+    n_box = n_eq + 4 * N
+    n_tie = n_box + 2 * N
+    for i in range(nx):
+        lo_v[i] = up_v[i] = -dx0[i]
+    for k in range(N):
+        for i in range(nx):
+            lo_v[(k + 1) * nx + i] = up_v[(k + 1) * nx + i] = -dk[k, i]
+        for j in range(4):
+            lo_v[n_eq + 4 * k + j] = (lo - fr[k, j]) / fh
+            up_v[n_eq + 4 * k + j] = (hi - fr[k, j]) / fh
+        for i in range(2):
+            lo_v[n_box + 2 * k + i] = -tilt - xr[k + 1, LIN_ANG + i]
+            up_v[n_box + 2 * k + i] = tilt - xr[k + 1, LIN_ANG + i]
+    if lag:  # the initial motor forces: the estimate, or (first solve) free and tied to u_0
+        for j in range(4):
+            if first:
+                lo_v[LIN_FORCE + j], up_v[LIN_FORCE + j] = -OSQP_INFTY, OSQP_INFTY
+                lo_v[n_tie + j] = up_v[n_tie + j] = 0.0
+            else:
+                lo_v[n_tie + j], up_v[n_tie + j] = -OSQP_INFTY, OSQP_INFTY
+    shifted = np.empty((N, 4))
+    for k in range(N):
+        src = k + 1 if k + 1 < N else N - 1
+        for j in range(4):
+            shifted[k, j] = (plan[4 * src + j] - fr[k, j]) / fh
+    dX = _roll_out(A, B, dx0, shifted, dk)
+    warm[:n_eq] = dX
+    warm[n_eq:n_eq + 4 * N] = shifted.ravel()
+    warm[n_eq + 4 * N:] = 0.0
+    return fr[:N].ravel()
 
 
 @numba.njit(cache=True, error_model="numpy")

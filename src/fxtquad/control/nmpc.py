@@ -311,7 +311,7 @@ class _RTI:
         self.fh = fh = hover_force(vehicle)
         nums = _model_numbers(vehicle)
         self.lag = nums["tau"] > 0
-        self.nx = nx = N_BODY + (4 if self.lag else 0)
+        self.nx = N_BODY + (4 if self.lag else 0)
         self.steps = erk_steps(ts, nums["tau"])
         self.par = np.array([nums["m"], nums["g"], nums["kl"], nums["Jx"], nums["Jy"], nums["Jz"], fh,
                              1.0 / nums["tau"] if self.lag else 0.0])
