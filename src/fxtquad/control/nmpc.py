@@ -233,34 +233,59 @@ def body_rates(x) -> np.ndarray:
 
 
 def flat_attitude(acc, yaw, g: float) -> np.ndarray:
-    """(n, 4) quaternions of the thrust direction ``acc + g e3`` (n, 3) [m/s^2] and yaw (n,) [rad]."""
-    zb = acc + np.array([0.0, 0.0, g])
-    zb = zb / np.linalg.norm(zb, axis=1, keepdims=True)
-    xc = np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], axis=1)
-    yb = np.cross(zb, xc)
-    yb = yb / np.linalg.norm(yb, axis=1, keepdims=True)
-    xb = np.cross(yb, zb)
-    out = np.empty((len(acc), 4))
-    for i in range(len(acc)):
-        R = np.stack([xb[i], yb[i], zb[i]], axis=1)
-        out[i] = _quat_of_matrix(R)
+    """(n, 4) quaternions of the thrust direction ``acc + g e3`` (n, 3) [m/s^2] and yaw (n,) [rad], their
+    signs continuous along the rows (each row's is the previous row's; the first has ``w >= 0``)."""
+    return _flat_attitude(np.ascontiguousarray(acc, float), np.ascontiguousarray(yaw, float), float(g))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _flat_attitude(acc, yaw, g):
+    n = acc.shape[0]
+    out = np.empty((n, 4))
+    R = np.empty((3, 3))
+    for i in range(n):
+        zx, zy, zz = acc[i, 0], acc[i, 1], acc[i, 2] + g
+        nz = math.sqrt(zx * zx + zy * zy + zz * zz)
+        zx, zy, zz = zx / nz, zy / nz, zz / nz
+        cx, cy = math.cos(yaw[i]), math.sin(yaw[i])
+        yx, yy, yz = zy * 0.0 - zz * cy, zz * cx - zx * 0.0, zx * cy - zy * cx  # zb x (cos, sin, 0)
+        ny = math.sqrt(yx * yx + yy * yy + yz * yz)
+        yx, yy, yz = yx / ny, yy / ny, yz / ny
+        xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx  # yb x zb
+        R[0, 0], R[1, 0], R[2, 0] = xx, xy, xz
+        R[0, 1], R[1, 1], R[2, 1] = yx, yy, yz
+        R[0, 2], R[1, 2], R[2, 2] = zx, zy, zz
+        _quat_of_matrix(R, out[i])
+        if i and (out[i, 0] * out[i - 1, 0] + out[i, 1] * out[i - 1, 1] + out[i, 2] * out[i - 1, 2]
+                  + out[i, 3] * out[i - 1, 3]) < 0.0:
+            for j in range(4):
+                out[i, j] = -out[i, j]
     return out
 
 
-def _quat_of_matrix(R) -> np.ndarray:
+@numba.njit(cache=True, error_model="numpy")
+def _quat_of_matrix(R, q):
+    """The unit quaternion ``q`` (4,) ``(w, x, y, z)``, ``w >= 0``, of the rotation matrix ``R`` (3, 3)."""
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     if tr > 0.0:
         w = 0.5 * math.sqrt(1.0 + tr)
-        return np.array([w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)])
-    i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
+        q[0], q[1], q[2], q[3] = w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), \
+            (R[1, 0] - R[0, 1]) / (4 * w)
+        return
+    i = 0
+    if R[1, 1] > R[i, i]:
+        i = 1
+    if R[2, 2] > R[i, i]:
+        i = 2
     j, k = (i + 1) % 3, (i + 2) % 3
     s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-    q = np.zeros(4)
     q[0] = (R[k, j] - R[j, k]) / s
     q[1 + i] = 0.25 * s
     q[1 + j] = (R[j, i] + R[i, j]) / s
     q[1 + k] = (R[k, i] + R[i, k]) / s
-    return q if q[0] >= 0 else -q
+    if q[0] < 0.0:
+        for m in range(4):
+            q[m] = -q[m]
 
 
 class NMPC(_HeldPlan, PythonController):
@@ -370,10 +395,7 @@ class _RTI:
         """``yref`` (N, 17): ``p_r - p_r(t), q_r, v_r, 0, F_r`` per stage, and the terminal (13,)."""
         veh = self.vehicle
         pv = preview(r, self.taus)
-        qr = flat_attitude(pv["acc"], pv["yaw"], veh.g)
-        for k in range(1, len(qr)):  # one sign along the horizon, and the measured quaternion's
-            if qr[k] @ qr[k - 1] < 0.0:
-                qr[k] = -qr[k]
+        qr = flat_attitude(pv["acc"], pv["yaw"], veh.g)  # one sign along the horizon, and the measured q's
         if qr[0] @ s0[3:7] < 0.0:
             qr = -qr
         fr = reference_forces(pv["acc"][:, 2], np.zeros((len(self.taus), 3)), veh)
