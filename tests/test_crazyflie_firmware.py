@@ -84,7 +84,7 @@ def test_mixer_signs_follow_the_x_layout(name):
         cmd = [th, 0.0, 0.0, 0.0]
         cmd[k] = 2000.0
         u = np.zeros(4)
-        firmware_inputs(*cmd, g, off, 1.0, u)
+        firmware_inputs(*cmd, g, off, 1.0, u, 0.0)
         assert np.sign(u[k]) == sign and np.count_nonzero(u[1:]) == 1
     assert g[off + H.kappa] == FIRMWARE_MAPS["2.1+"].torque_ratio
 

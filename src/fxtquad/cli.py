@@ -640,7 +640,7 @@ def identify_cmd(ctx: typer.Context,
         with staged_output(out, command=_command(ctx), force=force) as tmp:
             write_identified(model, tmp / "identified.json")
     typer.echo(f"mass {model.mass * 1e3:.2f} g, delay {model.delay * 1e3:.0f} ms, lag {model.time_constant * 1e3:.0f} ms,"
-               f" battery term {model.battery_coefficient:+.3f}/V, motor gains "
+               f" closed-loop delay {(model.closed_loop_delay or model.delay) * 1e3:.0f} ms, battery term {model.battery_coefficient:+.3f}/V, motor gains "
                + ", ".join(f"{k:.3f}" for k in model.motor_gains) + f"; {len(train)} train flights -> {out}")
 
 
@@ -651,6 +651,9 @@ def validate_cmd(ctx: typer.Context,
                  controller: str = typer.Option("auto", "--controller", help="auto (cf-mellinger when the path "
                                                 "says mellinger or _mell, else cf-pid) or a controller name."),
                  vehicle: str = typer.Option("crazyflie-nb", "--vehicle", help="Vehicle preset flown."),
+                 ablations: bool = typer.Option(False, "--ablations", help="Also fly each flight with one cause "
+                                                "changed at a time (battery at its median, integrals at hover, "
+                                                "the open loop's delay): 4x the flights."),
                  force: bool = _FORCE):
     """The simulator against real flights: open-loop specific force, closed-loop tracking (docs/validation.md).
 
@@ -665,7 +668,7 @@ def validate_cmd(ctx: typer.Context,
         from .errors import check_out_dir
 
         check_out_dir(out)
-        rows, refused, summary = validate(data, controller=controller, vehicle=vehicle)
+        rows, refused, summary = validate(data, controller=controller, vehicle=vehicle, ablations=ablations)
         with staged_output(out, command=_command(ctx), force=force) as tmp:
             write_validation(rows, summary, tmp, version=__version__, vehicle=vehicle)
     for r in refused:

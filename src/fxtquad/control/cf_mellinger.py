@@ -242,7 +242,7 @@ def cf_mellinger_kernel(t, x, xc, r, g, u, dxc, aux):
     aux[1] = xc[S.theta_d]
     if att > 0.0:  # the whole law on the 500 Hz ticks; its outputs held in between
         t_int, c_r, c_p, c_y = _law(x, xc, r, g, dxc, aux, wp, wq, wr, h)
-    firmware_inputs(t_int, c_r, c_p, c_y, g, hw, g[M.moment_gain], u)
+    firmware_inputs(t_int, c_r, c_p, c_y, g, hw, g[M.moment_gain], u, t)
 
 
 class CfMellinger(FirmwareController):
@@ -255,6 +255,12 @@ class CfMellinger(FirmwareController):
     kernel = staticmethod(cf_mellinger_kernel)
     gains_class = CfMellingerGains
     state_names = STATE_NAMES
+
+    def preload(self, name: str, vehicle) -> float:
+        """The z position integral's hover value [m s] for ``int_ez_offset`` (:meth:`params`); 0 for every other entry."""
+        if name != "int_ez_offset":
+            return 0.0
+        return float(self.params(vehicle)[OFF_D + D.iz0])
 
     def params(self, vehicle) -> np.ndarray:
         """Model block, gains, the z integral's preload :data:`D`, the hardware block :data:`~.crazyflie.H`."""

@@ -265,7 +265,7 @@ def cf_pid_kernel(t, x, xc, r, g, u, dxc, aux):
         dxc[S.pitch] = (c_p - xc[S.pitch]) / h
         dxc[S.yaw] = (c_y - xc[S.yaw]) / h
     # mixer, battery compensation, cap, thrust map: the eq. 5 inputs
-    firmware_inputs(t_int, c_r, c_p, c_y, g, hw, g[M.moment_gain], u)
+    firmware_inputs(t_int, c_r, c_p, c_y, g, hw, g[M.moment_gain], u, t)
     aux[0] = roll_des / _DEG
     aux[1] = -pitch_des / _DEG
 
@@ -287,6 +287,12 @@ class CfPID(FirmwareController):
         if ki == 0.0:
             return 0.0
         return (hw_vec[H.t_hover] + 0.5 - self.gains.thrust_base) / (THRUST_SCALE * ki)
+
+    def preload(self, name: str, vehicle) -> float:
+        """The z-velocity integral's hover value :meth:`hover_integral` [m]; 0 for every other entry."""
+        if name != "vz_integral":
+            return 0.0
+        return self.hover_integral(hardware_vector(self.hardware, vehicle, self._period))
 
     def params(self, vehicle) -> np.ndarray:
         """Model block, gains, the elements' block :data:`EP` x 12, the hardware block :data:`~.crazyflie.H`."""

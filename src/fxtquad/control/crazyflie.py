@@ -82,7 +82,24 @@ class CrazyflieHardware(BaseModel):
     thrust_map : ThrustMap
         The motors' own map (default: the firmware's map of ``propellers``).
     battery_voltage : float
-        Battery voltage over the flight [V] (constant: the firmware's supply filter sits at it).
+        Battery voltage over the flight [V] when ``battery_trace`` is empty (constant: the
+        firmware's supply filter sits at it).
+    battery_trace : tuple of float
+        The battery voltage as a time series [V], sampled every ``battery_step`` from t = 0 and
+        interpolated linearly between samples (held after the last); empty: ``battery_voltage``.
+        The firmware's compensation then reads its supply filter of this series (``V_s += 0.01
+        (V_bat - V_s)`` every 1 ms tick, sheet 4.3, started at the first sample), the motors the
+        series itself.
+    battery_step : float
+        Spacing of ``battery_trace`` [s].
+    battery_coefficient : float
+        ``beta`` [1/V]: the motors' thrust is the map's times ``1 + beta (V_bat - battery_v_ref)``
+        (an identified vehicle's battery term; 0: the map alone).
+    battery_v_ref : float
+        [V].
+    motor_gains : tuple of 4 float
+        Each motor's thrust relative to the map [-] (M1..M4; an identified vehicle's: a worn
+        propeller or an offset centre of mass); 1: the map.
     pwm_bits : int
         PWM resolution the motors see: 16 (the integer ratio) or down to 8 (the brushed timer's).
     gyro_cutoff : float
@@ -99,6 +116,11 @@ class CrazyflieHardware(BaseModel):
     battery_compensation: bool = True
     thrust_map: ThrustMap = FIRMWARE_MAPS["2.1+"]
     battery_voltage: float = Field(3.7, gt=0, le=100.0, allow_inf_nan=False)  # V, a LiPo cell's nominal
+    battery_trace: tuple[float, ...] = ()
+    battery_step: float = Field(0.01, gt=0, le=10.0, allow_inf_nan=False)  # s, the logs' row
+    battery_coefficient: float = Field(0.0, ge=-10.0, le=10.0, allow_inf_nan=False)  # 1/V
+    battery_v_ref: float = Field(3.7, gt=0, le=100.0, allow_inf_nan=False)  # V
+    motor_gains: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     pwm_bits: int = Field(16, ge=1, le=16)
     gyro_cutoff: float = Field(80.0, ge=0, lt=500.0, allow_inf_nan=False)
     mass: float = Field(_REF.m, gt=0, allow_inf_nan=False)
@@ -120,7 +142,26 @@ H = segments("CfHardwareLayout", [
     ("comp", 1), ("fw", 4), ("fw_min", 1), ("fw_max", 1),
     ("map", 4), ("vbat", 1), ("pwm_step", 1),
     ("s_f", 1), ("s_x", 1), ("s_y", 1), ("s_z", 1), ("d", 1), ("kappa", 1),
-    ("mg", 1), ("t_hover", 1), ("f_hover", 1)])
+    ("mg", 1), ("t_hover", 1), ("f_hover", 1),
+    ("bat_n", 1), ("bat_step", 1), ("beta", 1), ("v_ref", 1), ("gains", 4)])
+#: Per firmware tick, the share of the battery reading the supply filter takes (``stabilizer.c:211-213``; sheet 4.3).
+SUPPLY_FILTER = 0.01
+
+
+def supply_filter(trace: np.ndarray, step: float) -> np.ndarray:
+    """The firmware's filtered supply voltage [V] at the samples of a battery trace [V] spaced ``step`` [s].
+
+    ``V_s += 0.01 (V_bat - V_s)`` every 1 ms tick on the linearly interpolated trace, from its first sample.
+    """
+    trace = np.asarray(trace, dtype=float)
+    ticks = int(round((trace.size - 1) * step / TICK))
+    vb = np.interp(np.arange(ticks + 1) * TICK, np.arange(trace.size) * step, trace)
+    from scipy.signal import lfilter
+
+    a = SUPPLY_FILTER  # V_s[k] = (1 - a) V_s[k-1] + a V_bat[k], V_s[0] = V_bat[0]
+    vs = vb[0] + lfilter([a], [1.0, a - 1.0], vb - vb[0])
+    vs[0] = vb[0]
+    return np.interp(np.arange(trace.size) * step, np.arange(ticks + 1) * TICK, vs)
 
 
 def lowpass_coefficients(cutoff: float, rate: float) -> tuple[float, float, float, float, float]:
@@ -229,11 +270,35 @@ def gyro_filter(x, xc, dxc, k, tick, g, o):
 
 
 @jit_helper
-def motor_pwm(c1, c2, c3, c4, g, o):
-    """The four PWM ratios the motors see for four mixer commands (compensation, cap, floor, resolution)."""
+def battery(t, g, o):
+    """``(V_bat, V_s)`` [V] at time ``t`` [s]: the battery and the firmware's filtered supply voltage.
+
+    Constant ``H.vbat`` without a trace; else both series (after the hardware block: ``n`` battery
+    samples, then ``n`` supply samples) interpolated linearly, held beyond their ends.
+    """
+    n = g[o + H.bat_n]
+    if n < 2.0:
+        return g[o + H.vbat], g[o + H.vbat]
+    s = t / g[o + H.bat_step]
+    if s < 0.0:
+        s = 0.0
+    if s > n - 1.0:
+        s = n - 1.0
+    k = math.floor(s)
+    if k > n - 2.0:
+        k = n - 2.0
+    a = s - k
+    i = o + H.size + int(k)
+    j = i + int(n)
+    return g[i] + a * (g[i + 1] - g[i]), g[j] + a * (g[j + 1] - g[j])
+
+
+@jit_helper
+def motor_pwm(c1, c2, c3, c4, g, o, vs):
+    """The four PWM ratios the motors see for four mixer commands (compensation at the filtered supply
+    voltage ``vs`` [V], cap, floor, resolution)."""
     if g[o + H.comp] > 0.0:
         f = o + H.fw
-        vs = g[o + H.vbat]
         lo = g[o + H.fw_min]
         hi = g[o + H.fw_max]
         p1 = compensated_pwm(c1, vs, g[f], g[f + 1], g[f + 2], g[f + 3], lo, hi)
@@ -267,28 +332,31 @@ def motor_pwm(c1, c2, c3, c4, g, o):
 
 
 @jit_helper
-def motor_forces(thrust, roll, pitch, yaw, g, o):
-    """The four motor forces [N] of the reference vehicle for the held firmware outputs.
+def motor_forces(thrust, roll, pitch, yaw, g, o, t):
+    """The four motor forces [N] of the reference vehicle for the held firmware outputs at time ``t`` [s].
 
     ``thrust`` is the integer part of control.thrust, ``roll``, ``pitch``, ``yaw`` the int16
-    control torques (legacy signs), all in PWM units.
+    control torques (legacy signs), all in PWM units; the battery at ``t`` (:func:`battery`),
+    the map scaled by ``1 + beta (V_bat - v_ref)`` and by each motor's gain.
     """
     r = trunc(0.5 * roll)
     p = trunc(0.5 * pitch)
+    vb, vs = battery(t, g, o)
     p1, p2, p3, p4 = motor_pwm(thrust - r + p + yaw, thrust - r - p - yaw, thrust + r - p + yaw,
-                               thrust + r + p - yaw, g, o)
-    vb = g[o + H.vbat]
+                               thrust + r + p - yaw, g, o, vs)
     m = o + H.map
-    return (motor_thrust(p1, vb, g[m], g[m + 1], g[m + 2], g[m + 3]),
-            motor_thrust(p2, vb, g[m], g[m + 1], g[m + 2], g[m + 3]),
-            motor_thrust(p3, vb, g[m], g[m + 1], g[m + 2], g[m + 3]),
-            motor_thrust(p4, vb, g[m], g[m + 1], g[m + 2], g[m + 3]))
+    k = 1.0 + g[o + H.beta] * (vb - g[o + H.v_ref])
+    q = o + H.gains
+    return (g[q] * (k * motor_thrust(p1, vb, g[m], g[m + 1], g[m + 2], g[m + 3])),
+            g[q + 1] * (k * motor_thrust(p2, vb, g[m], g[m + 1], g[m + 2], g[m + 3])),
+            g[q + 2] * (k * motor_thrust(p3, vb, g[m], g[m + 1], g[m + 2], g[m + 3])),
+            g[q + 3] * (k * motor_thrust(p4, vb, g[m], g[m + 1], g[m + 2], g[m + 3])))
 
 
 @jit_helper
-def firmware_inputs(thrust, roll, pitch, yaw, g, o, moment_gain, u):
-    """The eq. 5 inputs ``u`` (4,) of the flown vehicle for the held firmware outputs (module docstring)."""
-    f1, f2, f3, f4 = motor_forces(thrust, roll, pitch, yaw, g, o)
+def firmware_inputs(thrust, roll, pitch, yaw, g, o, moment_gain, u, t):
+    """The eq. 5 inputs ``u`` (4,) of the flown vehicle for the held firmware outputs at ``t`` [s] (module docstring)."""
+    f1, f2, f3, f4 = motor_forces(thrust, roll, pitch, yaw, g, o, t)
     u[0] = g[o + H.mg] + g[o + H.s_f] * ((f1 + f2 + f3 + f4) - g[o + H.f_hover])
     d = g[o + H.d]
     u[1] = g[o + H.s_x] * d * ((f3 + f4) - (f1 + f2)) / moment_gain
@@ -298,7 +366,7 @@ def firmware_inputs(thrust, roll, pitch, yaw, g, o, moment_gain, u):
 
 def _forces_py(hw: CrazyflieHardware, v: np.ndarray, count: float) -> float:
     """Total force [N] of the reference vehicle with all four motors at ``count`` (for the hover count)."""
-    f = motor_forces(float(count), 0.0, 0.0, 0.0, v, 0)
+    f = motor_forces(float(count), 0.0, 0.0, 0.0, v, 0, 0.0)
     return float(sum(f))
 
 
@@ -347,8 +415,19 @@ def hardware_vector(hw: CrazyflieHardware, vehicle, period: float) -> np.ndarray
     v[H.d] = hw.arm / math.sqrt(2.0)
     v[H.kappa] = hw.thrust_map.torque_ratio
     v[H.mg] = vehicle.m * vehicle.g
-    v[H.t_hover] = hover_count(hw, v)
-    h1, h2, h3, h4 = motor_forces(v[H.t_hover], 0.0, 0.0, 0.0, v, 0)  # compiled: what the kernel computes
+    v[H.beta] = hw.battery_coefficient
+    v[H.v_ref] = hw.battery_v_ref
+    v[H.gains:H.gains + 4] = hw.motor_gains
+    trace = np.asarray(hw.battery_trace, dtype=float)
+    if trace.size == 1:
+        v[H.vbat] = trace[0]
+    elif trace.size > 1:  # the series after the block (:func:`battery`); H.vbat its first sample
+        v[H.bat_n] = float(trace.size)
+        v[H.bat_step] = hw.battery_step
+        v[H.vbat] = trace[0]
+        v = np.concatenate([v, trace, supply_filter(trace, hw.battery_step)])
+    v[H.t_hover] = hover_count(hw, v)  # at t = 0
+    h1, h2, h3, h4 = motor_forces(v[H.t_hover], 0.0, 0.0, 0.0, v, 0, 0.0)  # compiled: what the kernel computes
     v[H.f_hover] = h1 + h2 + h3 + h4
     return v
 
@@ -370,13 +449,19 @@ class FirmwareController(KernelController):
         stock vehicle, the ``crazyflie`` preset as reference).
     period : float
         Call period [s]: the firmware's 1 ms tick or a whole fraction of it.
+    initial : dict of str to float, optional
+        Initial values of named state entries (``state_names``), in the firmware's units, set after
+        the standard initialisation (:meth:`initial_state`): the integrators of a flight that
+        starts mid-air from a log.
     """
 
 
-    def __init__(self, gains=None, hardware: CrazyflieHardware | None = None, period: float = TICK):
+    def __init__(self, gains=None, hardware: CrazyflieHardware | None = None, period: float = TICK,
+                 initial: dict[str, float] | None = None):
         self.gains = self.make_gains(gains)
         self.hardware = hardware if hardware is not None else CrazyflieHardware()
         self._period = check_period(self.name, period)
+        self.initial = check_initial(self.name, self.state_names, initial)
 
     @property
     def period(self) -> float:
@@ -385,20 +470,41 @@ class FirmwareController(KernelController):
 
     def with_period(self, period: float) -> "FirmwareController":
         """This controller called every ``period`` [s] (a whole fraction of the 1 ms tick)."""
-        return self if float(period) == self._period else type(self)(self.gains, self.hardware, period)
+        return self if float(period) == self._period else type(self)(self.gains, self.hardware, period, self.initial)
+
+    def preload(self, name: str, vehicle) -> float:
+        """The constant a state entry is stored relative to (0; an integral kept as an offset from its hover
+        value overrides it), in the entry's units."""
+        return 0.0
 
     def initial_state(self, x0, r0, vehicle):
         """The state after one firmware step from the hovering zero state (:meth:`c_init_recipe`): previous
-        measurements on the first ones, held outputs at the first outputs."""
+        measurements on the first ones, held outputs at the first outputs; then the entries named in
+        ``initial`` set to their values (the firmware's quantity: a full integral, its preload taken off;
+        a flight started mid-air from a log)."""
         xc = np.zeros(self.state_size)
         _, dxc, _ = self.compute(0.0, x0, xc, r0, vehicle)
         for i in range(self.state_size):
             xc[i] += self._period * dxc[i]
+        for name, value in self.initial.items():
+            xc[self.state_names.index(name)] = value - self.preload(name, vehicle)
         return xc
 
     def c_init_recipe(self):
         """One pass from the zero state, then ``xc += period * dxc`` on every entry."""
         return InitRecipe(passes=1, relax=tuple(range(self.state_size)), gain=self._period)
+
+
+def check_initial(name: str, names, initial) -> dict[str, float]:
+    """``initial`` as a dict of finite floats keyed by state names, else InputError."""
+    out = {}
+    for k, v in dict(initial or {}).items():
+        if k not in names:
+            raise InputError(f"controller {name!r}: initial: no state entry {k!r} (one of {', '.join(names)})")
+        if not math.isfinite(float(v)):
+            raise InputError(f"controller {name!r}: initial: {k} must be finite (got {v})")
+        out[str(k)] = float(v)
+    return out
 
 
 def check_period(name: str, period: float) -> float:
@@ -410,6 +516,6 @@ def check_period(name: str, period: float) -> float:
     return float(period)
 
 
-__all__ = ["ATT_DIVIDER", "CrazyflieHardware", "FirmwareController", "GRAVITY", "gain", "H", "INT16_MAX", "POS_DIVIDER", "TICK", "biquad",
+__all__ = ["ATT_DIVIDER", "CrazyflieHardware", "FirmwareController", "GRAVITY", "gain", "H", "INT16_MAX", "POS_DIVIDER", "TICK", "battery", "biquad",
            "body_rates", "check_period", "clamp", "firmware_inputs", "gyro_filter", "hardware_vector", "held_int",
-           "held_outputs", "hover_count", "lowpass_coefficients", "motor_forces", "motor_pwm", "phase", "trunc"]
+           "held_outputs", "hover_count", "lowpass_coefficients", "motor_forces", "motor_pwm", "phase", "supply_filter", "trunc"]

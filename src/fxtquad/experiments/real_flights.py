@@ -32,11 +32,12 @@ def run_section(inputs) -> Outcome:
 
 def content(sec: dict, results: dict) -> list:
     """The chapter: the targets with their verdicts, then every flight."""
-    from ..realdata.report import flight_table, summary_blocks
+    from ..realdata.report import causes_table, flight_table, summary_blocks
 
     est = sec["summary"].get("estimator_model", {})
     return [Markdown(INTRO), Heading("Targets (flights not used for identification)"), *summary_blocks(sec["summary"]),
             Markdown(f"Estimator model measured on the train flights: latency {est.get('delay', 0) * 1e3:.0f} ms "
                      f"(reported, not flown), position noise {est.get('position_noise', 0) * 1e3:.1f} mm.",
                      css="small"),
+            Heading("Measured causes, per flight"), causes_table(sec["flights"]),
             Heading("Every flight"), flight_table(sec["flights"])]

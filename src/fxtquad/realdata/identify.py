@@ -87,7 +87,10 @@ class Identified(BaseModel):
     time_constant : float
         Motor first-order lag [s].
     delay : float
-        Pure delay between the logged PWM and the thrust [s] (logging offsets included).
+        Pure delay between the logged PWM and the thrust [s] (logging offsets included): the open loop's.
+    closed_loop_delay : float or None
+        The delay the closed loop flies [s], chosen on the train flights by the spread of the motor
+        forces (:func:`~.validate.fit_closed_loop_delay`); ``None``: :attr:`delay`.
     map_coefficients : list of float
         The cubic ``c0..c3`` in the motor voltage [N, N/V, N/V^2, N/V^3] (the firmware's).
     battery_coefficient : float
@@ -122,6 +125,7 @@ class Identified(BaseModel):
     drag_quadratic: list[float]
     train: list[str]
     fit: dict
+    closed_loop_delay: float | None = None
 
     def motor_thrust(self, pwm: np.ndarray, vbat: np.ndarray) -> np.ndarray:
         """Static thrust of each motor [N], (n, 4), from PWM (n, 4) [counts] and battery (n,) [V]."""
@@ -137,6 +141,16 @@ def thrust(pwm, vbat, coefficients=FIRMWARE_MAP, gains=(1.0, 1.0, 1.0, 1.0), bet
     f = np.maximum(c0 + v * (c1 + v * (c2 + v * c3)), 0.0)
     f = np.where(pwm > 0.0, f, 0.0)
     return f * np.asarray(gains)[None, :] * (1.0 + beta * (vb - v_ref))
+
+
+def battery_series(f: RealFlight) -> np.ndarray:
+    """The battery voltage [V] (n,) at every row: the 10 Hz samples (the rows where the held value
+    changes, and the first) interpolated linearly in time, held after the last sample."""
+    vb = f.vbat
+    if vb.size < 2:
+        return vb.copy()
+    new = np.r_[0, np.flatnonzero(np.diff(vb) != 0.0) + 1]
+    return np.interp(f.t, f.t[new], vb[new])
 
 
 def lag(x: np.ndarray, tau: float, dt: float = ROW) -> np.ndarray:
@@ -204,6 +218,13 @@ def rotation(q: np.ndarray) -> np.ndarray:
 def body_velocity(f: RealFlight) -> np.ndarray:
     """Motion-capture velocity in body axes [m/s], (n, 3)."""
     return np.einsum("nji,nj->ni", rotation(f.quaternion), f.velocity)
+
+
+def kinematic_specific_force(f: RealFlight, g: float = 9.81) -> np.ndarray:
+    """The body specific force [m/s^2] (n, 3) motion capture implies: ``R^T (dv/dt + g e_z)``, the
+    velocity differentiated and low-passed at 10 Hz (:func:`_smooth`); independent of the accelerometer."""
+    acc = _smooth(np.gradient(f.velocity, f.t, axis=0))
+    return np.einsum("nji,nj->ni", rotation(f.quaternion), acc + np.array([0.0, 0.0, g]))
 
 
 def angular_acceleration(f: RealFlight) -> np.ndarray:
@@ -368,11 +389,17 @@ def identify(flights: list[RealFlight], train: list[str]) -> Identified:
         "specific_force_xy_baseline_rms": xy_rms_0,
         "mass_per_flight": mass_per_flight,
     }
-    return Identified(mass=mass, inertia=[float(v) for v in J], arm=ARM, torque_ratio=TORQUE_RATIO,
-                      time_constant=float(tau), delay=d_rows * ROW, map_coefficients=list(FIRMWARE_MAP), battery_coefficient=float(beta),
-                      v_ref=V_REF, motor_gains=[float(v) for v in k], drag_linear=[c_lin, float(cz)],
-                      drag_quadratic=[float(c_quad_xy[0]), float(c_quad_xy[1]), float(c_quad_z)],
-                      train=list(train), fit=fit)
+    model = Identified(mass=mass, inertia=[float(v) for v in J], arm=ARM, torque_ratio=TORQUE_RATIO,
+                       time_constant=float(tau), delay=d_rows * ROW, map_coefficients=list(FIRMWARE_MAP),
+                       battery_coefficient=float(beta), v_ref=V_REF, motor_gains=[float(v) for v in k],
+                       drag_linear=[c_lin, float(cz)],
+                       drag_quadratic=[float(c_quad_xy[0]), float(c_quad_xy[1]), float(c_quad_z)],
+                       train=list(train), fit=fit)
+    # 6. the closed loop's delay, from closed-loop flights of the train split (the firmware controllers)
+    from .validate import fit_closed_loop_delay
+
+    cl = fit_closed_loop_delay(flights, train, model)
+    return model.model_copy(update={"closed_loop_delay": cl["delay"], "fit": {**fit, "closed_loop_delay": cl}})
 
 
 def load_identified(path: Path = IDENTIFIED_FILE) -> Identified:
@@ -417,7 +444,7 @@ def write_identified(model: Identified, path: Path) -> None:
     Path(path).write_text(json.dumps(model.model_dump(), indent=1, sort_keys=True) + "\n", encoding="utf-8")
 
 
-__all__ = ["ARM", "FIRMWARE_MAP", "FIRMWARE_MASS", "IDENTIFIED_FILE", "Identified", "SPLIT_FILE", "TORQUE_RATIO",
+__all__ = ["ARM", "battery_series", "kinematic_specific_force", "FIRMWARE_MAP", "FIRMWARE_MASS", "IDENTIFIED_FILE", "Identified", "SPLIT_FILE", "TORQUE_RATIO",
            "V_REF", "angular_acceleration", "angular_acceleration_model", "body_velocity", "flight_key",
            "flight_window", "identify", "lag", "load_identified", "read_split", "specific_force", "thrust",
            "write_identified"]

@@ -110,6 +110,37 @@ def flight_table(rows: list[dict]) -> Table:
                   "baseline [m/s²]", "thrust trim", "battery [V]"], out, right=(4, 5, 6, 7, 8, 9))
 
 
+def causes_table(rows: list[dict]) -> Table:
+    """One row per validated flight: the measured causes (``diagnostics``): thrust offset split into
+    accelerometer and thrust, battery, motors at the cap, lowest height, integrals, motor spread, ablations."""
+    out = []
+    for n in rows:
+        d = n.get("diagnostics")
+        if not d:
+            continue
+        to = d["thrust_offset"]
+        ab = d.get("ablations", {})
+
+        def abl(k):
+            a = ab.get(k)
+            if a is None:
+                return ""
+            return num(a["sim_position_rms"]) if a["sim_position_rms"] is not None else a["status"]
+
+        init = d.get("initial_integrals", {})
+        out.append([n["file"], num(to["accelerometer_over_kinematics"]), num(to["kinematics_over_model"]),
+                    f"{to['battery']['median']:.2f} ({to['battery']['min']:.2f}-{to['battery']['max']:.2f})",
+                    num(to["pwm_at_cap_share"]), num(to["height_min"]),
+                    num(init.get("vz_integral", init.get("int_ez_offset"))),
+                    num(d["real_motor_spread"]), num(d.get("sim_motor_spread")),
+                    num(n.get("sim_position_rms")), abl("battery_median"), abl("integrals_at_hover"),
+                    abl("equal_motors"), abl("open_loop_delay")])
+    return Table(["flight", "accel / mocap", "mocap / model", "battery [V]", "PWM at cap", "lowest z [m]",
+                  "vz or z integral", "real motor spread [N]", "sim motor spread [N]", "sim RMS [m]",
+                  "battery at median", "integrals at hover", "equal motors", "open-loop delay"], out,
+                 right=tuple(range(1, 14)))
+
+
 def write_validation(rows, summary: dict, out_dir: Path, *, version: str, vehicle: str, figures: bool = True) -> None:
     """validation.json, report.md, report.html and the figures into ``out_dir`` (a staged directory)."""
     data = {"fxtquad_version": version, "vehicle": vehicle, "flights": [r.row() for r in rows],
@@ -126,6 +157,16 @@ def write_validation(rows, summary: dict, out_dir: Path, *, version: str, vehicl
                       "(docs/validation.md says what each number means). Targets on the flights not used for "
                       "identification.")]
     chapters = [Chapter("summary", "Summary", summary_blocks(summary)),
+                Chapter("causes", "Measured causes", [
+                    Markdown("Per flight: the accelerometer's mean body-z specific force over motion capture's "
+                             "(its scale) and motion capture's over the model's (the thrust per mass the map "
+                             "misses); the battery (median, range); the share of rows with a motor at 65535; "
+                             "the lowest height; the integral the simulation started from (the PID's z-velocity "
+                             "or the Mellinger's z-position integral, from the log); the motors' spread about "
+                             "their mean, real and simulated; and, with `--ablations`, the simulated RMS with "
+                             "one cause changed at a time (the battery at its median, the integrals at their "
+                             "hover values, four equal motors, the open loop's 40 ms delay)."),
+                    causes_table(data["flights"])]),
                 Chapter("flights", "Flights", [flight_table(data["flights"])], figures=list(figs))]
     excluded = [r for r in rows if r.status == "excluded"]
     if excluded:

@@ -1,0 +1,170 @@
+"""The measured causes of sim-vs-real differences: the battery as a logged series, the controllers'
+integrals from the log, the closed loop's delay, the thrust offset's decomposition, the ranking's spread."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from fxtquad.actuators.thrust_map import FIRMWARE_MAPS, compensated_pwm, motor_thrust
+from fxtquad.control import make_controller
+from fxtquad.control.crazyflie import TICK, H, CrazyflieHardware, battery, hardware_vector, motor_forces, supply_filter
+from fxtquad.errors import InputError
+from fxtquad.plant.vehicle import PRESETS
+from fxtquad.realdata import read_flight, shipped_data
+from fxtquad.realdata.identify import IDENTIFIED_FILE, battery_series, flight_window, load_identified
+from fxtquad.realdata.validate import (DELAY_CANDIDATES, difference_interval, logged_integrators, start_row,
+                                       thrust_offset)
+
+CF = PRESETS["crazyflie"]
+FW = FIRMWARE_MAPS["2.1+"]
+LOW_BATTERY = "paired-trefoil/pid/B9_trefoil_medium_rep2"
+
+
+def _flight(key):
+    return read_flight(shipped_data() / f"{key}.csv.xz", name=f"{key}.csv.xz")
+
+
+def test_supply_filter_is_the_firmware_s_recursion_on_the_interpolated_trace():
+    trace = np.array([3.7, 3.5, 3.6, 3.2, 3.3])
+    step = 0.01
+    vs = supply_filter(trace, step)
+    # independent: V_s += 0.01 (V_bat - V_s) every 1 ms tick, V_bat linear between samples
+    v = trace[0]
+    ticks = {0: v}
+    for k in range(1, 41):
+        v += 0.01 * (np.interp(k * TICK, np.arange(5) * step, trace) - v)
+        ticks[k] = v
+    assert vs == pytest.approx([ticks[10 * i] for i in range(5)], abs=1e-12)
+
+
+def test_battery_trace_reaches_the_motors_and_the_compensation():
+    trace = (3.8, 3.6, 3.2, 3.1)
+    beta = -0.3
+    hw = CrazyflieHardware(battery_trace=trace, battery_step=0.01, battery_coefficient=beta, battery_v_ref=3.7)
+    g = hardware_vector(hw, CF, TICK)
+    vs = supply_filter(np.array(trace), 0.01)
+    assert g.size == H.size + 2 * len(trace) and g[H.bat_n] == 4
+    for t in (0.0, 0.004, 0.0125, 0.03, 0.5):
+        vb, v_s = battery(t, g, 0)
+        assert vb == pytest.approx(np.interp(t, [0, 0.01, 0.02, 0.03], trace), abs=1e-15)
+        assert v_s == pytest.approx(np.interp(t, [0, 0.01, 0.02, 0.03], vs), abs=1e-15)
+        # one motor's force, recomputed from the map, the compensation and the battery term
+        cmd = 40000.0
+        pwm = compensated_pwm(cmd, v_s, *FW.coefficients(), FW.thrust_min, FW.thrust_max)
+        want = (1.0 + beta * (vb - 3.7)) * motor_thrust(min(pwm, 65535.0), vb, *FW.coefficients())
+        assert motor_forces(cmd, 0.0, 0.0, 0.0, g, 0, t)[0] == pytest.approx(want, rel=1e-12)
+
+
+def test_without_a_trace_the_hardware_block_is_what_it_was():
+    g = hardware_vector(CrazyflieHardware(), CF, TICK)
+    assert g.size == H.size and g[H.bat_n] == 0.0 and g[H.beta] == 0.0
+    for t in (0.0, 1.0):
+        f = motor_forces(39000.0, 0.0, 0.0, 0.0, g, 0, t)[0]
+        pwm = compensated_pwm(39000.0, 3.7, *FW.coefficients(), FW.thrust_min, FW.thrust_max)
+        assert f == motor_thrust(pwm, 3.7, *FW.coefficients())  # bit for bit: the battery term is 1.0
+
+
+def test_initial_sets_named_entries_and_refuses_unknown_ones():
+    from fxtquad.plant.quadrotor import state_vector
+
+    x0 = state_vector([0, 0, 1], [0, 0, 0], [0, 0, 0], [0, 0, 0])
+    r0 = np.zeros(18)
+    r0[2] = 1.0
+    for name, entry in (("cf-pid", "vz_integral"), ("cf-mellinger", "int_ez_offset")):
+        ctrl = make_controller(name)
+        seeded = type(ctrl)(initial={entry: 0.25})
+        xc = seeded.initial_state(x0, r0, CF)
+        i = ctrl.state_names.index(entry)
+        assert xc[i] == pytest.approx(0.25 - seeded.preload(entry, CF), abs=1e-15)
+        assert seeded.with_period(TICK / 2).initial == {entry: 0.25}
+        with pytest.raises(InputError, match="no state entry"):
+            type(ctrl)(initial={"nope": 1.0})
+
+
+def test_logged_integrals_give_back_the_logged_pid_outputs():
+    # cf-pid's own kernel, started from the integrals the log gives, computes the logged thrust
+    # and desired angles at the row before the simulation starts
+    from fxtquad.control.cf_pid import S, CfPID
+    from fxtquad.control.cf_replay import _states
+
+    f = _flight(LOW_BATTERY)
+    i0, _ = flight_window(f)
+    s0 = start_row(f, i0)
+    init = logged_integrators(f, s0, "cf-pid")
+    assert set(init) == {"z_integral", "vx_integral", "vy_integral", "vz_integral"}
+    ctrl = CfPID(hardware=CrazyflieHardware(gyro_cutoff=0.0), initial=init)
+    g = ctrl.params(CF)
+    k = s0 - 1
+    x = _states(f)[k]
+    r = np.zeros(18)
+    r[0:3] = f.setpoint_position[k]
+    xc = ctrl.initial_state(x, r, CF)
+    xc[[ctrl.state_names.index(n) for n in init]] = [v - ctrl.preload(n, CF) for n, v in init.items()]
+    u, dxc, aux = np.zeros(4), np.zeros(ctrl.state_size), np.zeros(2)
+    ctrl.kernel(0.0, x, xc, r, g, u, dxc, aux)
+    new = xc + ctrl.period * dxc
+    thrust = g[len(g) - H.size + H.t_hover] + math.floor(new[S.thrust] + 0.5)
+    logged = f.pid_outputs[k]
+    assert abs(thrust - logged[3]) < 600  # PWM counts, of about 58000 (the median over 10 rows)
+    assert abs(new[S.roll_des] - logged[0]) < 1.0 and abs(new[S.pitch_des] - logged[1]) < 1.0  # deg
+
+
+def test_battery_series_passes_through_the_logged_samples():
+    f = _flight(LOW_BATTERY)
+    s = battery_series(f)
+    new = np.r_[0, np.flatnonzero(np.diff(f.vbat) != 0) + 1]
+    assert np.array_equal(s[new], f.vbat[new]) and s.min() >= f.vbat.min() and s.max() <= f.vbat.max()
+
+
+def test_thrust_offset_is_not_the_accelerometer():
+    # motion capture alone says how much thrust per mass the vehicle had: the accelerometer agrees
+    # with it to 1 %, so the model's offset on the trefoils is thrust (or mass), not the sensor
+    model = load_identified()
+    for key in ("paired-trefoil/pid/B9_trefoil_slow_rep3", LOW_BATTERY):
+        f = _flight(key)
+        d = thrust_offset(model, f, flight_window(f))
+        assert abs(d["accelerometer_over_kinematics"] - 1.0) < 0.01
+        assert d["accelerometer_over_model"] == pytest.approx(
+            d["accelerometer_over_kinematics"] * d["kinematics_over_model"], rel=1e-12)
+    assert d["battery"]["min"] < d["battery"]["median"] < d["battery"]["max"]
+
+
+def test_the_closed_loop_delay_was_chosen_on_the_train_split():
+    model = load_identified()
+    cl = json.loads(IDENTIFIED_FILE.read_text())["fit"]["closed_loop_delay"]
+    assert model.closed_loop_delay in DELAY_CANDIDATES and set(cl["real_spread"]) == set(model.train)
+    ratios = {float(k): v for k, v in cl["median_spread_ratio"].items()}
+    assert min(ratios, key=lambda d: abs(math.log(ratios[d]))) == model.closed_loop_delay
+    assert model.closed_loop_delay < model.delay  # the open loop's 40 ms includes the logs' stream offsets
+
+
+def test_welch_interval_is_scipy_s():
+    from scipy.stats import ttest_ind
+
+    a, b = [0.30, 0.28, 0.31, 0.29], [0.25, 0.27, 0.22]
+    ci = ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+    assert difference_interval(a, b) == pytest.approx([ci.low, ci.high], rel=1e-10)
+    assert difference_interval([0.3], b) is None
+
+
+def test_the_open_loop_delay_drives_the_attitude_loop_into_a_limit_cycle():
+    # the identified open-loop delay (40 ms) flown as physical: the motors' spread is ~10x the real
+    # one and the low-battery PID flight falls; at the closed loop's delay it flies as it did
+    from fxtquad.realdata.identify import motor_forces as logged_forces
+    from fxtquad.realdata.validate import EstimatorModel, closed_loop, motor_spread, thrust_trim
+
+    f = _flight(LOW_BATTERY)
+    w = flight_window(f)
+    model = load_identified()
+    real = motor_spread(logged_forces(model, f)[w[0]:w[1]])
+    est = EstimatorModel(0.0, 0.0, 0.0)
+    trim = thrust_trim(model, f, w[0])
+    lost, series, status, _ = closed_loop(f, w, "cf-pid", "crazyflie-nb", model, est, 1, trim,
+                                          overrides={"actuators": {"delay": model.delay}})
+    assert status == "diverged" and motor_spread(series["forces"]) > 5 * real
+    num, series, status, _ = closed_loop(f, w, "cf-pid", "crazyflie-nb", model, est, 1, trim)
+    e = f.position[w[0]:w[1]] - f.setpoint_position[w[0]:w[1]]
+    assert status == "completed"
+    assert abs(num["sim_position_rms"] / math.sqrt(np.mean(np.sum(e * e, axis=1))) - 1.0) < 0.2
