@@ -26,6 +26,7 @@ from fxtquad.bench.stress import Search
 from fxtquad.bench.suite import suite_from_data
 from fxtquad.cli import app
 from fxtquad.errors import InputError
+from fxtquad.plant.vehicle import get_vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 MINI = {
@@ -119,7 +120,7 @@ def test_fxtquad_2_is_the_default_and_every_cell_holds_20_distinct_flights():
     for key, draws in cells.items():
         assert len(draws) >= 20 and len(set(draws)) == len(draws), key  # every flight of a cell differs
     # what each condition draws reaches the flown scenario
-    jobs = su.jobs("test", "pid", tasks=["hover"], vehicles=["crazyflie"])
+    jobs = su.jobs("test", "pid", tasks=["hover"], vehicles=["crazyflie-nb"])
     by = {}
     for j in jobs:
         by.setdefault(j.condition, []).append(j.scenario)
@@ -131,6 +132,31 @@ def test_fxtquad_2_is_the_default_and_every_cell_holds_20_distinct_flights():
     assert len({sc.disturbance.force.value[0] for sc in by["force-step"]}) == 20  # the event's size
     assert len({tuple(sc.initial.velocity) for sc in by["nominal"]}) == 20  # the initial state
     assert len({sc.actuators.delay for sc in by["delay"]}) > 5
+
+
+def test_fxtquad_2_flies_the_crazyflie_identified_from_real_flights():
+    """The suite's Crazyflie is crazyflie-nb: its own 40 ms delay (the delay condition and stress
+    add to it), its motors bounded at the preset's limit, and the identified drag."""
+    from fxtquad.realdata.identify import load_identified
+
+    su = load_suite("fxtquad-2")
+    assert set(su.vehicles) == {"crazyflie-nb", "paper-limited", "hummingbird"}
+    ident = load_identified()
+    by = {}
+    for j in su.jobs("test", "pid", tasks=["hover"]):
+        by.setdefault((j.vehicle, j.condition), []).append(j)
+    nominal = by[("crazyflie-nb", "nominal")][0]
+    v = nominal.scenario.build_vehicle()
+    assert v.actuators.delay == 0.04 and v.actuators.force_min == 0.0
+    assert v.actuators.force_max == v.force_limit == get_vehicle("crazyflie-nb").force_limit
+    assert list(nominal.scenario.aero.drag) == list(ident.drag_quadratic)
+    for j in by[("crazyflie-nb", "delay")]:  # 15-25 ms added to the vehicle's 40 ms
+        extra = j.scenario.build_vehicle().actuators.delay - 0.04
+        assert extra == pytest.approx(j.draws["@d"], abs=1e-12) and 0.015 - 1e-12 <= extra <= 0.025 + 1e-12
+    for j in by[("paper-limited", "delay")]:  # a vehicle without its own delay gets the drawn one
+        assert j.scenario.build_vehicle().actuators.delay == j.draws["@d"]
+    for j in su.stress_jobs("delay", "crazyflie-nb", 0.05, "pid"):  # the margin is latency added
+        assert j.scenario.build_vehicle().actuators.delay == pytest.approx(0.09, abs=1e-12)
 
 
 @pytest.mark.parametrize("edit, where", [

@@ -17,9 +17,13 @@ docs/benchmark.md):
   start time) where no path reaches;
 * **relative values** (:func:`resolve`, :func:`vehicle_scales`): a one-key table
   ``{times_weight = x}`` is ``x * m * g`` [N], ``{times_mass = x}`` is ``x * m`` [kg],
-  ``{times_arm = x}`` is ``x * l`` [m] (``x`` a number or a list), ``{one_minus = x}`` is
-  ``1 - x``; resolved after every path is set, innermost first, with the scales of the vehicle
-  the mapping names.
+  ``{times_arm = x}`` is ``x * l`` [m], ``{times_force_limit = x}`` is ``x`` times the
+  vehicle's motor-force limit [N] (``Vehicle.force_limit``), ``{plus_delay = x}`` is ``x`` plus
+  the input delay of the vehicle preset's own motors [s] (``x`` a number or a list),
+  ``{one_minus = x}`` is ``1 - x``; resolved after every path is set, innermost first, with the
+  scales of the vehicle the mapping names. A suite's delay condition written with
+  ``plus_delay`` adds latency to a vehicle that has its own (the identified Crazyflie's 40 ms)
+  instead of replacing it.
 
 Everything here is a pure function of its arguments (no clock, no global random state).
 """
@@ -36,7 +40,7 @@ from ..errors import InputError
 #: A bare table path with this value removes the table (its default).
 TABLE_OFF = "off"
 #: Relative-value keys (module docstring).
-TRANSFORMS = ("times_weight", "times_mass", "times_arm", "one_minus")
+TRANSFORMS = ("times_weight", "times_mass", "times_arm", "times_force_limit", "plus_delay", "one_minus")
 #: What starts a variable's name in a value.
 VARIABLE = "@"
 
@@ -189,13 +193,18 @@ def substitute(value, bound: dict):
 
 
 def vehicle_scales(data: dict) -> dict:
-    """``times_weight`` [N], ``times_mass`` [kg], ``times_arm`` [m] of the vehicle a scenario mapping names."""
+    """The scales of the relative values (module docstring) of the vehicle a scenario mapping names.
+
+    ``times_weight`` [N], ``times_mass`` [kg], ``times_arm`` [m], ``times_force_limit`` [N]
+    multiply; ``plus_delay`` [s] (the preset's own motors' input delay, 0 without one) adds.
+    """
     from ..plant.vehicle import get_vehicle
 
     veh = dict(data.get("vehicle", {}))
     preset = veh.pop("preset", "paper")
     v = get_vehicle(preset, **{k: val for k, val in veh.items() if val is not None})
-    return {"times_weight": v.m * v.g, "times_mass": v.m, "times_arm": v.l}
+    return {"times_weight": v.m * v.g, "times_mass": v.m, "times_arm": v.l, "times_force_limit": v.force_limit,
+            "plus_delay": v.actuators.delay or 0.0}
 
 
 def resolve(value, scales: dict):
@@ -210,6 +219,8 @@ def resolve(value, scales: dict):
         if key in TRANSFORMS:
             if key == "one_minus":
                 return _elementwise(lambda a: 1.0 - a, x, key)
+            if key == "plus_delay":
+                return _elementwise(lambda a: a + scales[key], x, key)
             return _elementwise(lambda a: a * scales[key], x, key)
     return inner
 
