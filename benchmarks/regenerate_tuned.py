@@ -2,10 +2,10 @@
 
 For each shipped objective (``track-ideal``, ``track-real``) this runs what
 
-    fxtquad tune --controller all --objective OBJECTIVE --budget SHIPPED_BUDGET --seed SHIPPED_SEED --out DIR/OBJECTIVE
+    fxtquad tune --controller all --objective OBJECTIVE --budget BUDGET --seed SHIPPED_SEED --out DIR/OBJECTIVE
 
-runs (every built-in controller with a search space: all but ``paper-literal`` and
-``paper-intended``; ``track-real`` once per vehicle), then installs the finished studies as
+runs (``BUDGET`` the objective's shipped budget, :func:`fxtquad.control.tuned.shipped_budget`; the
+objective's controllers; ``track-real`` once per vehicle), then installs the finished studies as
 the package's tuned sets with their provenance (:func:`fxtquad.tuning.shipped.install`).
 An interrupted run continues where it stopped when started again with the same ``--out``.
 
@@ -29,11 +29,11 @@ from pathlib import Path
 
 def main(argv=None) -> int:
     from fxtquad.tuning import load_objective, shipped_objectives, tune
-    from fxtquad.tuning.shipped import SHIPPED_BUDGET, SHIPPED_SEED, install
+    from fxtquad.tuning.shipped import SHIPPED_SEED, install, shipped_budget
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, help="directory of the tuning runs (one per objective)")
-    ap.add_argument("--budget", type=int, default=SHIPPED_BUDGET)
+    ap.add_argument("--budget", type=int, default=None, help="default: each objective's shipped budget")
     ap.add_argument("--seed", type=int, default=SHIPPED_SEED)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--objectives", default=",".join(shipped_objectives()))
@@ -47,8 +47,9 @@ def main(argv=None) -> int:
     for name in args.objectives.split(","):
         obj = load_objective(name)
         ctrls = obj.controllers if args.controllers == "all" else tuple(args.controllers.split(","))
+        budget = args.budget if args.budget is not None else shipped_budget(name)
         cmd = shlex.join(["fxtquad", "tune", "--controller", args.controllers, "--objective", name, "--budget",
-                          str(args.budget), "--seed", str(args.seed), "--out", str(out / name)])
+                          str(budget), "--seed", str(args.seed), "--out", str(out / name)])
         t1 = time.perf_counter()
 
         def progress(done, n, label, _last=[0.0]):
@@ -57,7 +58,7 @@ def main(argv=None) -> int:
                 _last[0] = now
                 print(f"  {label}: {done}/{n} trials, {now - t1:.0f} s", flush=True)
 
-        res = tune(obj, ctrls, out / name, budget=args.budget, seed=args.seed, workers=args.workers,
+        res = tune(obj, ctrls, out / name, budget=budget, seed=args.seed, workers=args.workers,
                    progress=progress, command=cmd)
         total[name] = time.perf_counter() - t1
         if res.interrupted:

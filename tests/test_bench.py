@@ -560,6 +560,45 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
     assert r.exit_code == 0, r.output
     assert (tmp_path / "again.md").read_text().split("Regenerate with")[0] == text.split("Regenerate with")[0]
 
+    # stability: the same rows under a second seed root, into ROOT/seed-S, compared by Kendall's tau
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "-c", "smc", "--suite", str(mini_file),
+                                 "--gains", "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"),
+                                 "--out", str(tmp_path / "stab.md"), "--stability-seed", "8"])
+    assert r.exit_code == 0, r.output
+    st = json.loads((tmp_path / "stab.json").read_text())["stability"]
+    other = json.loads((tmp_path / "lb" / "seed-8" / "leaderboard.json").read_text())
+    assert other["suite"]["hash"] != data["suite"]["hash"] and st["seed_roots"] == [7, 8] and st["rows"] == 2
+    ra = {r["controller"]: r["rank"] for r in data["rows"]}
+    rb = {r["controller"]: r["rank"] for r in other["rows"]}
+    assert st["kendall_tau"] == (1.0 if ra == rb else -1.0)  # two rows: the same order or the other
+    for c in ("pid", "smc"):  # a row moved iff its rank left the other root's interval
+        lo, hi = next(r["rank_interval"] for r in data["rows"] if r["controller"] == c)
+        lo2, hi2 = next(r["rank_interval"] for r in other["rows"] if r["controller"] == c)
+        out_of = not (lo <= rb[c] <= hi) or not (lo2 <= ra[c] <= hi2)
+        assert out_of == any(m["controller"] == c for m in st["moved"])
+    assert "Kendall's tau" in (tmp_path / "stab.md").read_text() and "Kendall's tau" in r.output
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
+                                 "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"), "--out",
+                                 str(tmp_path / "s.md"), "--stability-seed", "7"])
+    assert r.exit_code == 2 and "--stability-seed" in r.output and "Traceback" not in r.output
+
+
+def test_order_stability_counts_rows_that_leave_their_interval():
+    from fxtquad.bench.ranking import order_stability
+
+    def board(ranks, width=0):
+        return {"rows": [{"controller": c, "gains": "default", "rank": k, "rank_interval": [k - width, k + width]}
+                         for c, k in ranks.items()]}
+
+    a = board({"a": 1, "b": 2, "c": 3, "d": 4})
+    same = order_stability(a, board({"a": 1, "b": 2, "c": 3, "d": 4}))
+    assert same["kendall_tau"] == 1.0 and same["moved"] == [] and same["met"] == {"kendall_tau": True, "moved": True}
+    swap = order_stability(a, board({"a": 2, "b": 1, "c": 3, "d": 4}))
+    assert swap["kendall_tau"] == pytest.approx(4 / 6)  # 5 concordant pairs, 1 discordant
+    assert {m["controller"] for m in swap["moved"]} == {"a", "b"} and not swap["met"]["kendall_tau"]
+    wide = order_stability(board({"a": 1, "b": 2, "c": 3, "d": 4}, width=1), board({"a": 2, "b": 1, "c": 3, "d": 4}, 1))
+    assert wide["moved"] == []  # inside the intervals: not moved
+
 
 CHROMIUM = Path("/usr/bin/chromium")
 

@@ -301,7 +301,7 @@ def test_shipped_objectives_load_with_disjoint_splits():
     ideal = load_objective("track-ideal")
     assert [f.reference.kind for f in ideal.train.flights("paper")] == ["spiral", "step-x"]
     assert ideal.train.flights("paper")[0].scenario.duration == 100.0  # the paper's spiral
-    assert set(load_objective("track-real").vehicles) == {"paper-limited", "crazyflie", "hummingbird"}
+    assert set(load_objective("track-real").vehicles) == {"paper-limited", "crazyflie-nb", "hummingbird"}
 
 
 # --------------------------------------------------------------------- the CLI's errors
@@ -577,15 +577,14 @@ def test_a_campaign_can_fly_every_controller_with_its_tuned_set():
     from fxtquad.campaign.runner import fly_chunk
     from fxtquad.tuning.shipped import tuned_set, tuned_sets
 
-    names = sorted({t.controller for t in tuned_sets() if t.vehicle == "crazyflie"})[:2]
-    if not names:
-        pytest.skip("no tuned gain sets shipped in this tree")
+    names = sorted({t.controller for t in tuned_sets() if t.vehicle == "crazyflie-nb"})[:2]
+    assert names, "the package ships tuned sets for crazyflie-nb"
     camp = campaign_from_data({"campaign": {"name": "t", "base": "hover", "controllers": names, "samples": 1},
-                               "set": {"scenario.duration": 0.05, "vehicle.preset": "crazyflie",
+                               "set": {"scenario.duration": 0.05, "vehicle.preset": "crazyflie-nb",
                                        "initial.position": [0.1, 0.0, 0.0], "controller.gains": "tuned"}})
     rows = fly_chunk(camp, range(camp.size))
     for n, row in zip(names, rows):
-        ref = simulate_with(n, tuned_set(n, "crazyflie").gains)
+        ref = simulate_with(n, tuned_set(n, "crazyflie-nb").gains)
         assert row["position_rms"] == ref.metrics["position_rms"] > 0
 
 
@@ -593,7 +592,7 @@ def simulate_with(name, gains):
     from fxtquad.scenario import load_scenario
     from fxtquad.simulation import simulate
 
-    sc = load_scenario("hover").with_changes(scenario={"duration": 0.05}, vehicle={"preset": "crazyflie"},
+    sc = load_scenario("hover").with_changes(scenario={"duration": 0.05}, vehicle={"preset": "crazyflie-nb"},
                                              initial={"position": [0.1, 0.0, 0.0]})
     return simulate(sc, make_controller(name, gains), online_metrics=True)
 
@@ -700,7 +699,7 @@ def test_each_shipped_set_keeps_the_conditions_of_its_objectives_training_flight
             want[key] = sorted({c for sc in flights for c in flight_conditions(sc)})
         assert t.provenance["conditions"] == want[key], key
     assert want[("track-ideal", "paper")] == []  # the paper's spiral and step: ideal flights
-    assert {"wind", "rotor faults", "input delay"} <= set(want[("track-real", "crazyflie")])
+    assert {"wind", "rotor faults", "input delay"} <= set(want[("track-real", "crazyflie-nb")])
 
 
 def test_flight_conditions_name_what_a_flight_adds_to_the_ideal_case():
@@ -735,11 +734,10 @@ def test_a_tuned_set_flies_the_conditions_it_was_tuned_under_and_refuses_others(
     from fxtquad.simulation import simulate
     from fxtquad.tuning.shipped import tuned_sets
 
-    if not any(t.objective == "track-real" and t.vehicle == "crazyflie" and t.controller == "pid"
-               for t in tuned_sets()):
-        pytest.skip("no tuned gain sets shipped in this tree")
+    assert any(t.objective == "track-real" and t.vehicle == "crazyflie-nb" and t.controller == "pid"
+               for t in tuned_sets())
     windy = load_scenario("hover").with_changes(
-        scenario={"duration": 0.05}, vehicle={"preset": "crazyflie"}, controller={"gains": "tuned"},
+        scenario={"duration": 0.05}, vehicle={"preset": "crazyflie-nb"}, controller={"gains": "tuned"},
         wind={"mean": [2.0, 0.0, 0.0]}, aero={"drag": [0.01, 0.01, 0.02]})
     assert simulate(windy, "pid").status.value == "completed"  # wind and drag: track-real's training flights have both
     noisy = windy.with_changes(sensors={"position_noise": 0.001})

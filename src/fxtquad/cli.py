@@ -547,6 +547,11 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                                                 "shipped tuned sets where they exist), default, or tuned."),
                       suite: str = _BENCH_SUITE, quick: bool = typer.Option(False, "--quick", help="The quick subset."),
                       workers: Optional[int] = _BENCH_WORKERS, dask: Optional[str] = _BENCH_DASK,
+                      stability_seed: Optional[int] = typer.Option(None, "--stability-seed", help="Also fly every "
+                                                                   "row under this second seed root (into "
+                                                                   "ROOT/seed-S) and report Kendall's tau between "
+                                                                   "the two orders and the rows that left their "
+                                                                   "rank interval."),
                       quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
     """Bench every built-in controller, with its default gains and its shipped tuned sets, and write the
     ranking (docs/leaderboard.md)."""
@@ -561,7 +566,9 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
     names = list(controllers) if controllers else list(builtin_names())
     cmd = "fxtquad bench leaderboard" + "".join(f" -c {c}" for c in (controllers or [])) + (
         " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + (
-        f" --suite {suite}" if suite != DEFAULT_SUITE else "") + f" --root {root} --out {out} --json {json_out}"
+        f" --suite {suite}" if suite != DEFAULT_SUITE else "") + (
+        f" --stability-seed {stability_seed}" if stability_seed is not None else "") + (
+        f" --root {root} --out {out} --json {json_out}")
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         stages: dict = {}
 
@@ -570,10 +577,16 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
 
         md, times = leaderboard(names, root, out, suite=suite, quick=quick, workers=workers, dask=dask, gains=gains,
                                 progress=None if bar.progress is None else progress, command=cmd,
-                                json_path=json_out)  # -q: no bars
+                                json_path=json_out, stability_seed=stability_seed)  # -q: no bars
     for c, t in times:
         typer.echo(f"{c}: {t:.1f} s")
     typer.echo(f"leaderboard: {md}, {json_out}")
+    if stability_seed is not None:
+        import json
+
+        from .bench.tools import stability_text
+
+        typer.echo(stability_text(json.loads(Path(json_out).read_text())["stability"]).replace("**", ""))
 
 
 @app.command("export-c")

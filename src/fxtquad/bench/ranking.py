@@ -15,6 +15,10 @@ the same seeds, so flight ``i`` of a cell is the same flight in both.
   the flights where exactly one of the two succeeds (McNemar's exact test), tracking by a sign
   test on the position RMS of the flights both fly successfully; overall: the paired bootstrap
   interval of each score's difference. A difference is reported at the 5 % level.
+* :func:`seed_variant`, :func:`order_stability`: the same leaderboard under another seed root
+  (the suite with ``[suite] seed`` replaced: the same tasks, vehicles and conditions, other
+  draws, turbulence and noise), and how far its order moved: Kendall's tau between the two
+  orders and every row whose rank under one root lies outside its rank interval under the other.
 """
 
 from __future__ import annotations
@@ -184,4 +188,70 @@ def paired(a: dict, b: dict) -> dict:
                       "bootstrap over cells and flights of each score's difference"}
 
 
-__all__ = ["ALPHA", "check_comparable", "label", "order_key", "rank_rows", "paired"]
+#: Targets of the order's stability under another seed root (docs/benchmark.md).
+STABILITY_TAU = 0.8
+
+
+def seed_variant(suite: str, seed: int, out_dir) -> "Path":
+    """A copy of suite ``suite`` (shipped name or file) with ``[suite] seed = seed``, and the
+    files it names, written to ``out_dir``; its path.
+
+    The copy is another suite (another hash): its scorecards are never ranked with the
+    original's, only their orders compared (:func:`order_stability`).
+    """
+    import json
+    import shutil
+    import tomllib
+    from pathlib import Path
+
+    import tomli_w
+
+    from ..scenario.suite import load_suite
+
+    su = load_suite(suite)
+    data = json.loads(json.dumps(su.data))
+    data["suite"]["seed"] = int(seed)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for f in Path(su.base_dir).glob("*.csv"):
+        shutil.copy(f, out / f.name)
+    path = out / f"{su.name}-seed-{int(seed)}.toml"
+    text = tomli_w.dumps(data)
+    tomllib.loads(text)
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
+    return path
+
+
+def order_stability(a: dict, b: dict, seeds=None) -> dict:
+    """How the order of leaderboard ``b`` (``leaderboard.json`` data) differs from ``a``'s.
+
+    Returns
+    -------
+    dict
+        ``seed_roots`` (as given), ``rows`` (the rows both rank), ``kendall_tau`` (Kendall's tau-b
+        between the two rank orders, :func:`scipy.stats.kendalltau`), ``moved`` (each row whose
+        rank under one root lies outside its rank interval under the other: controller, gains,
+        both ranks and both intervals), ``targets`` and whether each is ``met``.
+    """
+    from scipy.stats import kendalltau
+
+    key = lambda r: (r["controller"], r["gains"])  # noqa: E731
+    ra = {key(r): r for r in a["rows"]}
+    rb = {key(r): r for r in b["rows"]}
+    common = [k for k in ra if k in rb]
+    tau = float(kendalltau([ra[k]["rank"] for k in common], [rb[k]["rank"] for k in common]).statistic) \
+        if len(common) > 1 else None
+    moved = []
+    for k in common:
+        (lo, hi), (lo2, hi2) = ra[k]["rank_interval"], rb[k]["rank_interval"]
+        if not (lo <= rb[k]["rank"] <= hi) or not (lo2 <= ra[k]["rank"] <= hi2):
+            moved.append({"controller": k[0], "gains": k[1], "rank": [ra[k]["rank"], rb[k]["rank"]],
+                          "rank_interval": [[lo, hi], [lo2, hi2]]})
+    return {"seed_roots": list(seeds) if seeds is not None else None, "rows": len(common), "kendall_tau": tau,
+            "moved": moved, "targets": {"kendall_tau": STABILITY_TAU, "moved": 0},
+            "met": {"kendall_tau": tau is not None and tau >= STABILITY_TAU, "moved": not moved}}
+
+
+__all__ = ["ALPHA", "STABILITY_TAU", "check_comparable", "label", "order_key", "rank_rows", "paired", "seed_variant",
+           "order_stability"]

@@ -153,7 +153,23 @@ def leaderboard_data(cards: list, command: str) -> dict:
             "conditions": cards[0]["conditions"], "stresses": stresses,
             "score_definition": cards[0]["score"]["definition"],
             "tracking_definition": cards[0]["tracking_score"]["definition"],
-            "resamples": cards[0]["bootstrap"]["resamples"], "command": command, "rows": out_rows}
+            "resamples": cards[0]["bootstrap"]["resamples"], "command": command, "tuned_on": tuned_origin(),
+            "rows": out_rows}
+
+
+def tuned_origin() -> str:
+    """What the ``tuned`` rows' sets were tuned on: the shipped objective's training split, in words."""
+    from ..tuning import load_objective
+    from .run import TUNED_OBJECTIVE
+
+    obj = load_objective(TUNED_OBJECTIVE)
+    tr = obj.train
+    if getattr(tr, "suite", None) is None:
+        return f"the `{obj.name}` objective's training flights"
+    what = f"the {tr.split} split of {tr.suite}" + ("'s quick subset" if tr.quick else "")
+    if tr.tasks:
+        what += " (" + ", ".join(f"`{t}`" for t in tr.tasks) + ")"
+    return f"{what}, objective `{obj.name}`"
 
 
 def label_of(card: dict) -> str:
@@ -182,13 +198,33 @@ def leaderboard_markdown(data: dict) -> str:
              "scorecard is in its bench directory; `docs/data/leaderboard.json` holds these rows with their "
              "intervals.", "",
              "Gains: `default` -- each controller's hand-picked defaults (how each was chosen: docs/controllers.md); "
-             "`tuned` -- its shipped `track-real` set for each vehicle, every controller tuned by the same procedure "
-             "at the same budget on the train split of fxtquad-1's quick subset (docs/tuning.md), so this ranking is "
-             "on flights none was tuned on.", "",
+             "`tuned` -- its shipped set for each vehicle, every controller tuned by the same procedure at the same "
+             f"budget on {data.get('tuned_on') or 'its objective'} (docs/tuning.md), so this ranking is on flights "
+             "none was tuned on.", "",
+             *([stability_text(data["stability"]), ""] if data.get("stability") else []),
              *(["This is the suite's **quick** subset (`--quick`), a first look: the full suite is the same command "
                 "without `--quick`.", ""] if su["quick"] else []),
              leaderboard_table(data).markdown(), "", f"Regenerate with: `{data['command']}`"]
     return "\n".join(lines) + "\n"
+
+
+def stability_text(st: dict) -> str:
+    """A paragraph: the order under a second seed root (:func:`~fxtquad.bench.ranking.order_stability`)."""
+    from ..reporting.format import num
+
+    a, b = st["seed_roots"]
+    tau = st["kendall_tau"]
+    moved = st["moved"]
+    verdict = ("no row's rank under one root left its rank interval under the other" if not moved else
+               f"{len(moved)} rows left the other root's rank interval: " + "; ".join(
+                   f"`{m['controller']}` ({m['gains']}) rank {m['rank'][0]} in {m['rank_interval'][0][0]}-"
+                   f"{m['rank_interval'][0][1]}, rank {m['rank'][1]} in {m['rank_interval'][1][0]}-"
+                   f"{m['rank_interval'][1][1]}" for m in moved))
+    return (f"**Stability.** The same rows flown on the suite under a second seed root ({b} instead of {a}: the "
+            "same tasks, vehicles and conditions, other draws, turbulence and noise) rank in an order whose "
+            f"Kendall's tau with this one is {num(tau, '.3f')} over {st['rows']} rows (target >= "
+            f"{num(st['targets']['kendall_tau'], '.1f')}: {'met' if st['met']['kendall_tau'] else 'not met'}); "
+            f"{verdict} (target: none, {'met' if st['met']['moved'] else 'not met'}).")
 
 
 #: The leaderboard's page and its data in the repository (``fxtquad bench leaderboard``'s defaults).
@@ -255,9 +291,26 @@ def check_leaderboard_outputs(root, md_path) -> None:
         raise InputError(f"--out: {parent} is not a directory, so {md} cannot be created")
 
 
+def _bench_rows(entries, root: Path, suite: str, quick: bool, workers, dask, progress, tag: str = "") -> tuple:
+    """Bench each ``(controller, gains, directory)`` of ``entries`` into ``root/directory``; (cards, times)."""
+    from .run import run_bench
+
+    cards, times = [], []
+    for c, g, name in entries:
+        t0 = time.perf_counter()
+        cb = None if progress is None else (lambda s, d, t, _c=tag + name: progress(_c, s, d, t))
+        o = run_bench(c, root / name, suite=suite, gains=g, quick=quick, workers=workers, dask=dask, progress=cb)
+        if o.interrupted:
+            raise KeyboardInterrupt(o.reason)
+        cards.append(o.scorecard)
+        times.append((tag + name, time.perf_counter() - t0))
+    return cards, times
+
+
 def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: bool = False,
                 workers: int | None = None, dask: str | None = None, gains: str | None = "both", progress=None,
-                command: str = "fxtquad bench leaderboard", json_path=None) -> tuple[Path, list]:
+                command: str = "fxtquad bench leaderboard", json_path=None,
+                stability_seed: int | None = None) -> tuple[Path, list]:
     """Bench every controller into ``root/<controller>`` and ``root/<controller>@tuned`` (resuming), then
     write the ranking to ``md_path`` and its data to ``json_path`` (default: ``leaderboard.json`` beside
     ``md_path``).
@@ -266,6 +319,10 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
     ----------
     gains : {"both", "default", "tuned"}
         Which rows (:func:`leaderboard_entries`); None means ``both``.
+    stability_seed : int, optional
+        Also bench every row on the suite under this seed root (:func:`~fxtquad.bench.ranking.seed_variant`,
+        into ``root/seed-<S>``, its own ``leaderboard.json`` there) and put the order's stability
+        (:func:`~fxtquad.bench.ranking.order_stability`) in the data and the page.
 
     Returns
     -------
@@ -277,26 +334,29 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
     InputError
         Bad input; a controller's bench that was interrupted stops the whole (``KeyboardInterrupt``).
     """
-    from .run import run_bench
+    from ..jsonsafe import json_safe
+    from .ranking import order_stability, seed_variant
+    from .run import _write
     from .suite import DEFAULT_SUITE, load_suite
 
-    su = load_suite(suite or DEFAULT_SUITE)
+    suite = suite or DEFAULT_SUITE
+    su = load_suite(suite)
+    if stability_seed is not None and int(stability_seed) == su.seed:
+        raise InputError(f"--stability-seed: {stability_seed} is the suite's own seed root; give another")
     entries = leaderboard_entries(controllers, gains or "both", su.vehicles)
-    cards, times = [], []
-    for c, g, name in entries:
-        t0 = time.perf_counter()
-        cb = None if progress is None else (lambda s, d, t, _c=name: progress(_c, s, d, t))
-        o = run_bench(c, Path(root) / name, suite=suite or DEFAULT_SUITE, gains=g, quick=quick, workers=workers,
-                      dask=dask, progress=cb)
-        if o.interrupted:
-            raise KeyboardInterrupt(o.reason)
-        cards.append(o.scorecard)
-        times.append((name, time.perf_counter() - t0))
-    md = Path(md_path)
-    from ..jsonsafe import json_safe
-    from .run import _write
-
+    root = Path(root)
+    cards, times = _bench_rows(entries, root, suite, quick, workers, dask, progress)
     data = leaderboard_data(cards, command)
+    if stability_seed is not None:
+        other = root / f"seed-{int(stability_seed)}"
+        variant = seed_variant(suite, int(stability_seed), other / "suite")
+        cards_b, times_b = _bench_rows(entries, other, str(variant), quick, workers, dask, progress,
+                                       tag=f"seed {int(stability_seed)}: ")
+        times += times_b
+        data_b = leaderboard_data(cards_b, command + " (second seed root)")
+        _write(other / "leaderboard.json", json.dumps(json_safe(data_b), indent=1, allow_nan=False) + "\n")
+        data["stability"] = order_stability(data, data_b, seeds=[su.seed, int(stability_seed)])
+    md = Path(md_path)
     md.parent.mkdir(parents=True, exist_ok=True)
     jp = Path(json_path) if json_path is not None else leaderboard_json_path(md)
     jp.parent.mkdir(parents=True, exist_ok=True)
@@ -306,4 +366,5 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
 
 
 __all__ = ["replay", "BenchReplay", "LEADERBOARD_GAINS", "COMPARE_SCHEMA", "LEADERBOARD_SCHEMA", "check_leaderboard_outputs",
-           "compare", "leaderboard", "leaderboard_entries", "leaderboard_data", "leaderboard_markdown"]
+           "compare", "leaderboard", "leaderboard_entries", "leaderboard_data", "leaderboard_markdown", "stability_text",
+           "tuned_origin"]

@@ -36,6 +36,16 @@ from ..errors import InputError
 GAINS_DIR = "data/gains"
 #: Trials per study of the shipped sets: every one flattened well before it (docs/tuning.md).
 SHIPPED_BUDGET = 300
+#: Objectives whose shipped sets have another budget (equal across their studies): a
+#: ``track-real`` trial flies 14 suite flights of 12 s on three vehicles for 15 controllers, so
+#: 300 trials each did not fit the time of a regeneration (docs/tuning.md).
+SHIPPED_BUDGETS = {"track-real": 100}
+
+
+def shipped_budget(objective: str) -> int:
+    """Trials per study of the shipped sets of ``objective``."""
+    return SHIPPED_BUDGETS.get(objective, SHIPPED_BUDGET)
+
 #: Seed of the shipped sets.
 SHIPPED_SEED = 0
 #: What ``gains = ...`` accepts instead of a table: ``tuned`` or ``tuned:<objective>``.
@@ -179,5 +189,5 @@ def check_fits(ref: str, controller: str, sc) -> None:
                          f"{had}); fly default gains, or gains = \"tuned:{t.objective}\" to fly this set anyway")
 
 
-__all__ = ["GAINS_DIR", "SHIPPED_BUDGET", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "check_fits",
+__all__ = ["GAINS_DIR", "SHIPPED_BUDGET", "SHIPPED_BUDGETS", "shipped_budget", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "check_fits",
            "flight_conditions", "gains_root", "is_tuned_ref", "resolve", "set_conditions", "tuned_set", "tuned_sets"]

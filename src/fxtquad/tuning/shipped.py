@@ -10,7 +10,8 @@ import functools
 import json
 from pathlib import Path
 
-from ..control.tuned import (GAINS_DIR, SHIPPED_BUDGET, SHIPPED_SEED, TUNED_PATTERN, TunedSet, _read_sets,  # noqa: F401
+from ..control.tuned import (GAINS_DIR, SHIPPED_BUDGET, SHIPPED_BUDGETS, SHIPPED_SEED, TUNED_PATTERN,  # noqa: F401
+                             TunedSet, _read_sets, shipped_budget,
                              check_fits, flight_conditions, gains_root, is_tuned_ref, resolve, set_conditions,
                              tuned_set, tuned_sets)
 from ..errors import InputError
@@ -101,6 +102,6 @@ def shipped_table_md() -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["SHIPPED_BUDGET", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "check_fits", "flight_conditions", "install",
+__all__ = ["SHIPPED_BUDGET", "SHIPPED_BUDGETS", "SHIPPED_SEED", "shipped_budget", "TUNED_PATTERN", "TunedSet", "check_fits", "flight_conditions", "install",
            "is_tuned_ref", "objective_conditions", "resolve", "set_conditions", "shipped_table_md", "tuned_set",
            "tuned_sets"]
