@@ -18,7 +18,16 @@ def leaderboard_caption(data: dict) -> str:
     return (f"Suite {su['name']} (version {su['version']}, {su['split']} split{', quick subset' if su['quick'] else ''}"
             f"), fxtquad {data['fxtquad_version']}: {len(data['rows'])} rows, {per} flights per row "
             f"({data['cell_flights']} in {data['cells']} cells, the rest stress tests); 95 % intervals over "
-            f"{data['resamples']} bootstrap resamples of cells and flights.")
+            f"{data['resamples']} bootstrap resamples of cells and flights." + _stability(data.get("stability")))
+
+
+def _stability(st) -> str:
+    if not st:
+        return ""
+    moved = len(st["moved"])
+    return (f" Under a second seed root ({st['seed_roots'][1]}) the order has Kendall's tau "
+            f"{num(st['kendall_tau'], '.3f')} with this one; {moved or 'no'} row{'' if moved == 1 else 's'} left "
+            "its rank interval.")
 
 
 def _pct(rate) -> str:
