@@ -341,8 +341,11 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
 
     suite = suite or DEFAULT_SUITE
     su = load_suite(suite)
-    if stability_seed is not None and int(stability_seed) == su.seed:
-        raise InputError(f"--stability-seed: {stability_seed} is the suite's own seed root; give another")
+    if stability_seed is not None:
+        if isinstance(stability_seed, bool) or not isinstance(stability_seed, int) or not 0 <= stability_seed < 2**63:
+            raise InputError(f"--stability-seed: expected an integer in 0..2^63-1 (got {stability_seed!r})")
+        if stability_seed == su.seed:
+            raise InputError(f"--stability-seed: {stability_seed} is the suite's own seed root; give another")
     entries = leaderboard_entries(controllers, gains or "both", su.vehicles)
     root = Path(root)
     cards, times = _bench_rows(entries, root, suite, quick, workers, dask, progress)
