@@ -135,7 +135,7 @@ def test_fxtquad_2_is_the_default_and_every_cell_holds_20_distinct_flights():
 
 
 def test_fxtquad_2_flies_the_crazyflie_identified_from_real_flights():
-    """The suite's Crazyflie is crazyflie-nb: its own 40 ms delay (the delay condition and stress
+    """The suite's Crazyflie is crazyflie-nb: its own 15 ms delay (the delay condition and stress
     add to it), its motors bounded at the preset's limit, and the identified drag."""
     from fxtquad.realdata.identify import load_identified
 
@@ -147,16 +147,17 @@ def test_fxtquad_2_flies_the_crazyflie_identified_from_real_flights():
         by.setdefault((j.vehicle, j.condition), []).append(j)
     nominal = by[("crazyflie-nb", "nominal")][0]
     v = nominal.scenario.build_vehicle()
-    assert v.actuators.delay == 0.04 and v.actuators.force_min == 0.0
+    own = get_vehicle("crazyflie-nb").actuators.delay
+    assert v.actuators.delay == own > 0 and v.actuators.force_min == 0.0
     assert v.actuators.force_max == v.force_limit == get_vehicle("crazyflie-nb").force_limit
     assert list(nominal.scenario.aero.drag) == list(ident.drag_quadratic)
-    for j in by[("crazyflie-nb", "delay")]:  # 15-25 ms added to the vehicle's 40 ms
-        extra = j.scenario.build_vehicle().actuators.delay - 0.04
+    for j in by[("crazyflie-nb", "delay")]:  # 15-25 ms added to the vehicle's own
+        extra = j.scenario.build_vehicle().actuators.delay - own
         assert extra == pytest.approx(j.draws["@d"], abs=1e-12) and 0.015 - 1e-12 <= extra <= 0.025 + 1e-12
     for j in by[("paper-limited", "delay")]:  # a vehicle without its own delay gets the drawn one
         assert j.scenario.build_vehicle().actuators.delay == j.draws["@d"]
     for j in su.stress_jobs("delay", "crazyflie-nb", 0.05, "pid"):  # the margin is latency added
-        assert j.scenario.build_vehicle().actuators.delay == pytest.approx(0.09, abs=1e-12)
+        assert j.scenario.build_vehicle().actuators.delay == pytest.approx(own + 0.05, abs=1e-12)
 
 
 @pytest.mark.parametrize("edit, where", [

@@ -148,10 +148,14 @@ PRESETS: dict[str, Vehicle] = {
     # provenance in realdata/data/crazyflie-nb.json, docs/validation.md): mass with markers and deck
     # at the firmware thrust map's scale, the firmware's inertia scaled by mass, arm and torque ratio;
     # full-PWM thrust at 3.7 V (0.193 N per motor, the metrics' limit: the
-    # firmware controllers cap their PWM themselves) and the 40 ms PWM-to-thrust delay the logs show.
+    # firmware controllers cap their PWM themselves) and the PWM-to-thrust delay its closed loop flies
+    # with, 15 ms, chosen on the train flights (the simulated motor activity nearest the real one; the
+    # open loop's 40 ms, where the logged moments best match the gyro, includes the logging offset
+    # between the streams, and flown as a delay it drives the firmware's attitude loop into a limit
+    # cycle the real vehicle does not show: docs/validation.md).
     "crazyflie-nb": Vehicle(m=0.04774, Jx=2.728e-5, Jy=2.742e-5, Jz=4.817e-5, l=0.046, g=9.81,
                             moment_model="physical", torque_ratio=0.0069928948992470565, motor_force_max=0.1931,
-                            actuators=Actuators(delay=0.04)),
+                            actuators=Actuators(delay=0.015)),
     # AscTec Hummingbird class, 0.5 kg (RotorPy, rotorpy/vehicles/hummingbird_params.py; docs/vehicles.md);
     # motors capped at 2x hover (the RotorPy rotor-speed limit would allow 12.5 N each, ~10x hover).
     "hummingbird": Vehicle(m=0.500, Jx=3.65e-3, Jy=3.68e-3, Jz=7.03e-3, l=0.17, g=9.81, moment_model="physical",

@@ -22,7 +22,7 @@ docs/benchmark.md):
   the input delay of the vehicle preset's own motors [s] (``x`` a number or a list),
   ``{one_minus = x}`` is ``1 - x``; resolved after every path is set, innermost first, with the
   scales of the vehicle the mapping names. A suite's delay condition written with
-  ``plus_delay`` adds latency to a vehicle that has its own (the identified Crazyflie's 40 ms)
+  ``plus_delay`` adds latency to a vehicle that has its own (the identified Crazyflie's 15 ms)
   instead of replacing it.
 
 Everything here is a pure function of its arguments (no clock, no global random state).
