@@ -62,15 +62,15 @@ def target_time(args) -> None:
               f"{'met' if per[worst] <= TARGET_SECONDS else 'NOT met'}")
         return
     from fxtquad.tuning import load_objective, tune
-    from fxtquad.tuning.shipped import SHIPPED_BUDGET
+    from fxtquad.tuning.shipped import shipped_budget
 
     obj = load_objective("track-real")
+    budget = args.budget or shipped_budget("track-real")
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        tune(obj, [args.controller], Path(tmp) / "t", budget=args.budget or SHIPPED_BUDGET, seed=0,
-             workers=args.workers)
+        tune(obj, [args.controller], Path(tmp) / "t", budget=budget, seed=0, workers=args.workers)
         dt = time.perf_counter() - t0
-    print(f"   {args.controller}: {dt:.0f} s for 3 vehicles x {args.budget or SHIPPED_BUDGET} trials: "
+    print(f"   {args.controller}: {dt:.0f} s for 3 vehicles x {budget} trials: "
           f"{'met' if dt <= TARGET_SECONDS else 'NOT met'}")
 
 
@@ -95,7 +95,7 @@ def target_kill(args) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "k"
         cmd = [sys.executable, "-m", "fxtquad.cli", "tune", "--controller", "pid", "--objective", "track-real",
-               "--vehicle", "crazyflie", "--budget", str(budget), "--out", str(out), "-q"]
+               "--vehicle", "crazyflie-nb", "--budget", str(budget), "--out", str(out), "-q"]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         while not (out / "study.sqlite").exists() and proc.poll() is None:
             time.sleep(0.1)
@@ -147,7 +147,8 @@ def target_observer(args) -> None:
 
     have = {t.controller for t in tuned_sets() if t.objective == "track-real" and t.vehicle == "paper-limited"}
     for name in ("fxt-ibs-sat", "fxt-ibs-sat-do", "fxt-ibs-sat-fxo"):
-        for label, gains in (("default", None), ("tuned", "tuned")):
+        # the sets were not tuned under a force step: named, they fly anyway (docs/tuning.md, section 4)
+        for label, gains in (("default", None), ("tuned", "tuned:track-real")):
             if gains and name not in have:
                 print(f"   {name:15s} {label}: no tuned set")
                 continue
