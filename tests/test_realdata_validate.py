@@ -47,7 +47,8 @@ def test_split_never_names_a_trefoil_and_the_shipped_model_says_what_it_fitted()
     v = PRESETS["crazyflie-nb"]
     assert v.m == pytest.approx(model.mass, rel=1e-3)
     assert [v.Jx, v.Jy, v.Jz] == pytest.approx(model.inertia, rel=1e-3)
-    assert v.actuators.delay == pytest.approx(model.delay) and v.l == model.arm
+    assert v.actuators.delay == pytest.approx(model.closed_loop_delay) and v.l == model.arm  # what its closed loop flies
+    assert model.closed_loop_delay < model.delay  # the open loop's includes the logged streams' offset
     assert PRESETS["crazyflie"].m == 0.030  # the old preset stays, unchanged
     assert json.loads(IDENTIFIED_FILE.read_text())["mass"] == model.mass
 
