@@ -168,3 +168,20 @@ def test_the_open_loop_delay_drives_the_attitude_loop_into_a_limit_cycle():
     e = f.position[w[0]:w[1]] - f.setpoint_position[w[0]:w[1]]
     assert status == "completed"
     assert abs(num["sim_position_rms"] / math.sqrt(np.mean(np.sum(e * e, axis=1))) - 1.0) < 0.2
+
+
+def test_ablations_change_one_cause_at_a_time_and_land_in_the_diagnostics():
+    from fxtquad.realdata.validate import EstimatorModel, validate_flight
+
+    f = _flight(LOW_BATTERY)
+    r = validate_flight(f, "auto", "crazyflie-nb", load_identified(), EstimatorModel(0.0, 0.0165, 0.0), seed=3,
+                        ablations=True)
+    d = r.row()["diagnostics"]
+    ab = d["ablations"]
+    assert set(ab) == {"battery_median", "integrals_at_hover", "equal_motors", "open_loop_delay"}
+    assert r.status == "completed" and ab["open_loop_delay"]["status"] == "diverged"  # the 40 ms limit cycle
+    sim = r.numbers["sim_position_rms"]
+    for k in ("battery_median", "integrals_at_hover", "equal_motors"):  # none of these is the cause here
+        assert ab[k]["status"] == "completed" and abs(ab[k]["sim_position_rms"] - sim) < 0.01
+    assert set(d["initial_integrals"]) == {"z_integral", "vx_integral", "vy_integral", "vz_integral"}
+    assert d["sim_motor_spread"] < 5 * d["real_motor_spread"]
