@@ -212,7 +212,9 @@ def _check_controller(sc: Scenario, controller: str) -> None:
     from ..simulation.simulate import resolve_controller
 
     own = sc.controller.name in (None, controller)
-    resolve_controller(controller, sc.controller.gains if own else None)
+    # "tuned" is the set of the flight's vehicle (checked against the paper's, it refused laws with no
+    # set for the ideal vehicle, and checked the wrong set for the others)
+    resolve_controller(controller, sc.controller.gains if own else None, vehicle=sc.vehicle.preset)
 
 
 def flight_seed(seed: int, k: int) -> int:
