@@ -586,6 +586,10 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
                                  "default", "-q", "-j", "1", "--root", str(tmp_path / "lb2"), "--out",
                                  str(tmp_path / "s.md"), "--stability-seed", "-3"])
     assert r.exit_code == 2 and "0..2^63-1" in r.output and not (tmp_path / "lb2").exists()  # before any flight
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
+                                 "default", "-q", "-j", "1", "--root", str(tmp_path / "lb2"), "--out",
+                                 str(tmp_path / "s.md"), "--stability-seed", "8", "--stability-gains", "tuned"])
+    assert r.exit_code == 2 and "--stability-gains: tuned selects none" in r.output and not (tmp_path / "lb2").exists()
 
 
 def test_order_stability_counts_rows_that_leave_their_interval():

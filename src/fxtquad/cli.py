@@ -552,6 +552,9 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                                                                    "ROOT/seed-S) and report Kendall's tau between "
                                                                    "the two orders and the rows that left their "
                                                                    "rank interval."),
+                      stability_gains: Optional[str] = typer.Option(None, "--stability-gains", help="Which rows "
+                                                                    "fly under the second seed root: both, "
+                                                                    "default or tuned (default: every row)."),
                       quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
     """Bench every built-in controller, with its default gains and its shipped tuned sets, and write the
     ranking (docs/leaderboard.md)."""
@@ -568,6 +571,7 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
         " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + (
         f" --suite {suite}" if suite != DEFAULT_SUITE else "") + (
         f" --stability-seed {stability_seed}" if stability_seed is not None else "") + (
+        f" --stability-gains {stability_gains}" if stability_gains else "") + (
         f" --root {root} --out {out} --json {json_out}")
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         stages: dict = {}
@@ -577,7 +581,8 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
 
         md, times = leaderboard(names, root, out, suite=suite, quick=quick, workers=workers, dask=dask, gains=gains,
                                 progress=None if bar.progress is None else progress, command=cmd,
-                                json_path=json_out, stability_seed=stability_seed)  # -q: no bars
+                                json_path=json_out, stability_seed=stability_seed,
+                                stability_gains=stability_gains)  # -q: no bars
     for c, t in times:
         typer.echo(f"{c}: {t:.1f} s")
     typer.echo(f"leaderboard: {md}, {json_out}")

@@ -220,7 +220,8 @@ def stability_text(st: dict) -> str:
                    f"`{m['controller']}` ({m['gains']}) rank {m['rank'][0]} in {m['rank_interval'][0][0]}-"
                    f"{m['rank_interval'][0][1]}, rank {m['rank'][1]} in {m['rank_interval'][1][0]}-"
                    f"{m['rank_interval'][1][1]}" for m in moved))
-    return (f"**Stability.** The same rows flown on the suite under a second seed root ({b} instead of {a}: the "
+    rows = "The same rows" if st.get("gains", "both") == "both" else f"The {st['gains']}-gains rows"
+    return (f"**Stability.** {rows} flown on the suite under a second seed root ({b} instead of {a}: the "
             "same tasks, vehicles and conditions, other draws, turbulence and noise) rank in an order whose "
             f"Kendall's tau with this one is {num(tau, '.3f')} over {st['rows']} rows (target >= "
             f"{num(st['targets']['kendall_tau'], '.1f')}: {'met' if st['met']['kendall_tau'] else 'not met'}); "
@@ -310,7 +311,7 @@ def _bench_rows(entries, root: Path, suite: str, quick: bool, workers, dask, pro
 def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: bool = False,
                 workers: int | None = None, dask: str | None = None, gains: str | None = "both", progress=None,
                 command: str = "fxtquad bench leaderboard", json_path=None,
-                stability_seed: int | None = None) -> tuple[Path, list]:
+                stability_seed: int | None = None, stability_gains: str | None = None) -> tuple[Path, list]:
     """Bench every controller into ``root/<controller>`` and ``root/<controller>@tuned`` (resuming), then
     write the ranking to ``md_path`` and its data to ``json_path`` (default: ``leaderboard.json`` beside
     ``md_path``).
@@ -323,6 +324,9 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
         Also bench every row on the suite under this seed root (:func:`~fxtquad.bench.ranking.seed_variant`,
         into ``root/seed-<S>``, its own ``leaderboard.json`` there) and put the order's stability
         (:func:`~fxtquad.bench.ranking.order_stability`) in the data and the page.
+    stability_gains : {"both", "default", "tuned"}, optional
+        Which of the rows fly under the second seed root (default: every row); with a subset the
+        order compared is that subset's, ranked on its own under both roots.
 
     Returns
     -------
@@ -347,18 +351,28 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
         if stability_seed == su.seed:
             raise InputError(f"--stability-seed: {stability_seed} is the suite's own seed root; give another")
     entries = leaderboard_entries(controllers, gains or "both", su.vehicles)
+    sub = stability_gains or gains or "both"
+    if sub not in LEADERBOARD_GAINS:
+        raise InputError(f"--stability-gains: expected one of {', '.join(LEADERBOARD_GAINS)} (got {sub!r})")
+    again = [e for e in entries if sub == "both" or (e[1] or "default") == sub]
+    if stability_seed is not None and not again:
+        raise InputError(f"--stability-gains: {sub} selects none of the rows")
     root = Path(root)
     cards, times = _bench_rows(entries, root, suite, quick, workers, dask, progress)
     data = leaderboard_data(cards, command)
     if stability_seed is not None:
         other = root / f"seed-{int(stability_seed)}"
         variant = seed_variant(suite, int(stability_seed), other / "suite")
-        cards_b, times_b = _bench_rows(entries, other, str(variant), quick, workers, dask, progress,
+        cards_b, times_b = _bench_rows(again, other, str(variant), quick, workers, dask, progress,
                                        tag=f"seed {int(stability_seed)}: ")
         times += times_b
         data_b = leaderboard_data(cards_b, command + " (second seed root)")
         _write(other / "leaderboard.json", json.dumps(json_safe(data_b), indent=1, allow_nan=False) + "\n")
-        data["stability"] = order_stability(data, data_b, seeds=[su.seed, int(stability_seed)])
+        # the same rows ranked on their own under both roots
+        base = data if len(again) == len(entries) else leaderboard_data(
+            [c for c, e in zip(cards, entries) if e in again], command)
+        data["stability"] = order_stability(base, data_b, seeds=[su.seed, int(stability_seed)])
+        data["stability"]["gains"] = sub
     md = Path(md_path)
     md.parent.mkdir(parents=True, exist_ok=True)
     jp = Path(json_path) if json_path is not None else leaderboard_json_path(md)

@@ -25,7 +25,8 @@ def _stability(st) -> str:
     if not st:
         return ""
     moved = len(st["moved"])
-    return (f" Under a second seed root ({st['seed_roots'][1]}) the order has Kendall's tau "
+    which = "" if st.get("gains", "both") == "both" else f" of the {st['gains']}-gains rows"
+    return (f" Under a second seed root ({st['seed_roots'][1]}) the order{which} has Kendall's tau "
             f"{num(st['kendall_tau'], '.3f')} with this one; {moved or 'no'} row{'' if moved == 1 else 's'} left "
             "its rank interval.")
 
