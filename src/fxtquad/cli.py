@@ -547,6 +547,14 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                                                 "shipped tuned sets where they exist), default, or tuned."),
                       suite: str = _BENCH_SUITE, quick: bool = typer.Option(False, "--quick", help="The quick subset."),
                       workers: Optional[int] = _BENCH_WORKERS, dask: Optional[str] = _BENCH_DASK,
+                      stability_seed: Optional[int] = typer.Option(None, "--stability-seed", help="Also fly every "
+                                                                   "row under this second seed root (into "
+                                                                   "ROOT/seed-S) and report Kendall's tau between "
+                                                                   "the two orders and the rows that left their "
+                                                                   "rank interval."),
+                      stability_gains: Optional[str] = typer.Option(None, "--stability-gains", help="Which rows "
+                                                                    "fly under the second seed root: both, "
+                                                                    "default or tuned (default: every row)."),
                       quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
     """Bench every built-in controller, with its default gains and its shipped tuned sets, and write the
     ranking (docs/leaderboard.md)."""
@@ -561,7 +569,10 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
     names = list(controllers) if controllers else list(builtin_names())
     cmd = "fxtquad bench leaderboard" + "".join(f" -c {c}" for c in (controllers or [])) + (
         " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + (
-        f" --suite {suite}" if suite != DEFAULT_SUITE else "") + f" --root {root} --out {out} --json {json_out}"
+        f" --suite {suite}" if suite != DEFAULT_SUITE else "") + (
+        f" --stability-seed {stability_seed}" if stability_seed is not None else "") + (
+        f" --stability-gains {stability_gains}" if stability_gains else "") + (
+        f" --root {root} --out {out} --json {json_out}")
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         stages: dict = {}
 
@@ -570,10 +581,17 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
 
         md, times = leaderboard(names, root, out, suite=suite, quick=quick, workers=workers, dask=dask, gains=gains,
                                 progress=None if bar.progress is None else progress, command=cmd,
-                                json_path=json_out)  # -q: no bars
+                                json_path=json_out, stability_seed=stability_seed,
+                                stability_gains=stability_gains)  # -q: no bars
     for c, t in times:
         typer.echo(f"{c}: {t:.1f} s")
     typer.echo(f"leaderboard: {md}, {json_out}")
+    if stability_seed is not None:
+        import json
+
+        from .bench.tools import stability_text
+
+        typer.echo(stability_text(json.loads(Path(json_out).read_text())["stability"]).replace("**", ""))
 
 
 @app.command("export-c")
@@ -640,7 +658,7 @@ def identify_cmd(ctx: typer.Context,
         with staged_output(out, command=_command(ctx), force=force) as tmp:
             write_identified(model, tmp / "identified.json")
     typer.echo(f"mass {model.mass * 1e3:.2f} g, delay {model.delay * 1e3:.0f} ms, lag {model.time_constant * 1e3:.0f} ms,"
-               f" battery term {model.battery_coefficient:+.3f}/V, motor gains "
+               f" closed-loop delay {(model.closed_loop_delay or model.delay) * 1e3:.0f} ms, battery term {model.battery_coefficient:+.3f}/V, motor gains "
                + ", ".join(f"{k:.3f}" for k in model.motor_gains) + f"; {len(train)} train flights -> {out}")
 
 
@@ -651,6 +669,9 @@ def validate_cmd(ctx: typer.Context,
                  controller: str = typer.Option("auto", "--controller", help="auto (cf-mellinger when the path "
                                                 "says mellinger or _mell, else cf-pid) or a controller name."),
                  vehicle: str = typer.Option("crazyflie-nb", "--vehicle", help="Vehicle preset flown."),
+                 ablations: bool = typer.Option(False, "--ablations", help="Also fly each flight with one cause "
+                                                "changed at a time (battery at its median, integrals at hover, "
+                                                "the open loop's delay): 4x the flights."),
                  force: bool = _FORCE):
     """The simulator against real flights: open-loop specific force, closed-loop tracking (docs/validation.md).
 
@@ -665,7 +686,7 @@ def validate_cmd(ctx: typer.Context,
         from .errors import check_out_dir
 
         check_out_dir(out)
-        rows, refused, summary = validate(data, controller=controller, vehicle=vehicle)
+        rows, refused, summary = validate(data, controller=controller, vehicle=vehicle, ablations=ablations)
         with staged_output(out, command=_command(ctx), force=force) as tmp:
             write_validation(rows, summary, tmp, version=__version__, vehicle=vehicle)
     for r in refused:
