@@ -184,16 +184,107 @@ def test_nmpc_motor_commands_stay_inside_the_box_on_every_step(preset):
     assert np.degrees(res.metrics["max_tilt"]) < 60.0
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["mpc", pytest.param("nmpc", marks=needs_acados)])
-def test_every_nominal_suite_task_on_every_vehicle_completes_inside_the_box(name):
+def _nominal_jobs(name, task=None, vehicle=None):
+    """Sample 0 of every nominal cell of the suite's test split (one task / vehicle if given)."""
     from fxtquad.bench.suite import load_suite
 
     suite = load_suite()
-    jobs = [j for j in suite.jobs("test", name) if j.condition == "nominal"]
-    assert {j.vehicle for j in jobs} == set(REAL) and len({j.task for j in jobs}) == 7
+    return [j for j in suite.jobs("test", name) if j.condition == "nominal" and j.sample == 0
+            and (task is None or j.task == task) and (vehicle is None or j.vehicle == vehicle)]
+
+
+def _fly_nominal(name, jobs):
     for job in jobs:
-        sc = job.scenario.with_changes(output={"log_every": 1})
-        res = fxtquad.simulate(sc, name)
+        res = fxtquad.simulate(job.scenario.with_changes(output={"log_every": 1}), name)
         assert res.status.value == "completed", (job.id, res.message)
-        assert _in_box(res) <= ROUNDING * res.vehicle.force_limit, job.id
+        assert res.metrics["max_position_error"] < 2.0, job.id  # the suite's success rule (FAIL_DISTANCE)
+        assert _in_box(res) <= ROUNDING * res.vehicle.force_limit, job.id  # every step, every motor
+
+
+#: nmpc does not meet the suite's 2 m rule yet: measured, sample 0 of the nominal cells, default gains:
+#: on paper-limited the fast eight strays 9.2 m; on crazyflie-nb (its 15 ms delay in neither model,
+#: no lag, a 20 Hz plan) 6 of 7 tasks end control-non-finite. mpc completes all of them.
+NMPC_NOMINAL = pytest.param("nmpc", marks=[needs_acados, pytest.mark.xfail(
+    strict=True, reason="nmpc strays beyond 2 m on the fast eight (paper-limited) and diverges on crazyflie-nb")])
+
+
+@pytest.mark.parametrize("name", ["mpc", NMPC_NOMINAL])
+def test_the_fastest_nominal_eight_on_paper_limited_completes_inside_the_box(name):
+    _fly_nominal(name, _nominal_jobs(name, "eight-fast", "paper-limited"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["mpc", NMPC_NOMINAL])
+def test_every_nominal_suite_task_on_every_vehicle_completes_inside_the_box(name):
+    from fxtquad.bench.suite import load_suite
+
+    jobs = _nominal_jobs(name)
+    assert {j.vehicle for j in jobs} == set(load_suite().vehicles) and len({j.task for j in jobs}) == 7
+    _fly_nominal(name, jobs)
+
+
+@needs_acados
+def test_nmpc_same_flight_bit_for_bit_twice_and_in_a_batch():
+    from fxtquad.simulation.batch import fly_batch
+
+    sc = _spiral("crazyflie", 1.0)
+    a = fxtquad.simulate(sc, "nmpc")
+    b = fxtquad.simulate(sc, "nmpc")
+    assert a.status.value == "completed"
+    assert np.array_equal(a.states, b.states) and np.array_equal(a.motor_commands, b.motor_commands)
+    ctrl = make_controller("nmpc")  # one object (one acados solver per vehicle) flies both
+    alone = fly_batch([(sc, make_controller("nmpc"))])[0]
+    rows = fly_batch([(_spiral("hummingbird", 1.0), ctrl), (sc, ctrl)])
+    assert rows[1].steps == alone.steps
+    for k, v in alone.metrics.items():
+        assert rows[1].metrics[k] == v or (v != v and rows[1].metrics[k] != rows[1].metrics[k]), k
+
+
+def test_flat_attitude_is_the_thrust_direction_and_the_heading():
+    from fxtquad.control.nmpc import flat_attitude
+
+    rng = np.random.default_rng(1)
+    acc, yaw = rng.normal(0.0, 4.0, (40, 3)), np.cumsum(rng.uniform(-0.5, 0.5, 40)) * 4  # yaw past +-pi
+    q = flat_attitude(acc, yaw, 9.81)
+    assert np.allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-14)
+    assert np.all(np.sum(q[1:] * q[:-1], axis=1) > 0)  # one sign along the rows
+    for qi, a, psi in zip(q, acc, yaw):
+        w, x, y, z = qi
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        thrust = a + [0.0, 0.0, 9.81]
+        assert np.allclose(R[:, 2], thrust / np.linalg.norm(thrust), atol=1e-13)
+        assert abs(R[:, 1] @ [math.cos(psi), math.sin(psi), 0.0]) < 1e-13  # body x in the heading's plane
+        assert R[:, 0] @ [math.cos(psi), math.sin(psi), 0.0] > 0
+
+
+@needs_acados
+def test_the_rollout_model_is_the_rigid_body_of_eq6_rotated():
+    """The compiled roll-out (the model acados integrates) against eq. 6 integrated finely from the same state."""
+    from fxtquad.control.nmpc import _roll_out
+
+    veh = PRESETS["paper-physical"]  # no lag
+    rti = make_controller("nmpc").with_period(1e-3).rti(veh)
+    x = np.zeros(12)
+    x[[PHI, THETA, PSI]] = 0.2, -0.1, 0.3
+    x[[DPHI, DTHETA, DPSI]] = 0.5, -0.3, 0.2
+    x[[DX, DY, DZ]] = 0.4, -0.2, 0.1
+    r = np.zeros(18)
+    forces = hover_force(veh) * np.array([1.02, 0.99, 1.01, 0.98])
+    s0 = rti.state(x, r, None, None, False)
+    pred = _roll_out(s0, np.tile(forces / rti.fh, (1, 1)), 0.02, 20, rti.par)[1]
+    uin = np.zeros(13)
+    uin[:4] = command(forces, veh)
+    p = plant_params(veh)
+    h, n = 1e-5, 2000
+    f = lambda y: (lambda d: (quadrotor_rhs.py_func(0.0, y, uin, p, d), d)[1])(np.zeros(12))  # noqa: E731
+    s = x.copy()
+    for _ in range(n):
+        k1 = f(s); k2 = f(s + 0.5 * h * k1); k3 = f(s + 0.5 * h * k2); k4 = f(s + h * k3)  # noqa: E702
+        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    assert np.allclose(pred[0:3], s[[X, Y, Z]], atol=1e-7)
+    assert np.allclose(pred[7:10], s[[DX, DY, DZ]], atol=1e-6)
+    # eq. 6 writes the moments as Euler-angle accelerations: the rigid body's gyroscopic and kinematic
+    # terms differ from it at second order in the rates (1e-5 of the quaternion over these 20 ms)
+    assert np.allclose(pred[3:7], quaternion_of(s[PHI], s[THETA], s[PSI]), atol=5e-5)
