@@ -143,6 +143,43 @@ position = [0.3, -0.2, 0.8]
 
 
 @pytest.fixture
+def install_dist(tmp_path, monkeypatch):
+    """``install_dist(dist, {group: {name: "module:attr"}}, modules={file: text})``: a distribution
+    "installed" the way pip leaves one, a ``NAME.dist-info`` directory with ``METADATA`` and
+    ``entry_points.txt`` on ``sys.path`` beside its modules (importlib.metadata finds it there).
+
+    Every registry with an entry-point group (:meth:`fxtquad.blocks.Registry.with_groups`: controllers,
+    plants, actuators, environments, turbulence, sensors, references) forgets its plugins before and
+    after, so they are found afresh; returns the site directory.
+    """
+    import importlib
+
+    from fxtquad.blocks import Registry
+
+    def reset():
+        for reg in Registry.with_groups():
+            reg.reset_plugins()
+
+    def make(dist: str, groups: dict, modules: dict | None = None) -> Path:
+        site = tmp_path / f"site-{dist}"
+        info = site / f"{dist.replace('-', '_')}-0.1.0.dist-info"
+        info.mkdir(parents=True)
+        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1.0\n")
+        (info / "entry_points.txt").write_text("".join(
+            f"[{g}]\n" + "".join(f"{k} = {v}\n" for k, v in entries.items()) for g, entries in groups.items()))
+        for rel, text in (modules or {}).items():
+            (site / rel).parent.mkdir(parents=True, exist_ok=True)
+            (site / rel).write_text(text)
+        monkeypatch.syspath_prepend(str(site))
+        importlib.invalidate_caches()
+        reset()
+        return site
+
+    yield make
+    reset()
+
+
+@pytest.fixture
 def short_toml(tmp_path) -> Path:
     """A 2 s scenario file that starts off the set-point (so the run is not trivial)."""
     p = tmp_path / "short.toml"

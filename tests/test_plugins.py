@@ -45,25 +45,9 @@ def _clean_registry():
 
 
 @pytest.fixture
-def install(tmp_path, monkeypatch):
-    """``install(dist, {name: "module:attr"}, modules={file: text})``: a distribution with entry points."""
-
-    def make(dist: str, entries: dict, modules: dict | None = None):
-        site = tmp_path / f"site-{dist}"
-        info = site / f"{dist.replace('-', '_')}-0.1.0.dist-info"
-        info.mkdir(parents=True)
-        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1.0\n")
-        lines = "".join(f"{k} = {v}\n" for k, v in entries.items())
-        (info / "entry_points.txt").write_text(f"[fxtquad.controllers]\n{lines}")
-        for rel, text in (modules or {}).items():
-            (site / rel).parent.mkdir(parents=True, exist_ok=True)
-            (site / rel).write_text(text)
-        monkeypatch.syspath_prepend(str(site))
-        importlib.invalidate_caches()
-        REGISTRY.reset_plugins()
-        return site
-
-    return make
+def install(install_dist):
+    """``install(dist, {name: "module:attr"}, modules={file: text})``: a distribution with controller entry points."""
+    return lambda dist, entries, modules=None: install_dist(dist, {"fxtquad.controllers": entries}, modules)
 
 
 # --- registration ------------------------------------------------------------------------------

@@ -1,22 +1,28 @@
-"""Plants, sensors and turbulence models of one's own, installed as a package's entry points.
+"""Plants, actuators, environments, turbulence models, sensors and references of one's own, installed
+as a package's entry points.
 
-As the controller plugins (tests/test_plugins.py): a ``NAME.dist-info`` directory with ``METADATA``
-and ``entry_points.txt`` on ``sys.path``, beside the package's module; the slot's registry finds
-the entries on first use, lists them with their source, and a flight names them.
+As the controller plugins (tests/test_plugins.py), through the same ``install_dist`` fixture
+(tests/conftest.py): a ``NAME.dist-info`` directory with ``METADATA`` and ``entry_points.txt`` on
+``sys.path``, beside the package's module; the slot's registry finds the entries on first use,
+lists them with their source, and a flight names them.
 """
 
 from __future__ import annotations
 
-import importlib
+import math
 import warnings
 
 import numpy as np
 import pytest
 
-from fxtquad.blocks import PluginWarning
+from fxtquad.actuators import ACTUATORS
+from fxtquad.blocks import PluginWarning, Registry
+from fxtquad.environment import ENVIRONMENTS
 from fxtquad.environment.turbulence import TURBULENCE
+from fxtquad.errors import InputError
 from fxtquad.plant.registry import PLANTS
-from fxtquad.scenario import load_scenario
+from fxtquad.reference import REFERENCES
+from fxtquad.scenario import load_scenario, parse_scenario
 from fxtquad.sensors import SENSORS
 from fxtquad.simulation import simulate
 
@@ -51,41 +57,86 @@ def dryden_again(component, time_scale):
 def first_order(component, time_scale):
     """Every component through Dryden's u form, 1 / (T s + 1)."""
     return [1.0], [time_scale, 1.0]
+
+
+class CappedMotors:
+    """The built-in motors, capped at 2 N each whatever the vehicle says (no delay, no faults: not declared)."""
+
+    @staticmethod
+    def build(actuators, arm, u0, dt):
+        from fxtquad.actuators import actuator_block
+
+        return actuator_block(actuators.model_copy(update={"force_max": 2.0}), arm, u0, dt)
+
+
+class SteadyEast:
+    """A steady 1 m/s wind from the west, whatever [wind] says (it reads neither [wind] nor [disturbance])."""
+
+    capabilities = ()
+
+    def build(self, wind, disturbance, dt, n_steps, rngs):
+        from fxtquad.environment.wind import Wind, environment_block
+
+        return environment_block(Wind(mean=[1.0, 0.0, 0.0]), disturbance, dt, n_steps, rngs)
+
+
+steady_east = SteadyEast()
+
+
+from typing import Literal
+
+from pydantic import BaseModel
+
+from fxtquad.reference import SpiralSpec, spiral
+from fxtquad.reference.base import SPEC_CONFIG
+
+
+class CircleSpec(BaseModel):
+    """A level circle of radius ``radius`` [m] at height ``z`` [m], ``omega`` [rad/s]."""
+
+    model_config = SPEC_CONFIG
+    kind: Literal["circle"]
+    radius: float = 2.0
+    omega: float = 0.5
+    z: float = 1.0
+
+    @staticmethod
+    def build(spec, base_dir):
+        import math
+
+        return spiral(spec.radius, spec.omega, math.pi / 2, spec.z, 0.0, 0.0)
 '''
 
 _GROUPS = {"fxtquad.plants": {"my-eq6": "slotparts:my_plant"},
+           "fxtquad.actuators": {"capped": "slotparts:CappedMotors"},
+           "fxtquad.environments": {"steady-east": "slotparts:steady_east"},
            "fxtquad.sensors": {"biased": "slotparts:biased_sensor", "broken": "no_such_module_abc:thing"},
-           "fxtquad.turbulence": {"first-order": "slotparts:first_order", "dryden-again": "slotparts:dryden_again"}}
-_REGISTRIES = (PLANTS, SENSORS, TURBULENCE)
+           "fxtquad.turbulence": {"first-order": "slotparts:first_order", "dryden-again": "slotparts:dryden_again"},
+           "fxtquad.references": {"circle": "slotparts:CircleSpec"}}
 
 
 @pytest.fixture
-def installed(tmp_path, monkeypatch):
-    site = tmp_path / "site"
-    info = site / "slot_parts-0.1.0.dist-info"
-    info.mkdir(parents=True)
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: slot-parts\nVersion: 0.1.0\n")
-    (info / "entry_points.txt").write_text("".join(
-        f"[{g}]\n" + "".join(f"{k} = {v}\n" for k, v in entries.items()) for g, entries in _GROUPS.items()))
-    (site / "slotparts.py").write_text(_MODULE)
-    monkeypatch.syspath_prepend(str(site))
-    importlib.invalidate_caches()
-    for reg in _REGISTRIES:
-        reg.reset_plugins()
+def installed(install_dist):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PluginWarning)
-        yield site
-    for reg in _REGISTRIES:
-        reg.reset_plugins()
+        yield install_dist("slot-parts", _GROUPS, {"slotparts.py": _MODULE})
 
 
 def _short(**changes):
     return load_scenario("spiral").with_changes(scenario={"duration": 2.0}, **changes)
 
 
+def test_every_slot_has_an_entry_point_group():
+    groups = {r.group for r in Registry.with_groups()}
+    assert {"fxtquad.controllers", "fxtquad.plants", "fxtquad.actuators", "fxtquad.environments",
+            "fxtquad.turbulence", "fxtquad.sensors", "fxtquad.references"} <= groups
+
+
 def test_each_slot_lists_its_plugin_with_its_source(installed):
-    assert "my-eq6" in PLANTS and "biased" in SENSORS and "first-order" in TURBULENCE
-    assert PLANTS.source("my-eq6") == "slot-parts 0.1.0 (entry point slotparts:my_plant)"
+    for reg, name, target in ((PLANTS, "my-eq6", "my_plant"), (ACTUATORS, "capped", "CappedMotors"),
+                              (ENVIRONMENTS, "steady-east", "steady_east"), (SENSORS, "biased", "biased_sensor"),
+                              (TURBULENCE, "first-order", "first_order"), (REFERENCES, "circle", "CircleSpec")):
+        assert name in reg and reg.source(name) == f"slot-parts 0.1.0 (entry point slotparts:{target})"
     assert PLANTS.names()[:2] == ["paper-eq6", "rigid-body"]  # built-ins first
 
 
@@ -138,3 +189,65 @@ def test_capabilities_are_declared_not_guessed(installed):
     with pytest.raises(InputError, match="the plant 'my-eq6' cannot carry a payload"):
         simulate(_short(plant={"model": "my-eq6"}, payload=payload), "fxt-ibs")
     assert simulate(_short(payload=payload), "fxt-ibs").status.value == "completed"
+
+
+def test_a_plugin_actuator_is_the_block_that_flies(installed):
+    # its cap is the scenario's own force_max, bit for bit; the uncapped flight differs
+    sc = _short(actuators={"time_constant": 0.02})
+    a = simulate(_short(actuators={"time_constant": 0.02, "model": "capped"}), "fxt-ibs")
+    b = simulate(_short(actuators={"time_constant": 0.02, "force_max": 2.0}), "fxt-ibs")
+    c = simulate(sc, "fxt-ibs")
+    assert np.array_equal(a.states, b.states) and np.array_equal(a.motor_forces, b.motor_forces)
+    assert a.motor_forces.max() <= 2.0 < c.motor_forces.max()
+    # a class with a build method, declaring no capability: a delay or a fault is refused, not dropped
+    assert not ACTUATORS.can("capped", "faults") and ACTUATORS.can("motors", "faults")
+    with pytest.raises(InputError, match="faults: the actuator model 'capped' does not apply faults"):
+        simulate(_short(actuators={"model": "capped"}, faults={"motors": [1], "efficiency": 0.5}), "fxt-ibs")
+    with pytest.raises(InputError, match="actuators.delay: the actuator model 'capped' does not apply a delay"):
+        simulate(_short(actuators={"model": "capped", "delay": 0.002}), "fxt-ibs")
+
+
+def test_a_plugin_environment_blows_its_own_wind(installed):
+    aero = {"drag": [0.01, 0.01, 0.02]}
+    a = simulate(_short(environment={"model": "steady-east"}, aero=aero), "fxt-ibs")
+    b = simulate(_short(wind={"mean": [1.0, 0.0, 0.0]}, aero=aero), "fxt-ibs")
+    assert np.array_equal(a.states, b.states) and np.array_equal(a.signals["wind_x"], b.signals["wind_x"])
+    assert np.all(a.signals["wind_x"] == 1.0)
+    # it declares neither table it could read: a scenario setting one is refused
+    with pytest.raises(InputError, match=r"wind: the environment model 'steady-east' does not read \[wind\]"):
+        simulate(_short(environment={"model": "steady-east"}, wind={"mean": [0.0, 2.0, 0.0]}), "fxt-ibs")
+    with pytest.raises(InputError, match="environment.model"):
+        _short(environment={"model": "no-such-weather"})
+
+
+def _flying(reference):
+    """The short scenario flying ``reference`` (the table replaced, not merged into the spiral's)."""
+    data = _short().model_dump()
+    data["reference"] = reference
+    return parse_scenario(data)
+
+
+def test_a_plugin_reference_is_a_scenario_table_of_its_own(installed, tmp_path):
+    circle = simulate(_flying({"kind": "circle", "radius": 1.5, "omega": 0.4, "z": 2.0}), "fxt-ibs")
+    same = simulate(_flying({"kind": "spiral", "radius": 1.5, "omega": 0.4, "phase": math.pi / 2, "z0": 2.0,
+                             "climb_rate": 0.0, "yaw": 0.0}), "fxt-ibs")
+    assert np.array_equal(circle.states, same.states) and np.array_equal(circle.references, same.references)
+    # its table is validated field by field, as a built-in's, and a written scenario reads back
+    with pytest.raises(InputError, match="reference.radiuss"):
+        _flying({"kind": "circle", "radiuss": 1.0})
+    sc = _flying({"kind": "circle"})
+    path = tmp_path / "circle.toml"
+    path.write_text(sc.to_toml())
+    assert load_scenario(str(path)).reference == sc.reference
+
+
+def test_scenarios_that_choose_no_new_slot_dump_as_before():
+    # an unset [actuators] model or [environment] is left out, so hashes of existing scenarios hold
+    dump = load_scenario("spiral").model_dump()
+    assert "environment" not in dump and "model" not in dump["actuators"]
+    chosen = load_scenario("spiral").with_changes(actuators={"model": "motors"}, environment={"model": "standard"})
+    assert chosen.model_dump()["actuators"]["model"] == "motors" and chosen.model_dump()["environment"] == {
+        "model": "standard"}
+    a, b = simulate(chosen.with_changes(scenario={"duration": 1.0}), "fxt-ibs"), simulate(
+        _short().with_changes(scenario={"duration": 1.0}), "fxt-ibs")
+    assert np.array_equal(a.states, b.states)

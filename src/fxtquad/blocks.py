@@ -184,10 +184,32 @@ class Entry:
     #: What it declares it can do beyond the slot's contract (a plant: ``"payload"``; a sensor
     #: model: ``"specific_force"``): the value's ``capabilities`` attribute, or given at registration.
     capabilities: frozenset = frozenset()
+    #: What was registered (``value`` is it as the registry's ``coerce`` stored it).
+    given: object = None
 
 
 class PluginWarning(UserWarning):
     """A plugin could not be loaded (the message is one line; the plugin is skipped)."""
+
+
+def builder_of(value, slot: str = "builder"):
+    """The block builder ``value`` stands for: a function, or a class or instance with a ``build`` callable.
+
+    So a registry of builders takes any of the three, and reads the declared ``capabilities``
+    from the class or instance it was given.
+
+    Raises
+    ------
+    InputError
+        ``value`` is none of those.
+    """
+    build = getattr(value, "build", None)
+    if callable(build):
+        return build
+    if callable(value) and not isinstance(value, type):
+        return value
+    raise InputError(f"{slot}: a builder must be a function or a class or instance with a 'build' method, "
+                     f"got {type(value).__name__} {value!r:.60}")
 
 
 class Registry:
@@ -208,15 +230,28 @@ class Registry:
         The entry-point group whose entries (``name = "module:attr"``, in an installed package's
         ``[project.entry-points."GROUP"]``) are registered on first use, as their package's;
         one that fails to load is skipped with one line (:class:`PluginWarning`), the others work.
+    coerce : callable, optional
+        ``coerce(name, value) -> value`` applied to what is registered (e.g. :func:`builder_of`: a
+        builder given as a function, a class or an instance); raises InputError to refuse it.
     """
 
-    def __init__(self, slot: str, what: str | None = None, group: str | None = None):
+    #: Every registry made, in creation order (:meth:`with_groups`).
+    _all: list = []
+
+    def __init__(self, slot: str, what: str | None = None, group: str | None = None, coerce=None):
         self.slot = slot
         self.what = what or slot.split(".")[-1]
         self.group = group
+        self.coerce = coerce
         self._entries: dict[str, Entry] = {}
         self.failures: dict[str, str] = {}
         self._plugins = "pending" if group else "done"
+        Registry._all.append(self)
+
+    @classmethod
+    def with_groups(cls) -> list:
+        """Every registry that has an entry-point group (what an installed package can add to)."""
+        return [r for r in cls._all if r.group]
 
     def load_plugins(self) -> None:
         """Register the entries of the entry-point group, once (see :meth:`reset_plugins`)."""
@@ -232,7 +267,7 @@ class Registry:
                 source = f"{where} (entry point {ep.value})"
                 try:
                     value = ep.load()
-                    if self._entries.get(ep.name) is None or self._entries[ep.name].value is not value:
+                    if self._entries.get(ep.name) is None or self._entries[ep.name].given is not value:
                         self.register(ep.name, value, source=source)
                 except Exception as err:  # noqa: BLE001 - a broken plugin must not break the rest
                     import warnings
@@ -275,8 +310,9 @@ class Registry:
         if old is not None and not replace:
             raise InputError(f"{self.slot}: {name!r} from {source} collides with {name!r} from {old.source}")
         caps = frozenset(getattr(value, "capabilities", ()) if capabilities is None else capabilities)
-        self._entries[name] = Entry(name, value, source, doc or (getattr(value, "__doc__", "") or "").strip()
-                                    .split("\n")[0], caps)
+        doc = doc or (getattr(value, "__doc__", "") or "").strip().split("\n")[0]
+        stored = self.coerce(name, value) if self.coerce is not None else value
+        self._entries[name] = Entry(name, stored, source, doc, caps, value)
         return value
 
     def can(self, name, capability: str) -> bool:
@@ -356,7 +392,7 @@ class Registry:
 
 __all__ = [
     "OPTIONS", "kernel", "ACTUATOR_FN", "ACTUATOR_SIG", "Block", "CONTROLLER_FN", "CONTROLLER_SIG", "DISCRETE_FN", "DISCRETE_SIG",
-    "Entry", "Kernel", "MEASURE_FN", "MEASURE_SIG", "OUTPUT_FN", "OUTPUT_SIG", "PLANT_FN", "PLANT_SIG", "PROJECT_FN", "PROJECT_SIG", "PlantBlock",
+    "Entry", "Kernel", "builder_of", "MEASURE_FN", "MEASURE_SIG", "OUTPUT_FN", "OUTPUT_SIG", "PLANT_FN", "PLANT_SIG", "PROJECT_FN", "PROJECT_SIG", "PlantBlock",
     "REFERENCE_FN", "REFERENCE_SIG", "Registry", "jit_actuator", "jit_controller", "jit_discrete", "jit_helper",
     "jit_measure", "jit_output", "jit_plant", "jit_project", "jit_reference", "null_block", "null_discrete",
     "null_measure", "null_project",

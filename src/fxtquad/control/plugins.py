@@ -115,7 +115,7 @@ class ControllerRegistry(Registry):
     """
 
     def __init__(self):
-        super().__init__("controller")
+        super().__init__("controller", group=ENTRY_POINT_GROUP)
         self.failures: dict[str, str] = {}
         self._plugins = "pending"  # -> "loading" -> "done"
 

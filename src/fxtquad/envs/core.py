@@ -25,7 +25,8 @@ import numpy as np
 from numba import types
 
 from .._jit import OPTIONS, kernel
-from ..actuators.motors import actuator_block, lag_state, mix4
+from ..actuators.motors import lag_state, mix4
+from ..actuators.registry import DEFAULT_ACTUATOR, actuator_block_of
 from ..campaign.spec import flight_seed
 from ..control._common import wrap
 from ..control.external import ExternalCommand
@@ -437,7 +438,8 @@ class Fleet:
             self.truncated)
         # the actuator's state (a lag) or parameters (a delay line, faults) start from the first command
         act = setup.vehicle.actuators
-        self._plain_lag = act.delay == 0.0 and setup.scenario.faults is None
+        self._plain_lag = (act.delay == 0.0 and setup.scenario.faults is None
+                           and setup.scenario.actuators.model in (None, DEFAULT_ACTUATOR))
         self._lagged = self.XA0.shape[1] > 0 or not self._plain_lag
         self._fresh = np.zeros(self.n, dtype=bool)  # started, first command not given yet
 
@@ -478,7 +480,8 @@ class Fleet:
             self.XA0[rows] = lag_state(act, s.vehicle.l, u)
         else:
             for j, b in enumerate(rows):
-                block = actuator_block(act, s.vehicle.l, u[j], s.scenario.scenario.dt, s.scenario.faults)
+                block = actuator_block_of(s.scenario.actuators.model, act, s.vehicle.l, u[j], s.scenario.scenario.dt,
+                                          s.scenario.faults)
                 self.PA[b], self.XA0[b] = block.params, block.state
         self.U0[rows] = u
         self._fresh[rows] = False

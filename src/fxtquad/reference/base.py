@@ -32,6 +32,7 @@ import numpy as np
 from pydantic import ConfigDict
 
 from ..blocks import Registry
+from ..errors import InputError
 
 from ..layout import ACC, JERK, POS, REF, REF_SIZE, SNAP, VEL, YAW, YAW_ACC, YAW_RATE  # noqa: F401  (the layout)
 
@@ -91,13 +92,37 @@ class ReferenceKind:
     build: object
 
 
+def _kind_of(spec) -> str | None:
+    """The one literal value of a table model's ``kind`` field, or None."""
+    field = getattr(spec, "model_fields", {}).get("kind")
+    args = getattr(getattr(field, "annotation", None), "__args__", ())
+    return args[0] if len(args) == 1 and isinstance(args[0], str) else None
+
+
+def _as_kind(name: str, value) -> ReferenceKind:
+    """A registered reference as a :class:`ReferenceKind`: given so, or as its table model with a ``build``."""
+    if not isinstance(value, ReferenceKind):
+        build = getattr(value, "build", None)
+        if not (isinstance(value, type) and callable(build)):
+            raise InputError(f"reference.kind: {name!r} must be a ReferenceKind or a [reference] table model with a "
+                             f"'build(spec, base_dir)' method, got {type(value).__name__}")
+        value = ReferenceKind(value, build)
+    kind = _kind_of(value.spec)
+    if kind != name:
+        raise InputError(f"reference.kind: {name!r} is registered with a table whose kind field is "
+                         f"{'Literal[' + repr(kind) + ']' if kind else 'not one literal string'}; they must agree")
+    return value
+
+
 #: ``[reference] kind`` -> :class:`ReferenceKind`. A new reference is a kernel of the reference
-#: signature plus one registration (before the scenario module is imported, which builds the
-#: table union from this registry).
-REFERENCES = Registry("reference.kind", "reference")
+#: signature plus one registration (:func:`register_reference`), or an installed package's entry
+#: point in the group ``fxtquad.references`` (a :class:`ReferenceKind`, or a table model with a
+#: ``build(spec, base_dir)`` static or class method); the scenario's ``[reference]`` union follows
+#: the registry (:func:`fxtquad.scenario.config.parse_scenario`).
+REFERENCES = Registry("reference.kind", "reference", group="fxtquad.references", coerce=_as_kind)
 
 
-def register_reference(spec: type, build) -> None:
+def register_reference(spec: type, build, *, replace: bool = False) -> None:
     """Register ``spec`` (its ``kind`` field's one literal value is the name) with its builder."""
-    name = spec.model_fields["kind"].annotation.__args__[0]
-    REFERENCES.register(name, ReferenceKind(spec, build), doc=(spec.__doc__ or "").strip().split("\n")[0])
+    REFERENCES.register(_kind_of(spec), ReferenceKind(spec, build), doc=(spec.__doc__ or "").strip().split("\n")[0],
+                        replace=replace)

@@ -14,9 +14,11 @@ Tables and keys (SI units, angles in rad)::
     [limits]     position, velocity, angle, rate, controller_state: the box whose
                  exit ends a run as "diverged"
     [actuators]  force_min, force_max (N), time_constant (s): override the preset's motors;
-                 delay (s, whole steps): input latency between controller and motors
+                 delay (s, whole steps): input latency between controller and motors;
+                 model = "motors" (default) or an installed actuator model
     [faults]     motors (1-based), efficiency, start (s): motors that lose effectiveness
     [payload]    mass (kg, < 0 releases), offset (m, body frame), start (s): a point mass
+    [environment] model = "standard" (default: [wind] and [disturbance]) or an installed model
     [wind]       mean, turbulence, intensity, altitude, airspeed, gusts
     [aero]       drag (N/(m/s)^2, body axes)
     [disturbance] force, torque: {kind = constant|step|sine|noise, ...}
@@ -45,9 +47,12 @@ from typing import Annotated, Literal, Union
 import numpy as np
 from annotated_types import Len
 from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, StringConstraints, ValidationError, field_validator,
-                      model_validator)
+                      model_serializer, model_validator)
+from pydantic.fields import FieldInfo
 
 from ..actuators.motors import MAX_DELAY, Actuators, Faults
+from ..actuators.registry import ACTUATORS
+from ..environment.registry import ENVIRONMENTS
 from ..environment.wind import DISTURBANCE_TAGS, Aero, Disturbance, Wind
 from ..errors import InputError, validation_message
 from ..plant.payload import Payload
@@ -126,8 +131,14 @@ class PlantSection(BaseModel):
         return v
 
 
-#: The ``[reference]`` table: one of the registered kinds (fxtquad.reference.REFERENCES), by ``kind``.
-ReferenceSpec = Annotated[Union[tuple(k.spec for k in REFERENCES.values())], Field(discriminator="kind")]
+def _reference_union(kinds) -> object:
+    """The ``[reference]`` table type: one of the kinds' table models, told apart by ``kind``."""
+    return Annotated[Union[tuple(k.spec for k in kinds)], Field(discriminator="kind")]
+
+
+#: The ``[reference]`` table: one of the registered kinds (fxtquad.reference.REFERENCES), by ``kind``
+#: (the built-ins'; :func:`parse_scenario` widens it to the kinds registered or installed since).
+ReferenceSpec = _reference_union(REFERENCES.values())
 
 
 class InitialSection(BaseModel):
@@ -173,6 +184,47 @@ class ActuatorsSection(BaseModel):
     force_max: MotorForce | None = None
     time_constant: Annotated[float, Field(ge=0, le=10.0, allow_inf_nan=False)] | None = None
     delay: Annotated[float, Field(ge=0, le=MAX_DELAY, allow_inf_nan=False)] | None = None  # s
+    model: str | None = None  # a name of actuators.registry.ACTUATORS; None: its DEFAULT_ACTUATOR
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v):
+        if v is not None and v not in ACTUATORS:
+            raise ValueError(f"unknown actuator model {v!r}; choose one of {', '.join(ACTUATORS)}")
+        return v
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        return _without_unset(handler(self), ("model",))
+
+
+class EnvironmentSection(BaseModel):
+    """Which environment block flies (``[environment]``; absent: the standard one of ``[wind]`` and
+    ``[disturbance]``, :mod:`fxtquad.environment.registry`)."""
+
+    model_config = _STRICT
+    model: str  # a name of environment.registry.ENVIRONMENTS
+
+    @field_validator("model")
+    @classmethod
+    def _known(cls, v):
+        if v not in ENVIRONMENTS:
+            raise ValueError(f"unknown environment model {v!r}; choose one of {', '.join(ENVIRONMENTS)}")
+        return v
+
+
+def _without_unset(data, keys):
+    """``data`` (a dump) without the ``keys`` whose value is None.
+
+    Slots that became choosable later (``[actuators] model``, ``[environment]``) are left out of a
+    scenario's dump while unset, so the dump, and every hash of it (a campaign's, a tuning
+    objective's), stays what it was for every scenario that does not choose them.
+    """
+    if isinstance(data, dict):
+        for key in keys:
+            if key in data and data[key] is None:
+                del data[key]
+    return data
 
 
 class ModelSection(BaseModel):
@@ -249,6 +301,7 @@ class Scenario(BaseModel):
     output: OutputSection = OutputSection()
     limits: LimitsSection = LimitsSection()
     actuators: ActuatorsSection = ActuatorsSection()
+    environment: EnvironmentSection | None = None
     wind: Wind = Wind()
     aero: Aero = Aero()
     disturbance: Disturbance = Disturbance()
@@ -265,6 +318,10 @@ class Scenario(BaseModel):
     def base_dir(self) -> str:
         """Directory that relative paths (waypoint files) are resolved against."""
         return self._base_dir
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        return _without_unset(handler(self), ("environment",))
 
     @model_validator(mode="after")
     def _log_fits(self):
@@ -322,7 +379,7 @@ class Scenario(BaseModel):
         over = self.vehicle.model_dump(exclude={"preset"}, exclude_none=True)
         v = get_vehicle(self.vehicle.preset, **over)
         try:
-            return v.with_actuators(**self.actuators.model_dump())
+            return v.with_actuators(**self.actuators.model_dump(exclude={"model"}))
         except ValidationError as err:
             raise InputError(validation_message(err, prefix="actuators")) from None
 
@@ -406,9 +463,29 @@ class Scenario(BaseModel):
         return parse_scenario(data, base_dir=self.base_dir)
 
 
-#: Tagged unions of a scenario and their tags (left out of error locations).
-_SPEC_TAGS = {"reference": set(REFERENCES.names()), "force": DISTURBANCE_TAGS,
-              "torque": DISTURBANCE_TAGS}
+#: The reference kinds the scenario's ``[reference]`` union was last built from.
+_REFERENCE_KINDS = tuple(REFERENCES.names())
+
+
+def _follow_references() -> None:
+    """Widen ``Scenario.reference`` to the reference kinds registered now (plugins included), if they changed.
+
+    The table is a discriminated union of the kinds' models (one error per bad field, at its
+    path); a kind registered after this module was imported, or an installed package's, enters
+    it here, before a scenario is validated.
+    """
+    global _REFERENCE_KINDS
+    kinds = tuple(REFERENCES.names())
+    if kinds == _REFERENCE_KINDS:
+        return
+    Scenario.model_fields["reference"] = FieldInfo.from_annotation(_reference_union(REFERENCES.values()))
+    Scenario.model_rebuild(force=True)
+    _REFERENCE_KINDS = kinds
+
+
+def _spec_tags() -> dict:
+    """Tagged unions of a scenario and their tags (left out of error locations)."""
+    return {"reference": set(_REFERENCE_KINDS), "force": DISTURBANCE_TAGS, "torque": DISTURBANCE_TAGS}
 
 
 def parse_scenario(data: dict, base_dir: str | Path = ".") -> Scenario:
@@ -421,6 +498,7 @@ def parse_scenario(data: dict, base_dir: str | Path = ".") -> Scenario:
     """
     if not isinstance(data, dict) or not data:
         raise InputError("scenario: empty scenario")
+    _follow_references()
     try:
         sc = _with_base(Scenario.model_validate(data), base_dir)
         vehicle = sc.build_vehicle()
@@ -428,7 +506,7 @@ def parse_scenario(data: dict, base_dir: str | Path = ".") -> Scenario:
         sc.build_payload(vehicle)
         sc.build_reference()
     except ValidationError as err:
-        raise InputError(validation_message(err, tags=_SPEC_TAGS)) from None
+        raise InputError(validation_message(err, tags=_spec_tags())) from None
     return sc
 
 

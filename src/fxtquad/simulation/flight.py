@@ -15,9 +15,9 @@ import numpy as np
 
 from .._jit import compiled as compiled_kernel
 from .._jit import warm_missing
-from ..actuators.motors import actuator_block
+from ..actuators.registry import actuator_block_of
 from ..control.base import Controller, KernelController
-from ..environment.wind import environment_block
+from ..environment.registry import DEFAULT_ENVIRONMENT, environment_block_of
 from ..errors import InputError
 from ..plant.quadrotor import PLANT_INPUT_SIZE, STATE_NAMES
 from ..plant.registry import plant_block
@@ -139,7 +139,11 @@ class Flight:
 def wire(sc, ctrl: Controller, model=None, python: bool = False) -> Flight:
     """Build the :class:`Flight` of a resolved scenario and a controller.
 
-    The plant block is the one ``[plant] model`` names in :data:`fxtquad.plant.registry.PLANTS`.
+    Each block is the one its table names in its slot's registry: ``[plant] model`` in
+    :data:`fxtquad.plant.registry.PLANTS`, ``[actuators] model`` in
+    :data:`fxtquad.actuators.registry.ACTUATORS`, ``[environment] model`` in
+    :data:`fxtquad.environment.registry.ENVIRONMENTS`, ``[sensors] model`` in
+    :data:`fxtquad.sensors.SENSORS`, ``[reference] kind`` in :data:`fxtquad.reference.REFERENCES`.
 
     Parameters
     ----------
@@ -205,7 +209,7 @@ def assemble(sc, ctrl: Controller, vehicle, model, ref, x0, seed: int, python: b
         raise InputError(f"controller {ctrl.name!r}: initial_state has shape {xc0.shape}, "
                          f"expected ({ctrl.state_size},)")
     u0 = _check_outputs(ctrl, xin0, xc0, r0, model)
-    actuator = actuator_block(vehicle.actuators, vehicle.l, u0, dt, sc.faults)
+    actuator = actuator_block_of(sc.actuators.model, vehicle.actuators, vehicle.l, u0, dt, sc.faults)
     environment, sensor = environment_and_sensor(sc, x0, seed, plant, actuator, u0, n_meas)
     lim = sc.limits
     group_bound = {"position": lim.position, "velocity": lim.velocity, "angle": lim.angle, "rate": lim.rate}
@@ -232,8 +236,10 @@ def assemble(sc, ctrl: Controller, vehicle, model, ref, x0, seed: int, python: b
 
 
 def environment_on(sc) -> bool:
-    """Whether the flight of ``sc`` has an environment block (wind, drag or an external force or torque)."""
-    return sc.wind.active or sc.aero.active or sc.disturbance.active
+    """Whether the flight of ``sc`` has an environment block (wind, drag, an external force or torque, or an
+    ``[environment] model`` of its own)."""
+    own = sc.environment is not None and sc.environment.model != DEFAULT_ENVIRONMENT
+    return sc.wind.active or sc.aero.active or sc.disturbance.active or own
 
 
 def environment_and_sensor(sc, x0, seed: int, plant=None, actuator=None, u0=None, n_meas: int = 0):
@@ -247,7 +253,8 @@ def environment_and_sensor(sc, x0, seed: int, plant=None, actuator=None, u0=None
         return null_block("environment"), null_block("sensors")
     dt, n = sc.scenario.dt, sc.n_steps
     rng = streams(seed)
-    environment = (environment_block(sc.wind, sc.disturbance, dt, n, rng) if environment_on(sc)
+    model = sc.environment.model if sc.environment is not None else None
+    environment = (environment_block_of(model, sc.wind, sc.disturbance, dt, n, rng) if environment_on(sc)
                    else null_block("environment"))
     sensor = (_sensor(sc, dt, n, x0, rng["sensors"], plant, actuator, u0, n_meas) if sc.sensors is not None
               else null_block("sensors"))
