@@ -64,6 +64,7 @@ nav:
       - Errata: paper-errata.md
   - Plants:
       - The rigid body: rigid-body.md
+      - Parts of one's own: plugins.md
   - API reference:
       - Simulation: api/simulation.md
       - Controllers: api/control.md
