@@ -394,8 +394,7 @@ def test_new_controller_refuses_a_taken_or_unusable_name(name, message, tmp_path
 
 # --- the package's own lists read from the registry and the classes ------------------------------
 def test_the_experiments_selections_and_the_c_recipes_come_from_the_classes():
-    from fxtquad.codegen.emit import init_recipe
-    from fxtquad.control.base import InitRecipe
+    from fxtquad.codegen.recipes import RECIPES, InitRecipe, c_init_recipe, init_recipe
     from fxtquad.experiments.paper import CONTROLLERS, FIXED_TIME_CONTROLLERS
     from fxtquad.experiments.saturation import SAT_CONTROLLERS
 
@@ -418,8 +417,15 @@ def test_the_experiments_selections_and_the_c_recipes_come_from_the_classes():
 
     from fxtquad.codegen.translate import UnsupportedError
 
-    with pytest.raises(UnsupportedError, match="define c_init_recipe beside initial_state in "):
+    with pytest.raises(UnsupportedError, match="register one for .*NoRecipe with fxtquad.codegen.recipes"):
         init_recipe(NoRecipe())
+    # the contract knows nothing of C: a recipe is registered where the exporter keeps them
+    assert not hasattr(fxtquad.control.Controller, "c_init_recipe")
+    c_init_recipe(NoRecipe)(lambda ctrl: InitRecipe(passes=1, from_aux=((0, 0),)))
+    try:
+        assert init_recipe(NoRecipe()) == InitRecipe(passes=1, from_aux=((0, 0),))
+    finally:
+        RECIPES.pop(NoRecipe)
 
 
 def test_resolve_is_the_one_lookup_and_warnings_stay_quiet_without_plugins():

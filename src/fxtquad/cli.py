@@ -20,6 +20,7 @@ from typer.core import TyperGroup
 from .bench.suite import DEFAULT_SUITE
 from .bench.tools import LEADERBOARD_PAGE
 from .errors import InputError, one_line
+from .reporting.format import num
 
 
 def _click_class(name: str):
@@ -141,7 +142,6 @@ def run(ctx: typer.Context,
         force: bool = _FORCE):
     """Fly one scenario with one controller; write timeseries.csv, metrics.json, scenario.toml."""
     from .outputs import check_target
-    from .reporting.format import num
     from .scenario import load_scenario, with_gains_file
     from .simulation import Status, simulate
 
@@ -319,7 +319,7 @@ def campaign_run(campaign: str = typer.Argument(..., help="Campaign TOML file or
                    f"resume with: {cmd}", err=True)
         _state["interrupted"] = True
         raise typer.Exit(res.exit_status)
-    typer.echo(f"{res.flown} flights flown in {res.seconds:.1f} s; {res.stored} of {res.total} stored in {out}")
+    typer.echo(f"{res.flown} flights flown in {num(res.seconds, '.1f')} s; {res.stored} of {res.total} stored in {out}")
     if not no_report:
         from .campaign.report import write_report
 
@@ -444,9 +444,9 @@ def tune(ctx: typer.Context,
         raise typer.Exit(res.exit_status)
     done = [s for s in res.studies if s.complete]
     for s in done:
-        typer.echo(f"{s.controller}{'@' + s.vehicle if s.vehicle else ''}: cost train {s.trials[0].value:.4g} -> "
-                   f"{s.best.value:.4g} (trial {s.best.number}), test {s.test_default.cost:.4g} -> {s.test_best.cost:.4g}")
-    typer.echo(f"{res.trials_run} trials in {res.seconds:.1f} s; written to {out}: tuning.json, report.html, "
+        typer.echo(f"{s.controller}{'@' + s.vehicle if s.vehicle else ''}: cost train {num(s.trials[0].value, '.4g')} -> "
+                   f"{num(s.best.value, '.4g')} (trial {s.best.number}), test {num(s.test_default.cost, '.4g')} -> {num(s.test_best.cost, '.4g')}")
+    typer.echo(f"{res.trials_run} trials in {num(res.seconds, '.1f')} s; written to {out}: tuning.json, report.html, "
                "<controller>/gains.toml")
 
 
@@ -482,7 +482,7 @@ def bench_run(controller: str = typer.Option(..., "--controller", "-c", help="Co
     card = res.scorecard
     from .bench.render import score_text, tracking_text
 
-    typer.echo(f"{res.flown} flights flown in {res.seconds:.1f} s; success score {score_text(card)}, tracking score "
+    typer.echo(f"{res.flown} flights flown in {num(res.seconds, '.1f')} s; success score {score_text(card)}, tracking score "
                f"{tracking_text(card)}; scorecard: {Path(out) / 'scorecard.json'}, .md, .html")
 
 
@@ -572,7 +572,7 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                                 progress=None if bar.progress is None else progress, command=cmd,
                                 json_path=json_out)  # -q: no bars
     for c, t in times:
-        typer.echo(f"{c}: {t:.1f} s")
+        typer.echo(f"{c}: {num(t, '.1f')} s")
     typer.echo(f"leaderboard: {md}, {json_out}")
 
 
@@ -639,9 +639,9 @@ def identify_cmd(ctx: typer.Context,
         model = identify(flights, train)
         with staged_output(out, command=_command(ctx), force=force) as tmp:
             write_identified(model, tmp / "identified.json")
-    typer.echo(f"mass {model.mass * 1e3:.2f} g, delay {model.delay * 1e3:.0f} ms, lag {model.time_constant * 1e3:.0f} ms,"
-               f" battery term {model.battery_coefficient:+.3f}/V, motor gains "
-               + ", ".join(f"{k:.3f}" for k in model.motor_gains) + f"; {len(train)} train flights -> {out}")
+    typer.echo(f"mass {num(model.mass * 1e3, '.2f')} g, delay {num(model.delay * 1e3, '.0f')} ms, lag {num(model.time_constant * 1e3, '.0f')} ms,"
+               f" battery term {num(model.battery_coefficient, '+.3f')}/V, motor gains "
+               + ", ".join(num(k, '.3f') for k in model.motor_gains) + f"; {len(train)} train flights -> {out}")
 
 
 @app.command("validate")
@@ -672,7 +672,7 @@ def validate_cmd(ctx: typer.Context,
         typer.echo(f"refused {r.file}: {r.reason}", err=True)
     cl = summary.get("closed_loop", {})
     typer.echo(f"{summary['completed']} flights validated, {summary['excluded']} excluded, {len(refused)} refused; "
-               f"closed-loop median |sim/real - 1| {cl.get('median_abs_ratio_minus_1', float('nan')):.3f} -> {out}")
+               f"closed-loop median |sim/real - 1| {num(cl.get('median_abs_ratio_minus_1', float('nan')), '.3f')} -> {out}")
 
 
 def main() -> None:

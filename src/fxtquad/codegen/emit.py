@@ -18,9 +18,10 @@ import re
 from dataclasses import dataclass
 from functools import lru_cache
 
-from ..control.base import Controller, InitRecipe, KernelController
+from ..control.base import KernelController
 from ..errors import InputError
 from ..plant.quadrotor import STATE_NAMES
+from .recipes import init_recipe
 from .translate import MATH_MACROS, Translator, UnsupportedError, real_literal
 
 #: r (reference) layout, as in fxtquad.reference.base
@@ -53,26 +54,6 @@ FLOAT_UNSUPPORTED = frozenset({"paper-literal", "paper-intended", "cf-pid", "cf-
 def float_accurate(ctrl) -> bool:
     """Whether ``export-c`` claims the single-precision build of ``ctrl`` accurate (``--check`` tests it then)."""
     return ctrl.name not in FLOAT_UNSUPPORTED
-
-
-def init_recipe(ctrl: Controller) -> InitRecipe:
-    """The :class:`~fxtquad.control.base.InitRecipe` reproducing ``ctrl.initial_state`` (checked against it by the tests).
-
-    Read from the class: the :meth:`~fxtquad.control.base.Controller.c_init_recipe` defined
-    beside the ``initial_state`` the controller uses (the class that defines one defines both).
-
-    Raises
-    ------
-    UnsupportedError
-        A controller whose ``initial_state`` comes without a recipe.
-    """
-    for klass in type(ctrl).__mro__:
-        if "initial_state" in vars(klass):
-            if "c_init_recipe" in vars(klass):
-                return ctrl.c_init_recipe()
-            break
-    raise UnsupportedError(f"controller {ctrl.name!r}: its initial_state has no C recipe (define c_init_recipe "
-                           f"beside initial_state in {klass.__qualname__})")
 
 
 @lru_cache(maxsize=1)

@@ -24,7 +24,7 @@ from ..metrics import compute_metrics
 from ..plant.vehicle import Vehicle
 from .authoring import REF, VEHICLE_FIELDS, KernelLaw, atan2, kernel, layout, limit_demand, sigp, sincos, \
     thrust_and_attitude, wrap
-from .base import Controller, InitRecipe, KernelController, PythonController
+from .base import Controller, KernelController, PythonController
 from .fxt import FxtBS, FxtGains, FxtIBS
 from .fxo import FxoGains
 from .fxt_do import FxtDoGains, FxtFxoGains, FxtIBSDo, FxtIBSFxo, FxtIBSSatDo, FxtIBSSatFxo, FxtSatDoGains, \
@@ -57,7 +57,7 @@ else:
     REGISTRY.failures[NMPC.name] = MISSING_CASADI
 
 
-__all__ = ["CfMellinger", "CfMellingerGains", "CfPID", "CfPIDGains", "Controller", "CrazyflieHardware", "ENTRY_POINT_GROUP", "InitRecipe", "KernelController", "KernelLaw", "PythonController",
+__all__ = ["CfMellinger", "CfMellingerGains", "CfPID", "CfPIDGains", "Controller", "CrazyflieHardware", "ENTRY_POINT_GROUP", "KernelController", "KernelLaw", "PythonController",
            "PluginWarning", "PID", "PIDGains", "REF", "REGISTRY", "VEHICLE_FIELDS", "Vehicle",
            "SE3", "SE3Gains", "MPC", "MPCGains", "NMPC", "NMPCGains", "INDI", "IndiGains", "L1SE3", "L1SE3Gains", "SMC", "SMCGains", "FxtBS", "FxtGains",
            "FxtIBS", "FxtBSSat", "FxtIBSSat", "FxtSatGains",

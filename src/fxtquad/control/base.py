@@ -42,8 +42,6 @@ controller through these rules.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..errors import InputError, validation_message
@@ -53,25 +51,6 @@ from ..plant.vehicle import Vehicle
 AUX_SIZE = 2
 #: Entries of the eq. 7 state at the start of every controller's ``x`` (:mod:`fxtquad.layout`).
 from ..layout import STATE_SIZE  # noqa: E402
-
-
-@dataclass(frozen=True)
-class InitRecipe:
-    """How the exported C computes ``initial_state`` from calls of the step function (``export-c``).
-
-    ``passes`` calls of ``step(0, x0, xc, r0, ...)`` starting from ``xc = 0``; after
-    each, ``xc[i] = aux[j]`` for every ``(i, j)`` in ``from_aux``, ``xc[i] = x0[j]`` for
-    every ``(i, j)`` in ``from_state``, ``xc[i] = u[j]`` for every ``(i, j)`` in ``from_u``
-    and ``xc[i] += gain * dxc[i]`` for ``i`` in ``relax`` (a fixed-point pass). The default
-    (no pass) is the zero state of :meth:`Controller.initial_state`.
-    """
-
-    passes: int = 0
-    from_aux: tuple = ()
-    from_state: tuple = ()
-    from_u: tuple = ()
-    relax: tuple = ()
-    gain: float = 0.0
 
 
 class Controller(ABC):
@@ -90,9 +69,10 @@ class Controller(ABC):
     #: How the controller was named when it is not a registered name (``"module:attr"``, set
     #: by :func:`fxtquad.control.make_controller`): what a written scenario calls it.
     spec: str | None = None
-    # Which experiment flies a law, whether the contract lets it diverge and whether its C float
-    # build is accurate are those modules' lists (experiments.paper.FIXED_TIME_CONTROLLERS,
-    # experiments.saturation.SAT_CONTROLLERS, contract.MAY_DIVERGE, codegen.emit.FLOAT_UNSUPPORTED).
+    # Which experiment flies a law, whether the contract lets it diverge, whether its C float
+    # build is accurate and how the C rebuilds its initial_state are those modules' business
+    # (experiments.paper.FIXED_TIME_CONTROLLERS, experiments.saturation.SAT_CONTROLLERS,
+    # contract.MAY_DIVERGE, codegen.emit.FLOAT_UNSUPPORTED, codegen.recipes.RECIPES).
     #: Plant measurements the law reads after the eq. 7 state (rule 5), e.g. ``("ax", "ay", "az")``.
     measured: tuple[str, ...] = ()
     #: Solves an optimisation problem online (``mpc``, ``nmpc``): milliseconds per step, so the
@@ -191,14 +171,6 @@ class Controller(ABC):
         other = copy.copy(self)
         other.gains = self.gains.model_copy(update={field: float(period)})
         return other
-
-    def c_init_recipe(self) -> InitRecipe:
-        """How the exported C reproduces :meth:`initial_state` (``fxtquad export-c``).
-
-        A class that overrides ``initial_state`` defines its recipe beside it; the exporter
-        refuses a class whose ``initial_state`` comes without one.
-        """
-        return InitRecipe()
 
     @abstractmethod
     def compute(self, t: float, x: np.ndarray, xc: np.ndarray, r: np.ndarray, vehicle: Vehicle):

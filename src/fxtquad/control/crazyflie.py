@@ -54,7 +54,7 @@ from ..errors import InputError
 from ..params import segments, tunable
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, PHI, THETA
 from ..plant.vehicle import PRESETS
-from .base import InitRecipe, KernelController
+from .base import KernelController
 
 #: The firmware's tick [s] (1 kHz, sheet 1.1).
 TICK = 1e-3
@@ -388,17 +388,14 @@ class FirmwareController(KernelController):
         return self if float(period) == self._period else type(self)(self.gains, self.hardware, period)
 
     def initial_state(self, x0, r0, vehicle):
-        """The state after one firmware step from the hovering zero state (:meth:`c_init_recipe`): previous
-        measurements on the first ones, held outputs at the first outputs."""
+        """The state after one firmware step from the hovering zero state: previous measurements on
+        the first ones, held outputs at the first outputs (the C export's recipe is in
+        :mod:`fxtquad.codegen.recipes`)."""
         xc = np.zeros(self.state_size)
         _, dxc, _ = self.compute(0.0, x0, xc, r0, vehicle)
         for i in range(self.state_size):
             xc[i] += self._period * dxc[i]
         return xc
-
-    def c_init_recipe(self):
-        """One pass from the zero state, then ``xc += period * dxc`` on every entry."""
-        return InitRecipe(passes=1, relax=tuple(range(self.state_size)), gain=self._period)
 
 
 def check_period(name: str, period: float) -> float:

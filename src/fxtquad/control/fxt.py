@@ -45,7 +45,7 @@ from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y,
 from .._jit import jit_controller, jit_helper
 from ._common import M, MODEL_SIZE, thrust_and_attitude, wrap
 from ..params import field_layout, segments, tunable
-from .base import InitRecipe, KernelController
+from .base import KernelController
 
 _P = dict(gt=0, allow_inf_nan=False)
 
@@ -290,11 +290,6 @@ class FxtIBS(KernelController):
         xc[self.layout.filter] = aux[0]
         xc[self.layout.filter + 2] = aux[1]
         return xc
-
-    def c_init_recipe(self):
-        """One pass: the filter's attitude states from aux (as :meth:`initial_state`)."""
-        o = self.layout.filter
-        return InitRecipe(passes=1, from_aux=((o, 0), (o + 2, 1)))
 
 
 class FxtBS(FxtIBS):

@@ -174,18 +174,6 @@ class _DoMixin:
         xc[self.layout.observer:] = self._observer_initial(x0, u)
         return xc
 
-    def c_init_recipe(self):
-        """Three passes, as :meth:`initial_state`: the observer on the measurement (aux does not
-        depend on the filter states, u not on the lag states), the filter at the desired attitude,
-        the lag at the first command."""
-        from .base import InitRecipe
-        from .observer import RATE_INDEX
-
-        o, xo, ol = self.layout.filter, self.layout.observer, self.observer_layout
-        return InitRecipe(passes=3, from_aux=((o, 0), (o + 2, 1)),
-                          from_state=tuple((xo + ol.what + i, j) for i, j in enumerate(RATE_INDEX)),
-                          from_u=tuple((xo + ol.ubar + j, j) for j in range(4)))
-
 
 class _FxoMixin(_DoMixin):
     """The fixed-time observer (:mod:`.fxo`) in place of the ESO; its step needs the control period."""

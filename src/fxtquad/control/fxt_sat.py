@@ -481,7 +481,6 @@ class FxtIBSSat(KernelController):
     #: Integrators at zero; the command filter starts at the desired attitude, at rest
     #: (the same layout and start as fxt-ibs, so the same function).
     initial_state = FxtIBS.initial_state
-    c_init_recipe = FxtIBS.c_init_recipe
 
 
 class FxtBSSat(FxtIBSSat):

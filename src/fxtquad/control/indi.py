@@ -57,7 +57,7 @@ from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, SPECIFIC_FOR
 from .._jit import jit_controller, jit_helper
 from ..params import field_layout, pack_fields, segments, tunable
 from ._common import M, MODEL_SIZE, model_vector
-from .base import STATE_SIZE, InitRecipe, KernelController
+from .base import STATE_SIZE, KernelController
 from .fxt_sat import allocate, authority
 from .se3 import attitude_reference, desired_force, zyx_angles, zyx_matrix
 
@@ -299,9 +299,3 @@ class INDI(KernelController):
             xc[S.w + i] = x0[j]
         xc[S.mu:S.mu + 4] = u
         return xc
-
-    def c_init_recipe(self):
-        """One pass with the filters at zero, then the rate filter on the measured rates and the
-        motor-lag states at the first command (as :meth:`initial_state`)."""
-        return InitRecipe(passes=1, from_state=tuple((S.w + i, j) for i, j in enumerate(RATE_INDEX)),
-                          from_u=tuple((S.mu + j, j) for j in range(4)))

@@ -47,7 +47,7 @@ from .._jit import jit_controller
 from ..actuators.motors import mix4, motor_forces4
 from ..params import field_layout, pack_fields, segments, tunable
 from ._common import M, MODEL_SIZE, clip, cross, model_vector
-from .base import InitRecipe, KernelController
+from .base import KernelController
 from .se3 import SE3Gains, attitude_reference, desired_force, geometric_moment, zyx_angles, zyx_matrix
 
 
@@ -246,9 +246,3 @@ class L1SE3(KernelController):
             xc[S.v + i] = x0[j]
         xc[S.mu:S.mu + 4] = u
         return xc
-
-    def c_init_recipe(self):
-        """One pass with the predictor at zero, then the predictor on the measured velocity and rates
-        and the motor-lag states at the first command (as :meth:`initial_state`)."""
-        return InitRecipe(passes=1, from_state=tuple((S.v + i, j) for i, j in enumerate(Z_INDEX)),
-                          from_u=tuple((S.mu + j, j) for j in range(4)))

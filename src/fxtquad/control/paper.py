@@ -34,7 +34,7 @@ from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y,
 from .._jit import jit_controller, jit_helper, sincos
 from ._common import M, MODEL_SIZE
 from ..params import field_layout
-from .base import InitRecipe, KernelController
+from .base import KernelController
 
 
 class PaperGains(BaseModel):
@@ -230,11 +230,6 @@ class PaperLaw(KernelController):
             _, dxc, _ = self.compute(0.0, x0, xc, r0, vehicle)
             xc[of:] += self.gains.filter_tau * dxc[of:]
         return xc
-
-    def c_init_recipe(self):
-        """Eight fixed-point passes over the filter states (as :meth:`initial_state`)."""
-        of = N_CH if self.gains.integral else 0
-        return InitRecipe(passes=8, relax=tuple(range(of, self.state_size)), gain=self.gains.filter_tau)
 
 
 class PaperLiteral(PaperLaw):

@@ -51,7 +51,7 @@ from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y,
 from .._jit import jit_controller, jit_helper
 from ._common import M, MODEL_SIZE, thrust_and_attitude, wrap
 from ..params import field_layout, tunable
-from .base import InitRecipe, KernelController
+from .base import KernelController
 
 
 class SMCGains(BaseModel):
@@ -184,7 +184,3 @@ class SMC(KernelController):
         """Filter states start at the initial set-points, so the rate estimate starts at 0."""
         _, _, aux = self.compute(0.0, x0, np.zeros(self.state_size), r0, vehicle)
         return aux.copy()
-
-    def c_init_recipe(self):
-        """One pass: the filter states from aux (as :meth:`initial_state`)."""
-        return InitRecipe(passes=1, from_aux=((0, 0), (1, 1)))

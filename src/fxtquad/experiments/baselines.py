@@ -176,7 +176,7 @@ def audit(summary, presets) -> dict:
         s = _cell(summary, veh, cond, name)
         if s is None:
             return f"{name} n/a"
-        return f"{name} {s['successes']}/{s['flights']}" + (f", {s['rms_after']:.3g} m" if s["successes"] else "")
+        return f"{name} {s['successes']}/{s['flights']}" + (f", {num(s['rms_after'], '.3g')} m" if s["successes"] else "")
 
     measured = "; ".join(f"{veh}/{cond}: " + ", ".join(fate(veh, cond, n) for n in ("fxt-ibs-sat", "fxt-ibs-sat-do")
                                                                   + RIVALS)
@@ -189,16 +189,16 @@ def audit(summary, presets) -> dict:
         verdict, scope = Verdict.DOES_NOT_HOLD, ""
     lost = [k for k, v in per.items() if not v]
     reason = ("A fixed-time law 'beats' a rival in a case (vehicle/condition) when it succeeds in more flights, or "
-              f"in as many (at least one) with a lower median RMS after {TRANSIENT:g} s; it must beat both INDI and L1-SE3. "
+              f"in as many (at least one) with a lower median RMS after {num(TRANSIENT, 'g')} s; it must beat both INDI and L1-SE3. "
               + (f"Cases won: {'; '.join(wins)}." if wins else "No fixed-time variant beats both in any case.")
               + (f" Not won: {', '.join(lost)}." if lost else ""))
     return Claim("fixed-time integral backstepping (any variant) beats INDI and L1-SE3 under wind, faults and "
                  "model error on real motors",
-                 f"successes / flights and median RMS after {TRANSIENT:g} s [m] of the {DURATION:g}-s spiral; " + measured,
+                 f"successes / flights and median RMS after {num(TRANSIENT, 'g')} s [m] of the {num(DURATION, 'g')}-s spiral; " + measured,
                  verdict, reason, scope, extra={"per_case": per},
-                 judged=(f"{', '.join(FXT_FAMILY)} against {' and '.join(RIVALS)}, default gains; the {DURATION:g}-s "
+                 judged=(f"{', '.join(FXT_FAMILY)} against {' and '.join(RIVALS)}, default gains; the {num(DURATION, 'g')}-s "
                          f"spiral on {', '.join(presets)}, under wind ({len(WIND_SEEDS)} seeds), rotor-1 losses of "
-                         f"{min(ROTOR_LOSSES):.0%}-{max(ROTOR_LOSSES):.0%} and model error (mass +20 %, inertia -20 %)"),
+                         f"{num(min(ROTOR_LOSSES), '.0%')}-{num(max(ROTOR_LOSSES), '.0%')} and model error (mass +20 %, inertia -20 %)"),
                  numbers={"cases": cases, "won": len(wins), **{f"winners_{k}": ", ".join(v) for k, v in per.items()}},
                  paper=False).as_dict()
 
@@ -243,13 +243,13 @@ def table(sec) -> Table:
 
 
 def _note(sec):
-    conds = "; ".join(f"**{c}**: {d['title']} ({', '.join(f'{v:g}' for v in d['values'])})"
+    conds = "; ".join(f"**{c}**: {d['title']} ({', '.join(num(v, 'g') for v in d['values'])})"
                       for c, d in sec["conditions"].items())
     t = sec["targets"]
-    tgt = "; ".join(f"{r['vehicle']} {r['condition']}: indi {r['indi'][0]} (margin {r['indi'][1]:g}) vs pid "
-                    f"{r['pid'][0]} (margin {r['pid'][1]:g}){'' if r['met'] else ' NOT MET'}" for r in t["rows"])
+    tgt = "; ".join(f"{r['vehicle']} {r['condition']}: indi {r['indi'][0]} (margin {num(r['indi'][1], 'g')}) vs pid "
+                    f"{r['pid'][0]} (margin {num(r['pid'][1], 'g')}){'' if r['met'] else ' NOT MET'}" for r in t["rows"])
     return (f"Successes / flights, margin (largest rung up to which every rung succeeds) and median position RMS "
-            f"after {TRANSIENT:g} s of the successful flights, {sec['duration']:.0f}-s spiral. {conds}. "
+            f"after {num(TRANSIENT, 'g')} s of the successful flights, {num(sec['duration'], '.0f')}-s spiral. {conds}. "
             f"INDI against PID (target: at least PID's successes and margin): {tgt}.")
 
 

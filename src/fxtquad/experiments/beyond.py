@@ -160,7 +160,7 @@ def summarize_beyond(res: dict, table2: dict) -> str:
     """What the conditions change about the Table 2 verdict, in numbers (one paragraph)."""
     ideal = {r["controller"]: r["metrics"] for r in table2["rows"] if r["status"] == "completed"}
     rank_ideal = sorted(ideal, key=lambda c: ideal[c]["position_rms"])
-    vals = ", ".join(f"{ideal[c]['position_rms']:.3g} m" for c in rank_ideal)
+    vals = ", ".join(f"{num(ideal[c]['position_rms'], '.3g')} m" for c in rank_ideal)
     out = [f"Ideal Table 2 ranking by position RMS: {', '.join(rank_ideal)} ({vals})."]
     for cname, cond in res["conditions"].items():
         rows = [r for r in res["rows"] if r["condition"] == cname]
@@ -172,7 +172,7 @@ def summarize_beyond(res: dict, table2: dict) -> str:
         dead = [r["controller"] for r in rows if r["failures"] > 0]
         best = alive[0]
         txt = (f"**{cname}**: {len(alive)}/{len(rows)} survive; best {best['controller']} "
-               f"({best['median']['position_rms']:.3g} m)")
+               f"({num(best['median']['position_rms'], '.3g')} m)")
         if dead:
             txt += f"; failed: {', '.join(dead)}"
         order = [r["controller"] for r in alive]
@@ -194,7 +194,7 @@ def run_section(inputs) -> Outcome:
 
 
 #: Columns of the per-condition table; the number format of each statistic.
-TABLE_HEADER = ["controller", "survived", "position RMS [m]", f"after {TRANSIENT:g} s [m]", "peak tilt [deg]", "saturated [%]",
+TABLE_HEADER = ["controller", "survived", "position RMS [m]", f"after {num(TRANSIENT, 'g')} s [m]", "peak tilt [deg]", "saturated [%]",
                 "recovery [s]"]
 
 
@@ -226,7 +226,7 @@ def content(res: dict, results: dict) -> list:
         blocks += [Heading(condition_heading(c, cond)), condition_table(res, c)]
     surv = res["survivors"]
     blocks.append(Markdown(
-        f"Survivors (completed every seed, position error never above {FAIL_DISTANCE:g} m): " + "; ".join(
+        f"Survivors (completed every seed, position error never above {num(FAIL_DISTANCE, 'g')} m): " + "; ".join(
             f"**{c}**: {', '.join(v) if v else 'none'}" for c, v in surv.items())
         + f". Statistics of failed flights are not shown ({MISSING}); the recovery time is the force step's "
           f"({num(math.inf)}: not recovered)."))
@@ -274,7 +274,7 @@ def observer_content(res: dict, results: dict) -> list:
         else:
             other = f"best other controller {num(wt['best_other_rms'])} m"
         failed = any(fails.get(n, (0, 0))[0] for n in (wt["do"], wt["base"]))
-        caveat = (f"; a ratio of medians that include failed flights, position error above {FAIL_DISTANCE:g} m"
+        caveat = (f"; a ratio of medians that include failed flights, position error above {num(FAIL_DISTANCE, 'g')} m"
                   if failed else "")
         blocks = [Markdown(
             f"Wind target on `{wt['condition']}` (median position RMS after the transient, seeds as in the "

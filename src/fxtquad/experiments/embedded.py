@@ -109,10 +109,10 @@ def table(reports: list[dict]) -> Table:
         worst = _worst_loop(rep)
         rows.append([
             f"`{rep['controller']}`",
-            Cell(f"{ips['median']:.0f} ({ips['max']})", "bad" if over else "ok"),
-            f"{fs['instructions_per_step']['median']:.0f}" if fs else "n/a",
-            f"{d2['instructions_per_step']['median']:.0f}" if d2 else "n/a",
-            f"{f2['us_at_168mhz_estimate']:.1f}",
+            Cell(f"{num(ips['median'], '.0f')} ({ips['max']})", "bad" if over else "ok"),
+            num(fs['instructions_per_step']['median'], '.0f') if fs else "n/a",
+            num(d2['instructions_per_step']['median'], '.0f') if d2 else "n/a",
+            num(f2['us_at_168mhz_estimate'], '.1f'),
             f"{f2['flash_bytes']} / {fs['flash_bytes'] if fs else 'n/a'}",
             f"{f2['ram_bytes']}", f"{f2['stack_bytes']} (≤ {num(f2['stack_bound_bytes'])} + lib)",
             Cell(", ".join(f2["double_calls"]) or "none", "bad" if f2["double_calls"] else "ok"),
@@ -141,25 +141,25 @@ def targets(reports: list[dict]) -> list[tuple]:
                     f"{TARGET_FXT_IBS_FLASH} B flash",
                     b["instructions_per_step"]["max"] <= TARGET_FXT_IBS_INSTRUCTIONS
                     and b["flash_bytes"] <= TARGET_FXT_IBS_FLASH,
-                    f"{b['instructions_per_step']['median']:.0f} median, {b['instructions_per_step']['max']} max; "
+                    f"{num(b['instructions_per_step']['median'], '.0f')} median, {b['instructions_per_step']['max']} max; "
                     f"{b['flash_bytes']} B"))
     over = {r["controller"]: r["builds"]["float-O2"] for r in reports
             if r["builds"]["float-O2"]["instructions_per_step"]["max"] > TARGET_INSTRUCTIONS}
     out.append((f"every law <= {TARGET_INSTRUCTIONS} instructions/step (float -O2)", not over,
                 "; ".join(f"{k}: {b['instructions_per_step']['max']}, dominated by "
-                          + ", ".join(f"{fn} {share:.0%}" for fn, share in list(b["top_functions"].items())[:3])
+                          + ", ".join(f"{fn} {num(share, '.0%')}" for fn, share in list(b["top_functions"].items())[:3])
                           for k, b in over.items()) or "all within"))
     errs = {r["controller"]: r["builds"]["float-O2"] for r in reports}
     bad = {k: b for k, b in errs.items() if b["max_rel_error"] > TARGET_FLOAT_REL_ERROR}
-    out.append((f"float outputs within {TARGET_FLOAT_REL_ERROR:g} relative of the host double law on every step",
-                not bad, "; ".join(f"{k}: {b['max_rel_error']:.2g} ({b['max_rel_error_float_inputs']:.2g} against the "
+    out.append((f"float outputs within {num(TARGET_FLOAT_REL_ERROR, 'g')} relative of the host double law on every step",
+                not bad, "; ".join(f"{k}: {num(b['max_rel_error'], '.2g')} ({num(b['max_rel_error_float_inputs'], '.2g')} against the "
                                    "double law on the float-rounded inputs)" for k, b in bad.items())
                 + ("; the rest is the rounding of the inputs (docs/export-c.md)" if bad else "all within")))
     loops = {r["controller"]: _worst_loop(r) for r in reports if "closed_loop" in r}
     if loops:
         bad_loop = {k: v for k, v in loops.items() if v is not None and v > 0.01}
         out.append(("float closed loop within 1 % of the double flight's tracking RMS", not bad_loop,
-                    f"worst {max((v for v in loops.values() if v is not None), default=0):.2g} relative"
+                    f"worst {num(max((v for v in loops.values() if v is not None), default=0), '.2g')} relative"
                     + (f"; over: {', '.join(bad_loop)}" if bad_loop else "")))
     return out
 
@@ -191,7 +191,7 @@ def content(result: dict, results: dict) -> list:
     blocks = [Markdown(intro), table([result]), Table(["target", "verdict", "measured"], rows, css="claims")]
     emu = result.get("closed_loop_emulated")
     if emu:
-        blocks.append(Markdown(f"The float build flying the {emu['flight']} ({emu['seconds']:.0f} s): position RMS "
+        blocks.append(Markdown(f"The float build flying the {emu['flight']} ({num(emu['seconds'], '.0f')} s): position RMS "
                                f"{num(emu['position_rms_emulated'], '.9g')} m, against "
                                f"{num(emu['position_rms_host_float'], '.9g')} m for the same C on the host and "
                                f"{num(emu['position_rms_double'], '.9g')} m for the double kernel; the largest "

@@ -63,6 +63,8 @@ import math
 
 import numpy as np
 
+from ..reporting.format import num
+
 #: Initial yaw-rate errors of the attitude check [rad/s].
 ATT_E0 = (1e2, 3e2, 1e3, 3e3, 1e4, 3e4, 1e5)
 #: The rate ball the attitude check settles into [rad/s] (above any rate a law commands to
@@ -240,7 +242,7 @@ def run_attitude_check(progress, names, t_max: dict | None = None) -> dict:
                 t_max[n] = settling_bound(g)["yaw"]
     step_rows = {}
     n_jobs = len(names) * len(ATT_E0) * len(ATT_STEPS)
-    with progress.task(f"Fixed-time check, attitude (yaw rate 1e2-1e5 rad/s, dt {ATT_STEPS[0]:g}-{ATT_DT:g} s)",
+    with progress.task(f"Fixed-time check, attitude (yaw rate 1e2-1e5 rad/s, dt {num(ATT_STEPS[0], 'g')}-{num(ATT_DT, 'g')} s)",
                        n_jobs) as step:
         step_rows[LOOP_DT] = attitude_rows(names, LOOP_DT, ATT_DURATION, on_result=lambda _: step())
         durations = finer_durations(step_rows[LOOP_DT], names)

@@ -34,6 +34,7 @@ from ..control.observer import settling_bound as eso_bound
 from ..metrics.core import TRANSIENT
 from ..plant.quadrotor import drag_force
 from ..plant.vehicle import PRESETS
+from ..reporting.format import num
 
 #: Initial estimation errors of the settling table: disturbance errors [m/s^2] (a step of
 #: that size met on the measurement) and rate errors [m/s] (the disturbance known).
@@ -263,7 +264,7 @@ def wind_target(beyond: dict) -> dict:
     if do_fail:
         why.append(f"{DO_LAW} fails {do_fail} seed(s)")
     if ratio < WIND_RATIO:
-        why.append(f"{BASE_LAW}/{DO_LAW} = {ratio:.2f} < {WIND_RATIO:g}")
+        why.append(f"{BASE_LAW}/{DO_LAW} = {num(ratio, '.2f')} < {num(WIND_RATIO, 'g')}")
     if do_fail == 0 and not beats_all:
         why.append("another controller is lower")
     return {"condition": WIND_CONDITION, "do": DO_LAW, "base": BASE_LAW, "rms_do": do, "rms_base": base,
@@ -308,8 +309,6 @@ def horizontal_authority(preset: str = "paper-limited") -> float:
 
 
 def _seconds(v: float) -> str:
-    from ..reporting.format import num
-
     # a diverged run is NaN (null once stored in results.json)
     return "diverged" if v is None or math.isnan(v) else num(v, ".3f")
 
@@ -344,7 +343,7 @@ def gust_blocks(gw: dict) -> list:
         from ..metrics import FAIL_DISTANCE
 
         head += (f" In this seed {' and '.join(dead)} {'fail' if len(dead) > 1 else 'fails'} (position error above "
-                 f"{FAIL_DISTANCE:g} m): the curve compares {'two failed flights' if len(dead) > 1 else 'a failed flight with one that flies'}"
+                 f"{num(FAIL_DISTANCE, 'g')} m): the curve compares {'two failed flights' if len(dead) > 1 else 'a failed flight with one that flies'}"
                  " away from the gusts.")
     rows = [[num(w, "g"), f"{num(k, '.0f', 100.0)} %", num(a, ".3g"), num(b, ".3g"),
              num(b / a, ".2f") if a > 0 else num(None)]

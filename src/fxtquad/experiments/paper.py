@@ -81,15 +81,15 @@ def interpret_table2(rows) -> str:
     t, b = paper.TABLE2, paper.TEXT_BOUNDS
     return (
         "The paper gives no statistic or unit for Table 2. Its own text bounds the errors: for the "
-        f"proposed method 'x within {b['fxt-ibs']['x']:.2f} m, y within {b['fxt-ibs']['y']:.2f} m' (Fig. 5) against "
-        f"{t['fxt-ibs']['x']:g} and {t['fxt-ibs']['y']:g} in the table; for sliding mode 'within {b['smc']['x']:.2f} m' "
-        f"against {t['smc']['x']:g} and {t['smc']['y']:g}. A table value well below "
+        f"proposed method 'x within {num(b['fxt-ibs']['x'], '.2f')} m, y within {num(b['fxt-ibs']['y'], '.2f')} m' (Fig. 5) against "
+        f"{num(t['fxt-ibs']['x'], 'g')} and {num(t['fxt-ibs']['y'], 'g')} in the table; for sliding mode 'within {num(b['smc']['x'], '.2f')} m' "
+        f"against {num(t['smc']['x'], 'g')} and {num(t['smc']['y'], 'g')}. A table value well below "
         "the stated bound is an average over the run, not a maximum, so the position columns are most "
         "plausibly the RMS (or mean-absolute) error over the whole 100 s, in m; we compare them with "
         "our whole-run RMS. The yaw column matches the text's yaw figures in degrees (sliding mode "
-        f"'around {b['smc']['yaw_deg']:g} deg', table {t['smc']['yaw']:g}), so it is read as degrees. The PID row is "
-        f"inconsistent with its own text: {t['pid']['x']:.2f} and {t['pid']['y']:.2f} exceed the stated bound "
-        f"'within {b['pid']['x']:.2f} m', which no average can do.")
+        f"'around {num(b['smc']['yaw_deg'], 'g')} deg', table {num(t['smc']['yaw'], 'g')}), so it is read as degrees. The PID row is "
+        f"inconsistent with its own text: {num(t['pid']['x'], '.2f')} and {num(t['pid']['y'], '.2f')} exceed the stated bound "
+        f"'within {num(b['pid']['x'], '.2f')} m', which no average can do.")
 
 
 # --------------------------------------------------------------------- Fig. 13
@@ -283,7 +283,7 @@ def _pct(v, spec=".1f") -> str:
 
 
 def _reduction_claim_text(base, axis, claimed) -> str:
-    return f"{axis}-error {claimed:.0%} lower than {base.upper()} (abstract, conclusion)"
+    return f"{axis}-error {num(claimed, '.0%')} lower than {base.upper()} (abstract, conclusion)"
 
 
 def paper_table_claims() -> list[Claim]:
@@ -298,9 +298,9 @@ def paper_table_claims() -> list[Claim]:
         agree = abs(implied - claimed) < 0.005  # the text gives whole percent
         claims.append(Claim(
             _reduction_claim_text(base, axis, claimed),
-            f"Table 2: proposed {t2['fxt-ibs'][axis]:g}, {base.upper()} {t2[base][axis]:g}: {_pct(implied)} lower",
+            f"Table 2: proposed {num(t2['fxt-ibs'][axis], 'g')}, {base.upper()} {num(t2[base][axis], 'g')}: {_pct(implied)} lower",
             Verdict.HOLDS if implied >= claimed else Verdict.DOES_NOT_HOLD,
-            (f"read as 'at least {claimed:.0%}': the paper's own Table 2 gives {_pct(implied)}"
+            (f"read as 'at least {num(claimed, '.0%')}': the paper's own Table 2 gives {_pct(implied)}"
              + ("" if agree else "; text and table disagree (errata E24)")),
             scope="" if agree else f"by the paper's Table 2, which gives {_pct(implied)} (text and table disagree)",
             judged=f"the paper's own Table 2 (its proposed-method and {base.upper()} rows), as printed",
@@ -312,7 +312,7 @@ def paper_table_claims() -> list[Claim]:
     agree = abs(implied - claimed) < 0.0005  # the text gives 0.1 %
     claims.append(Claim(
         _step_claim_text(),
-        f"Table 3: {t3['with_integral_ms']:g} vs {t3['without_integral_ms']:g} ms: {_pct(implied)} less",
+        f"Table 3: {num(t3['with_integral_ms'], 'g')} vs {num(t3['without_integral_ms'], 'g')} ms: {_pct(implied)} less",
         Verdict.HOLDS if agree else Verdict.DOES_NOT_HOLD,
         "the abstract's percentage is the table's arithmetic" if agree else "the table gives another percentage",
         judged="the paper's own Table 3, as printed",
@@ -321,15 +321,15 @@ def paper_table_claims() -> list[Claim]:
 
 
 def _step_claim_text() -> str:
-    return (f"integral terms reduce the per-step time by {paper.CLAIMED_STEP_TIME_REDUCTION:.1%} "
-            f"(Table 3: {paper.TABLE3['with_integral_ms']:g} vs {paper.TABLE3['without_integral_ms']:g} ms)")
+    return (f"integral terms reduce the per-step time by {num(paper.CLAIMED_STEP_TIME_REDUCTION, '.1%')} "
+            f"(Table 3: {num(paper.TABLE3['with_integral_ms'], 'g')} vs {num(paper.TABLE3['without_integral_ms'], 'g')} ms)")
 
 
 def _paper_fate(res) -> tuple[str, bool]:
     """How the paper's law ends on the spiral (words), and whether every reading of it completed."""
     t2 = res["table2"]
     rows = {n: _row(t2, n) for n in PAPER_LAWS}
-    fate = ", ".join(f"{n} {r['status']} at {r['fail_time'] * 1e3:.0f} ms" if r.get("fail_time") is not None
+    fate = ", ".join(f"{n} {r['status']} at {num(r['fail_time'] * 1e3, '.0f')} ms" if r.get("fail_time") is not None
                      else f"{n} {r['status']}" for n, r in rows.items() if r)
     sens = (res.get("paper_sensitivity") or {}).get("rows", [])
     if sens:
@@ -389,12 +389,12 @@ def _yaw_claim(res) -> Claim:
     law_fate = "the paper's law flies too" if flies else "the paper's law cannot fly"
     return Claim(
         "yaw error nearly zero under the proposed controller (abstract, conclusion)",
-        "whole-run yaw RMS [deg]: " + ", ".join(f"{k} {v:.1e}" for k, v in yaw.items()) + f"; the paper's law: {fate}",
+        "whole-run yaw RMS [deg]: " + ", ".join(f"{k} {num(v, '.1e')}" for k, v in yaw.items()) + f"; the paper's law: {fate}",
         verdict,
-        (f"'nearly zero' read as below {YAW_NEARLY_ZERO_DEG:g} deg (what Table 2's two decimals print as 0); with "
+        (f"'nearly zero' read as below {num(YAW_NEARLY_ZERO_DEG, 'g')} deg (what Table 2's two decimals print as 0); with "
          "Jx = Jy (Table 1) and psi_d = 0 the coupling term (Jx - Jy) dphi dtheta is zero, so a law that commands no "
          f"yaw moment of its own leaves yaw unexcited: below it {', '.join(small) or 'none'}"
-         + (f"; above it {', '.join(moved)} (at most {max(moved.values()):.2g} deg)" if moved else "")
+         + (f"; above it {', '.join(moved)} (at most {num(max(moved.values()), '.2g')} deg)" if moved else "")
          + ("; pid and smc are below it too, so it does not distinguish the proposed method"
             if verdict is Verdict.HOLDS_TRIVIALLY else "")),
         judged=(f"fxt-ibs ({law_fate}) against pid and smc, default gains; {SPIRAL}"),
@@ -435,10 +435,10 @@ def _step_time_claim(res) -> Claim:
     measured = ("time with / without integral terms: fxt-ibs/fxt-bs " + said(ours)
                 + "".join(f"; {k} ({p['with']} / {p['without']}) {said(p)}" for k, p in pairs.items()
                           if k != "fxt-ibs/fxt-bs")
-                + (f"; machine load {load:.1f}" if load is not None else ""))
+                + (f"; machine load {num(load, '.1f')}" if load is not None else ""))
     return Claim(
         _step_claim_text(), measured, verdict,
-        (f"claimed ratio {claimed_ratio:.3f}; measured: {why}. The integral terms add states and arithmetic to the "
+        (f"claimed ratio {num(claimed_ratio, '.3f')}; measured: {why}. The integral terms add states and arithmetic to the "
          "same law; removing work cannot make a step slower, so the printed ratio cannot come from the printed "
          "equations (errata E21)"),
         judged=("fxt-ibs against fxt-bs (the well-posed law with and without its integral stage), compiled kernels on "
@@ -538,16 +538,16 @@ def _smooth(p) -> tuple[bool, str]:
     if not p["u_zero_finite"]:
         why.append("non-finite at zero error")
     if p["growth"] > PROBE_GROWTH:
-        why.append(f"command x{p['growth']:.3g} per decade of error toward zero (unbounded)")
+        why.append(f"command x{num(p['growth'], '.3g')} per decade of error toward zero (unbounded)")
     if p["jump"] > PROBE_STEP:
-        why.append(f"jumps by {100 * p['jump']:.3g} % of its 0.1-rad value across zero error (discontinuous)")
+        why.append(f"jumps by {num(100 * p['jump'], '.3g')} % of its 0.1-rad value across zero error (discontinuous)")
     return not why, "; ".join(why)
 
 
 def _smoothness_claim(res) -> Claim:
     probe = res.get("smoothness") or {}
     judged = (f"{', '.join(probe) or 'no law'}: moment command at hover on Table 1's vehicle, roll errors "
-              f"{', '.join(f'{e:g}' for e in PROBE_ERRORS)} rad and +-{PROBE_JUMP:g} rad, default gains")
+              f"{', '.join(num(e, 'g') for e in PROBE_ERRORS)} rad and +-{num(PROBE_JUMP, 'g')} rad, default gains")
     if not all(n in probe for n in PAPER_LAWS):
         return Claim("the control law is smooth and free of singularities (contribution 2)", "not probed",
                      Verdict.NOT_TESTABLE, "the paper's law was not probed", judged=judged)
@@ -556,7 +556,7 @@ def _smoothness_claim(res) -> Claim:
     ours = [n for n in probe if n not in PAPER_LAWS and verdicts[n][0]]
     return Claim(
         "the control law is smooth and free of singularities (contribution 2)",
-        "; ".join(f"{n}: |u| {', '.join(f'{v:.3g}' for v in p['u'])} at those errors, jump {p['jump']:.2g}"
+        "; ".join(f"{n}: |u| {', '.join(num(v, '.3g') for v in p['u'])} at those errors, jump {num(p['jump'], '.2g')}"
                   for n, p in probe.items()),
         Verdict.HOLDS if paper_ok else Verdict.DOES_NOT_HOLD,
         ("; ".join(f"{n}: {verdicts[n][1]}" for n in PAPER_LAWS if not verdicts[n][0]) or "the paper's law is smooth"
@@ -591,8 +591,8 @@ def _fig13_claim(res) -> Claim | None:
         f"{', '.join(unsettled)} complete{'s' if len(unsettled) == 1 else ''} without settling" if unsettled else "")
         if part) or "its own law settles"
     return Claim(
-        f"Fig. 13: with integral terms the 1 m step converges in {paper.FIG13['with_integral']:g} s, without in "
-        f"{paper.FIG13['without_integral']:g} s",
+        f"Fig. 13: with integral terms the 1 m step converges in {num(paper.FIG13['with_integral'], 'g')} s, without in "
+        f"{num(paper.FIG13['without_integral'], 'g')} s",
         (f"fxt-ibs {num(f13['fxt-ibs']['settling_time'], '.2f')} s, "
          f"fxt-bs {num(f13['fxt-bs']['settling_time'], '.2f')} s; "
          + ", ".join(f"{k}: {v['status']}" + ("" if v["status"] != "completed" else
@@ -600,11 +600,11 @@ def _fig13_claim(res) -> Claim | None:
                                               if math.isfinite(v["settling_time"]) else ", never settles")
                      for k, v in own.items())),
         verdict,
-        (f"the paper gives neither gains nor tolerance for 'convergence time' (E22; here {STEP_TOL:g} m, and a time "
+        (f"the paper gives neither gains nor tolerance for 'convergence time' (E22; here {num(STEP_TOL, 'g')} m, and a time "
          f"within 10 % of the paper's holds); of its own law, {fate}; the times of a well-posed law are set by its "
          "gains (fxt-ibs and fxt-bs keep the order: with the integral stage slower)"),
         judged=(f"{', '.join(own)} (the paper's law with and without integral terms), its gains; the 1 m x step "
-                f"(step-x), settling to {STEP_TOL:g} m"),
+                f"(step-x), settling to {num(STEP_TOL, 'g')} m"),
         numbers={f"settling_{k}": v["settling_time"] for k, v in f13.items()})
 
 

@@ -8,6 +8,7 @@ reports the targets on the flights the identification never saw.
 from __future__ import annotations
 
 from ..reporting.document import Heading, Markdown
+from ..reporting.format import num
 from .base import Outcome
 
 #: Results key and report heading.
@@ -36,7 +37,7 @@ def content(sec: dict, results: dict) -> list:
 
     est = sec["summary"].get("estimator_model", {})
     return [Markdown(INTRO), Heading("Targets (flights not used for identification)"), *summary_blocks(sec["summary"]),
-            Markdown(f"Estimator model measured on the train flights: latency {est.get('delay', 0) * 1e3:.0f} ms "
-                     f"(reported, not flown), position noise {est.get('position_noise', 0) * 1e3:.1f} mm.",
+            Markdown(f"Estimator model measured on the train flights: latency {num(est.get('delay', 0) * 1e3, '.0f')} ms "
+                     f"(reported, not flown), position noise {num(est.get('position_noise', 0) * 1e3, '.1f')} mm.",
                      css="small"),
             Heading("Every flight"), flight_table(sec["flights"])]

@@ -147,7 +147,7 @@ def fig13_content(f13: dict, results: dict) -> list:
              num(r.get("overshoot"), ".3g"), "" if r["status"] == "completed" else r.get("message", "")]
             for r in f13["rows"]]
     return [Markdown(f"Settling time of x to within {num(f13['tolerance'], 'g')} m of the 1 m step (paper: "
-                     f"{fig['with_integral']:g} s with the integral terms, {fig['without_integral']:g} s without); "
+                     f"{num(fig['with_integral'], 'g')} s with the integral terms, {num(fig['without_integral'], 'g')} s without); "
                      f"{num(math.inf)} = not settled by the end of the run."),
             Table(["controller", "status", f"settling time to {num(f13['tolerance'], 'g')} m [s]", "paper [s]",
                    "overshoot [m]", "note"], rows)]
@@ -186,14 +186,14 @@ def table3_content(t3: dict, results: dict) -> list:
                   f"{num(v['low'], '.3f')}-{num(v['high'], '.3f')}", num(v["rounds"], ".0f")] for k, v in pairs.items()]
     load = t3.get("load")
     blocks = [Table(["controller", "compiled [us]", "95 % interval [us]", "pure Python [us]",
-                     f"paper's {p['with_integral_ms'] * 1e3:.2f} us / ours"], rows),
+                     f"paper's {num(p['with_integral_ms'] * 1e3, '.2f')} us / ours"], rows),
               Markdown(f"Compiled: median of {t3.get('rounds', 'several')} interleaved rounds (one batch of every law "
                        "per round, so a change of load hits all alike) and a distribution-free 95 % interval for it"
-                       + (f"; machine load {load:.1f} (1-minute average) when timed" if load is not None else "")
+                       + (f"; machine load {num(load, '.1f')} (1-minute average) when timed" if load is not None else "")
                        + f". Call overhead of the harness (a kernel that does nothing): "
                          f"{num(t3['call_overhead_us'], '.3g')} us. Paper (Table 3): with integral "
-                         f"{p['with_integral_ms'] * 1e3:.2f} us, without {p['without_integral_ms'] * 1e3:.2f} us "
-                         f"(ratio {p['with_integral_ms'] / p['without_integral_ms']:.3f}).")]
+                         f"{num(p['with_integral_ms'] * 1e3, '.2f')} us, without {num(p['without_integral_ms'] * 1e3, '.2f')} us "
+                         f"(ratio {num(p['with_integral_ms'] / p['without_integral_ms'], '.3f')}).")]
     if pair_rows:
         blocks += [Table(["pair", "with / without integral terms", "time ratio (median)", "95 % interval", "rounds"],
                          pair_rows),
@@ -244,7 +244,7 @@ def fixed_time_content(ft: dict, results: dict) -> list:
         Markdown(f"Settling to within {num(ft['tolerance'], 'g')} m from initial position errors of "
                  f"{num(e0s[0], 'g')} m to {num(e0s[-1], 'g')} m; a fixed-time law settles within its bound "
                  "T_max whatever the initial error."),
-        Table(["controller", "T_max [s]"] + [f"{e:g} m" for e in e0s] + ["within T_max"], table),
+        Table(["controller", "T_max [s]"] + [f"{num(e, 'g')} m" for e in e0s] + ["within T_max"], table),
         Markdown(f"Worst settling time [s] over the directions {', '.join(ft['directions'])} to "
                  f"{ft['tolerance']} m ({per} runs per controller, each of {ft['duration']} s; {num(math.inf)} = "
                  "not settled by then)."),
@@ -252,7 +252,7 @@ def fixed_time_content(ft: dict, results: dict) -> list:
     b = results.get("fxt_bounds") or {}
     if b:
         blocks.append(Markdown("Lemma 1 bounds of the fixed-time laws for their default gains:\n\n" + "\n".join(
-            f"- {n}: " + ", ".join(f"{k} {v:.2f} s" for k, v in d.items()) for n, d in b.items())))
+            f"- {n}: " + ", ".join(f"{k} {num(v, '.2f')} s" for k, v in d.items()) for n, d in b.items())))
     tilt = any("max_tilt_deg" in r for r in rows)
     detail = [[r["controller"], r["direction"], num(r["e0"], "g"), num(r["settling_time"], ".4g"),
                status_cell(r["status"])] + ([num(r.get("max_tilt_deg"), ".4g")] if tilt else []) for r in rows]
@@ -379,7 +379,7 @@ def sensitivity_content(ps: dict, results: dict) -> list:
     return [Markdown("The paper never says how the derivative alpha' of its virtual controls is obtained (E15); "
                      f"here its law flies the spiral with first-order filters of several time constants, and "
                      f"{verdict}."),
-            Table(["law"] + [f"tau = {t:g} s" for t in ps["taus"]], rows),
+            Table(["law"] + [f"tau = {num(t, 'g')} s" for t in ps["taus"]], rows),
             Details(f"How each of the {len(ps['rows'])} flights ended", (
                 Table(["law", "filter tau [s]", "status", "at t [s]", "message"], detail),))]
 

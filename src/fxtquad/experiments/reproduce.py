@@ -18,6 +18,7 @@ from pathlib import Path
 from .. import __version__
 from ..jsonsafe import json_safe
 from ..reporting.document import Chapter, Document, Figure, Markdown
+from ..reporting.format import num
 from .base import Inputs, run_order
 from .progress import SilentProgress
 from .registry import SECTIONS
@@ -119,7 +120,7 @@ def document(results: dict, figure_stems: dict | None = None, sections=SECTIONS)
     seconds = results.get("simulation_seconds")
     intro = Markdown(
         f"fxtquad {results.get('fxtquad_version', '?')}, generated {results.get('generated', '?')}"
-        + (f"; simulations took {seconds:.1f} s" if isinstance(seconds, (int, float)) else "")
+        + (f"; simulations took {num(seconds, '.1f')} s" if isinstance(seconds, (int, float)) else "")
         + ". Vehicle: Table 1 as printed (preset `paper`). Deviations from the printed equations: "
           "docs/paper-errata.md. Controllers: docs/controllers.md"
         + (f" (flown: {', '.join(results['controllers'])})" if results.get("controllers") else "")

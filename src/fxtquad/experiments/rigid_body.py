@@ -130,9 +130,9 @@ def verdicts(t2_rows: list[dict], ft_summary: list[dict]) -> list[dict]:
     worst = max(both, key=lambda r: max(abs(r["rms_ratio"][a] - 1.0) for a in ("x", "y")), default=None)
     same = all(r["rms_ratio"][a] is not None and abs(r["rms_ratio"][a] - 1.0) <= SAME_RMS
                for r in both for a in ("x", "y", "z"))
-    out.append({"finding": f"position RMS errors unchanged within {SAME_RMS:.0%} for every completed controller",
+    out.append({"finding": f"position RMS errors unchanged within {num(SAME_RMS, '.0%')} for every completed controller",
                 "eq6": "reference", "rigid_body": "largest change: " + (
-                    f"{worst['controller']} x {worst['rms_ratio']['x']:.3f}x, y {worst['rms_ratio']['y']:.3f}x"
+                    f"{worst['controller']} x {num(worst['rms_ratio']['x'], '.3f')}x, y {num(worst['rms_ratio']['y'], '.3f')}x"
                     if worst else NOT_A_NUMBER),
                 "transfers": same})
     for (base, axis), claimed in paper.CLAIMED_REDUCTION.items():
@@ -142,7 +142,7 @@ def verdicts(t2_rows: list[dict], ft_summary: list[dict]) -> list[dict]:
             continue
         holds6 = r6 is not None and r6 >= claimed
         holdsr = rr is not None and rr >= claimed
-        out.append({"finding": f"fxt-ibs {axis}-error at least {claimed:.0%} below {base} (paper's claim)",
+        out.append({"finding": f"fxt-ibs {axis}-error at least {num(claimed, '.0%')} below {base} (paper's claim)",
                     "eq6": f"{_pct(r6)} lower ({_holds(holds6)})",
                     "rigid_body": f"{_pct(rr)} lower ({_holds(holdsr)})",
                     "transfers": holds6 == holdsr})
@@ -151,9 +151,9 @@ def verdicts(t2_rows: list[dict], ft_summary: list[dict]) -> list[dict]:
     if y6 is not None:
         h6, hr = math.degrees(y6) < NEARLY_ZERO_YAW_DEG, math.degrees(yr) < NEARLY_ZERO_YAW_DEG
         out.append({"finding": f"yaw error nearly zero: largest yaw RMS of the completed controllers below "
-                               f"{NEARLY_ZERO_YAW_DEG:g} deg (paper's claim)",
-                    "eq6": f"{math.degrees(y6):.2e} deg ({_holds(h6)})",
-                    "rigid_body": f"{math.degrees(yr):.2e} deg ({_holds(hr)})",
+                               f"{num(NEARLY_ZERO_YAW_DEG, 'g')} deg (paper's claim)",
+                    "eq6": f"{num(math.degrees(y6), '.2e')} deg ({_holds(h6)})",
+                    "rigid_body": f"{num(math.degrees(yr), '.2e')} deg ({_holds(hr)})",
                     "transfers": h6 == hr})
     zero6 = [r["controller"] for r in both if r["eq6"]["yaw_rms"] == 0.0]
     zeror = [r["controller"] for r in both if r["metrics"]["yaw_rms"] == 0.0]
@@ -165,7 +165,7 @@ def verdicts(t2_rows: list[dict], ft_summary: list[dict]) -> list[dict]:
     for s in ft_summary:
         if s["t_max"] is None:
             continue
-        out.append({"finding": f"{s['controller']} settles within T_max = {s['t_max']:.1f} s from every tested error",
+        out.append({"finding": f"{s['controller']} settles within T_max = {num(s['t_max'], '.1f')} s from every tested error",
                     "eq6": f"worst {num(s['worst_eq6'], '.2f')} s ({_holds(s['within_t_max_eq6'])})",
                     "rigid_body": f"worst {num(s['worst_rigid'], '.2f')} s "
                                   f"({_holds(s['within_t_max_rigid'])})",
@@ -263,7 +263,7 @@ def content(sec: dict, results: dict) -> list:
                         if r["status"] != "completed")
     if endings:
         blocks.append(Markdown("Rigid-body runs that did not complete:\n\n" + endings))
-    blocks.append(Markdown(f"Rigid-body flights took {sec['seconds']:.1f} s.", css="small"))
+    blocks.append(Markdown(f"Rigid-body flights took {num(sec['seconds'], '.1f')} s.", css="small"))
     return blocks
 
 

@@ -172,8 +172,8 @@ def audit_motors(table: dict) -> dict:
         if r is None:
             return f"{name} n/a"
         if not r["ok"]:
-            return f"{name} {'flips' if r['flip'] else r['status']} (tilt {r['max_tilt_deg']:.0f} deg)"
-        return f"{name} x/y RMS {r['x_rms']:.3g}/{r['y_rms']:.3g} m"
+            return f"{name} {'flips' if r['flip'] else r['status']} (tilt {num(r['max_tilt_deg'], '.0f')} deg)"
+        return f"{name} x/y RMS {num(r['x_rms'], '.3g')}/{num(r['y_rms'], '.3g')} m"
 
     measured = "; ".join(f"{p}: " + ", ".join(fate(p, n) for n in ("fxt-ibs", "fxt-ibs-sat") + BASELINES)
                          for p in real)
@@ -205,7 +205,7 @@ def audit_motors(table: dict) -> dict:
                  "whole-run RMS of the 100-s spiral; " + measured, verdict, reason, scope,
                  extra={"per_vehicle": per},
                  judged=(f"fxt-ibs and fxt-ibs-sat against {' and '.join(BASELINES)}, default gains; the 100-s spiral "
-                         f"on {', '.join(real)} (real motors), whole-run x and y RMS, a flip (tilt >= {FLIP_DEG:g} deg) "
+                         f"on {', '.join(real)} (real motors), whole-run x and y RMS, a flip (tilt >= {num(FLIP_DEG, 'g')} deg) "
                          "loses"),
                  numbers={f"{p}/{law}/{b}": v for p in real for law, d in per[p].items() for b, v in d.items()},
                  paper=False).as_dict()
@@ -232,7 +232,7 @@ def _motor_cell(r):
         return MISSING
     if not r["ok"]:
         why = "flip" if r["flip"] else r["status"]
-        return f"{why} ({r['max_tilt_deg']:.0f} deg)"
+        return f"{why} ({num(r['max_tilt_deg'], '.0f')} deg)"
     return f"{num(r['x_rms_after'], '.3g')} / {num(r['y_rms_after'], '.3g')} / {num(r['z_rms_after'], '.3g')}"
 
 
@@ -253,7 +253,7 @@ def tables(sec) -> tuple[Table, Table, Table]:
             cells.append(f"{num(worst, '.1f')} (<= {num(max(r['bound'] for r in sub), '.0f')})")
         cells.append(num(max(r["max_tilt_deg"] for r in rs), ".1f"))
         fixed_rows.append(cells)
-    fixed = Table(["controller", "T in region [s]"] + [f"{e:g} m" for e in e0s] + ["peak tilt [deg]"], fixed_rows)
+    fixed = Table(["controller", "T in region [s]"] + [f"{num(e, 'g')} m" for e in e0s] + ["peak tilt [deg]"], fixed_rows)
     w = sec["wind"]
     wind_rows = []
     for n in dict.fromkeys(r["controller"] for r in w["rows"]):
@@ -263,7 +263,7 @@ def tables(sec) -> tuple[Table, Table, Table]:
         wind_rows.append([n, f"{len(ok)} of {len(rs)}", num(float(np.median(xs)), ".3g") if xs else MISSING,
                           num(max(r["max_tilt_deg"] for r in rs), ".0f"),
                           num(max(r["max_position_error"] for r in ok), ".3g") if ok else MISSING])
-    wind = Table(["controller", "completed without flip", f"median x RMS after {TRANSIENT:g} s [m]", "peak tilt [deg]",
+    wind = Table(["controller", "completed without flip", f"median x RMS after {num(TRANSIENT, 'g')} s [m]", "peak tilt [deg]",
                   "largest position error (flown runs) [m]"], wind_rows)
     return motor, fixed, wind
 
@@ -272,18 +272,18 @@ def _notes(sec):
     ft = sec["fixed_time"]
     w = sec["wind"]
     return {
-        "motor": (f"RMS x / y / z after {TRANSIENT:g} s [m] of the eq. 79 spiral (100 s); 'flip' = peak tilt of "
-                  f"{sec['motor_table']['flip_deg']:.0f} deg or more. Real presets: motor limits and lag "
+        "motor": (f"RMS x / y / z after {num(TRANSIENT, 'g')} s [m] of the eq. 79 spiral (100 s); 'flip' = peak tilt of "
+                  f"{num(sec['motor_table']['flip_deg'], '.0f')} deg or more. Real presets: motor limits and lag "
                   "(docs/vehicles.md); the ideal column flies Table 1 as printed with unlimited motors."),
         "fixed": (f"Worst settling time [s] to {ft['tolerance']} m over the directions "
-                  f"{', '.join(ft['directions'])} on {ft['vehicle']} (runs of {ft['duration']:.0f} s), with the "
+                  f"{', '.join(ft['directions'])} on {ft['vehicle']} (runs of {num(ft['duration'], '.0f')} s), with the "
                   "stated bound in brackets: the Lemma 1 bound inside the region where no stage saturates, plus "
                   "the reach time at the bounded speed from outside it (docs/fxt-ibs.md). "
                   + ("Every run completed without a flip" if ft["all_completed"] else "Some runs failed")
                   + ("; every run settled within its bound." if ft["all_within_bound"] else
                      "; some runs exceeded their bound.")),
         "wind": (f"Moderate Dryden turbulence (W20 = 30 kt) and drag {w['drag']} N/(m/s)^2 (RotorPy's) on "
-                 f"{w['vehicle']}, the spiral for {w['duration']:.0f} s, seeds {w['seeds']}."),
+                 f"{w['vehicle']}, the spiral for {num(w['duration'], '.0f')} s, seeds {w['seeds']}."),
     }
 
 

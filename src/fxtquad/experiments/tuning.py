@@ -191,7 +191,7 @@ def _reduction_claims(ideal: dict) -> list[Claim]:
         holds_t = spiral_t and test_t is not None and test_t > 0
         broken = [n for n, r in ((LAW, law), (base, b)) if not (r["tuned"] or {}).get("meets_constraint")]
         meas = (f"spiral {axis} RMS, {LAW} vs {base}: default gains {_lower(red_d)}, tuned gains {_lower(red_t)}"
-                + (f" ({', '.join(broken)} break `{cname}` <= {clim:g} on it)" if broken else "")
+                + (f" ({', '.join(broken)} break `{cname}` <= {num(clim, 'g')} on it)" if broken else "")
                 + f"; {ideal['objective']} test cost (held-out spirals and steps), tuned gains: {_lower(test_t)}")
         default_text = f"default gains: {_verdict(holds_d).value}"
         if law["tuned"] is None or b["tuned"] is None:
@@ -217,7 +217,7 @@ def _reduction_claims(ideal: dict) -> list[Claim]:
                    "reduction_default": red_d, "reduction_tuned": red_t, "test_reduction_tuned": test_t},
             judged=(f"{LAW} against {base}, default gains and their {ideal['objective']} sets; the 100-s spiral "
                     f"(eq. 79), preset {ideal.get('vehicle', 'paper')} (ideal motors), whole-run {axis} RMS; the tuned "
-                    f"verdict also needs `{cname}` <= {clim:g} and the objective's held-out test cost"),
+                    f"verdict also needs `{cname}` <= {num(clim, 'g')} and the objective's held-out test cost"),
             numbers={"claimed": claimed, "reduction_default": red_d, "reduction_tuned": red_t,
                      "test_reduction_tuned": test_t}))
     return claims
@@ -349,8 +349,8 @@ def _intro(res) -> str:
     return (f"Every controller but the paper's two laws tuned by the same procedure (seeded multivariate TPE, "
             f"equal budgets, the same training flights, trial 0 = the default gains; docs/tuning.md). Table 2's "
             f"rows stay as they are (default gains); here the same spiral flies each law's `{ideal['objective']}` "
-            f"set (cost: whole-run position RMS of the paper's spiral and 1 m step, with `{cname}` <= {lim:g}: the "
-            f"motor commands within [0, 2 x hover] on 99 % of the steps after {COMMAND_GRACE:g} s), and the "
+            f"set (cost: whole-run position RMS of the paper's spiral and 1 m step, with `{cname}` <= {num(lim, 'g')}: the "
+            f"motor commands within [0, 2 x hover] on 99 % of the steps after {num(COMMAND_GRACE, 'g')} s), and the "
             f"real-motor spiral each law's `{res['real']['objective']}` set for that vehicle (tuned on the "
             "benchmark suite's train split, judged on its test split). Train and test costs: the objective's, on "
             "its training and held-out flights.")

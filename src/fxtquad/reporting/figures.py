@@ -29,6 +29,8 @@ from matplotlib import rc_context
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from .format import num
+
 #: Most points drawn per time series (min/max envelope beyond that).
 MAX_POINTS = 5000
 #: Most points drawn per 3D path (even stride beyond that).
@@ -338,7 +340,7 @@ def fig_motor_forces(run) -> Figure:
         fig = _new_figure(8.0, 3.8)
         ax = fig.subplots()
         if limit is not None:
-            ax.axhspan(0.0, limit, color="#2ca02c", alpha=0.12, label=f"feasible [0, {limit:.3g}] N")
+            ax.axhspan(0.0, limit, color="#2ca02c", alpha=0.12, label=f"feasible [0, {num(limit, '.3g')}] N")
         fmax = 0.0
         for i, color in zip(range(1, 5), ("#1f77b4", "#d62728", "#ff7f0e", "#9467bd")):
             f = run.column(f"f{i}")
@@ -351,7 +353,7 @@ def fig_motor_forces(run) -> Figure:
         else:
             ax.set_ylabel("motor force [N]")
         ax.set_xlabel("time [s]")
-        extra = f", outside the band {100 * share:.2g} % of steps" if isinstance(share, (int, float)) else ""
+        extra = f", outside the band {num(100 * share, '.2g')} % of steps" if isinstance(share, (int, float)) else ""
         ax.set_title(_title(run, "Motor forces") + extra)
         ax.legend(loc="upper right", ncol=5)
     return fig
@@ -382,7 +384,7 @@ def fig_step_x(runs, tolerance: float | None = None) -> Figure:
             _plot_series(ax, t0, xr, label="reference", **_REF_STYLE)
             if tolerance:
                 ax.axhspan(xr[-1] - tolerance, xr[-1] + tolerance, color="0.6", alpha=0.2,
-                           label=f"+-{tolerance:g} m")
+                           label=f"+-{num(tolerance, 'g')} m")
         for run, label, color in zip(runs, labels, controller_colors(labels)):
             status = run_status(run)
             extra = "" if status == "completed" else f" [{status}]"
@@ -635,7 +637,7 @@ def fig_fixed_time_settling(rows, t_max: dict, xlabel: str = "initial error |e0|
         for c in ctrls:
             bound = _num(t_max.get(c))
             if math.isfinite(bound):
-                ax.axhline(bound, color=colors[c], linestyle=":", linewidth=1.4, label=f"T_max {c} = {bound:.3g} s")
+                ax.axhline(bound, color=colors[c], linestyle=":", linewidth=1.4, label=f"T_max {c} = {num(bound, '.3g')} s")
         ax.set_xscale("log")
         if unsettled:
             top = ax.get_ylim()[1]
@@ -692,7 +694,7 @@ def fig_compute_time(rows, paper: dict | None = None) -> Figure:
                 v = _num(paper.get(key))
                 if math.isfinite(v) and v > 0:
                     ax.axhline(v * 1000.0, color="0.3", linestyle=style, linewidth=1.0,
-                               label=f"{text} ({v * 1000.0:.3g} us)")
+                               label=f"{text} ({num(v * 1000.0, '.3g')} us)")
         ax.set_yscale("log")
         if len(rows) > 4:
             ax.set_xticks(x, names, rotation=25, ha="right", rotation_mode="anchor")

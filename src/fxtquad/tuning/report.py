@@ -22,6 +22,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..jsonsafe import json_safe
+from ..reporting.format import num
 
 #: A study has flattened at the first trial whose best-so-far cost is within this share of the final best.
 FLAT_SHARE = 0.01
@@ -142,9 +143,9 @@ def gains_toml(entry: dict, data: dict) -> str:
              f"# command: {data['command'] or 'fxtquad.tuning.tune'}",
              f"# seed {data['seed']}, budget {data['budget']} trials, best trial {entry['best_trial']}, "
              f"fxtquad {data['fxtquad_version']}; {entry['n_params']} parameters tuned",
-             f"# {obj['cost']} ({obj['aggregate']}): train default {entry['default']['train']:.6g}, tuned "
-             f"{entry['tuned']['train']:.6g}; test default {entry['default']['test']:.6g}, tuned "
-             f"{entry['tuned']['test']:.6g}"]
+             f"# {obj['cost']} ({obj['aggregate']}): train default {num(entry['default']['train'], '.6g')}, tuned "
+             f"{num(entry['tuned']['train'], '.6g')}; test default {num(entry['default']['test'], '.6g')}, tuned "
+             f"{num(entry['tuned']['test'], '.6g')}"]
     return "\n".join(lines) + "\n" + tomli_w.dumps(entry["best_gains"])
 
 
@@ -170,7 +171,7 @@ def _history_figure(entry: dict, include_js: bool) -> str:
     fig.add_trace(go.Scatter(x=xs, y=vals, mode="markers", name="trial cost", marker={"size": 4}))
     fig.add_trace(go.Scatter(x=xs, y=entry["best_so_far"], mode="lines", name="best so far", line={"shape": "hv"}))
     flat = entry["flattened_at"]
-    fig.add_vline(x=flat, line_dash="dot", annotation_text=f"within {FLAT_SHARE:.0%} of the final best")
+    fig.add_vline(x=flat, line_dash="dot", annotation_text=f"within {num(FLAT_SHARE, '.0%')} of the final best")
     fig.update_layout(title=f"{entry['study']}: optimisation history", xaxis_title="trial (0 = default gains)",
                       yaxis_title="cost", yaxis_type="log", height=330, margin={"l": 60, "r": 20, "t": 40, "b": 40})
     return fig.to_html(include_plotlyjs=include_js, full_html=False, div_id=f"hist-{entry['study']}",
@@ -194,7 +195,7 @@ def _importance_figure(entry: dict) -> str:
 def report_document(data: dict):
     """The report as a :class:`~fxtquad.reporting.document.Document` and its figures (plotly fragments)."""
     from ..reporting.document import Chapter, Document, Figure, Markdown
-    from ..reporting.format import Table, num
+    from ..reporting.format import Table
 
     obj = data["objective"]
     head = ["study", "parameters", "trials", "flights", "drone-steps", "wall [s]", "train: default", "tuned",
@@ -218,7 +219,7 @@ def report_document(data: dict):
                            + ", ".join(f"`{k}` {v}" for k, v in e["params"].items()) + f"); {e['trials']} trials of "
                            f"{e['flights_per_trial']} flights ({e['drone_steps']} drone-steps, "
                            f"{num(e['wall_time'], '.3g')} s of wall time); best so far last improved at trial "
-                           f"{e['last_improvement']}, within {FLAT_SHARE:.0%} of the final best from trial "
+                           f"{e['last_improvement']}, within {num(FLAT_SHARE, '.0%')} of the final best from trial "
                            f"{e['flattened_at']}; over the last third of the trials it fell by "
                            f"{num(100 * e['last_third_gain'], '.2g')} %.", css="small")]
         stems = [f"history-{sid}"]
@@ -239,7 +240,7 @@ def report_document(data: dict):
             stems.append(f"importance-{sid}")
             figures[stems[1]] = Figure(stems[1], "parameter importances (PED-ANOVA)", html=_importance_figure(e))
         chapters.append(Chapter(f"study-{sid}", e["study"], blocks, stems))
-    cons = ", ".join(f"`{k}` <= {v:g}" for k, v in obj["constraints"].items()) or "none"
+    cons = ", ".join(f"`{k}` <= {num(v, 'g')}" for k, v in obj["constraints"].items()) or "none"
     intro = [Markdown(f"{obj['description']}. Cost: `{obj['cost']}` ({obj['aggregate']} over the flights); failed "
                       f"flight {num(obj['failure_cost'])} or more; constraints: {cons}. Budget {data['budget']} trials "
                       f"per study (trial 0: the default gains), seed {data['seed']}, objective hash "
