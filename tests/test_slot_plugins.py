@@ -251,3 +251,31 @@ def test_scenarios_that_choose_no_new_slot_dump_as_before():
     a, b = simulate(chosen.with_changes(scenario={"duration": 1.0}), "fxt-ibs"), simulate(
         _short().with_changes(scenario={"duration": 1.0}), "fxt-ibs")
     assert np.array_equal(a.states, b.states)
+
+
+def test_a_builder_is_a_function_a_class_or_an_instance_with_build_and_nothing_else():
+    from fxtquad.actuators import actuator_block
+
+    class WithBuild:
+        capabilities = ("faults",)
+
+        @staticmethod
+        def build(actuators, arm, u0, dt, faults=None):
+            return actuator_block(actuators, arm, u0, dt, faults)
+
+    try:
+        for value in (actuator_block, WithBuild, WithBuild()):
+            ACTUATORS.register("tmp-motors", value, replace=True)
+            assert ACTUATORS.can("tmp-motors", "faults") == (value is not actuator_block)
+        for bad in (3, "motors", type("NoBuild", (), {})):
+            with pytest.raises(InputError, match="actuators.model: a builder must be a function, or a class or "
+                                                 "instance with a 'build' method"):
+                ACTUATORS.register("tmp-bad", bad)
+        assert "tmp-bad" not in ACTUATORS
+        with pytest.raises(InputError, match="reference.kind: 'oval' is registered with a table whose kind field "
+                                             "is Literal\\['spiral'\\]"):
+            from fxtquad.reference import SpiralSpec
+
+            REFERENCES.register("oval", type("Oval", (SpiralSpec,), {"build": staticmethod(lambda s, d: None)}))
+    finally:
+        ACTUATORS.unregister("tmp-motors")

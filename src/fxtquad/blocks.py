@@ -208,7 +208,7 @@ def builder_of(value, slot: str = "builder"):
         return build
     if callable(value) and not isinstance(value, type):
         return value
-    raise InputError(f"{slot}: a builder must be a function or a class or instance with a 'build' method, "
+    raise InputError(f"{slot}: a builder must be a function, or a class or instance with a 'build' method, "
                      f"got {type(value).__name__} {value!r:.60}")
 
 

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..blocks import Registry
+from ..blocks import Registry, builder_of
 
 #: Metres per foot.
 FT = 0.3048
@@ -117,7 +117,8 @@ def von_karman(component: int, time_scale: float):
 #: descending powers of s, at most :data:`ORDER` poles. The filter is calibrated to the
 #: component's intensity and discretised exactly by :func:`discrete_filter`; a new model is one
 #: registered function (or an installed package's, entry-point group ``fxtquad.turbulence``).
-TURBULENCE = Registry("wind.turbulence", "turbulence model", group="fxtquad.turbulence")
+TURBULENCE = Registry("wind.turbulence", "turbulence model", group="fxtquad.turbulence",
+                      coerce=lambda name, value: builder_of(value, "wind.turbulence"))
 TURBULENCE.register("dryden", dryden)
 TURBULENCE.register("von-karman", von_karman)
 

@@ -11,7 +11,7 @@ knows which plant it flies.
 
 from __future__ import annotations
 
-from ..blocks import Registry
+from ..blocks import Registry, builder_of
 from ..errors import InputError
 from .quadrotor import eq6_plant
 from .rigid_body import rigid_body_plant
@@ -19,7 +19,8 @@ from .rigid_body import rigid_body_plant
 #: Plant model name -> block builder. ``"paper-eq6"`` (the default) is the paper's design model.
 #: Plants by name; an installed package adds its own under the entry-point group ``fxtquad.plants``
 #: (a builder of the signature of :func:`~.quadrotor.eq6_plant`, returning a PlantBlock).
-PLANTS = Registry("plant.model", "plant", group="fxtquad.plants")
+PLANTS = Registry("plant.model", "plant", group="fxtquad.plants",
+                  coerce=lambda name, value: builder_of(value, "plant.model"))
 PLANTS.register("paper-eq6", eq6_plant, capabilities={"payload"})
 PLANTS.register("rigid-body", rigid_body_plant, capabilities={"payload"})
 #: The plant a scenario flies when ``[plant]`` is absent.

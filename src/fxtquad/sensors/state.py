@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ..blocks import Block, Registry, jit_discrete
+from ..blocks import Block, Registry, builder_of, jit_discrete
 from ..validation import vec3, zeros3
 from ..params import segments
 from ..layout import (ACCEL_SIZE, DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, SENSOR_SIZE,  # noqa: F401
@@ -47,7 +47,8 @@ GROUPS = {"position": (X, Y, Z), "velocity": (DX, DY, DZ), "attitude": (PHI, THE
 #: is this module's sensor of the eq. 7 state and the accelerometer.
 #: Sensor models by name; an installed package adds its own under the entry-point group
 #: ``fxtquad.sensors`` (a builder of the signature of :func:`sensor_block`, returning a Block).
-SENSORS = Registry("sensors.model", "sensor model", group="fxtquad.sensors")
+SENSORS = Registry("sensors.model", "sensor model", group="fxtquad.sensors",
+                   coerce=lambda name, value: builder_of(value, "sensors.model"))
 #: The sensor model a ``[sensors]`` table without ``model`` means.
 DEFAULT_SENSOR = "state"
 
