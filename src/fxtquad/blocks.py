@@ -315,6 +315,18 @@ class Registry:
         self._entries[name] = Entry(name, stored, source, doc, caps, value)
         return value
 
+    def known(self, name):
+        """``name`` if it is registered (a pydantic field validator's body).
+
+        Raises
+        ------
+        ValueError
+            ``"unknown <what> <name>; choose one of ..."`` (pydantic puts the field's path before it).
+        """
+        if name not in self:
+            raise ValueError(f"unknown {self.what} {name!r}; choose one of {', '.join(self)}")
+        return name
+
     def can(self, name, capability: str) -> bool:
         """Whether the entry ``name`` declares ``capability`` (see :meth:`entry` for unknown names)."""
         return capability in self.entry(name).capabilities

@@ -126,9 +126,7 @@ class PlantSection(BaseModel):
     @field_validator("model")
     @classmethod
     def _known(cls, v):
-        if v not in PLANTS:
-            raise ValueError(f"unknown plant {v!r}; choose one of {', '.join(PLANTS)}")
-        return v
+        return PLANTS.known(v)
 
 
 def _reference_union(kinds) -> object:
@@ -189,9 +187,7 @@ class ActuatorsSection(BaseModel):
     @field_validator("model")
     @classmethod
     def _known(cls, v):
-        if v is not None and v not in ACTUATORS:
-            raise ValueError(f"unknown actuator model {v!r}; choose one of {', '.join(ACTUATORS)}")
-        return v
+        return v if v is None else ACTUATORS.known(v)
 
     @model_serializer(mode="wrap")
     def _dump(self, handler):
@@ -208,9 +204,7 @@ class EnvironmentSection(BaseModel):
     @field_validator("model")
     @classmethod
     def _known(cls, v):
-        if v not in ENVIRONMENTS:
-            raise ValueError(f"unknown environment model {v!r}; choose one of {', '.join(ENVIRONMENTS)}")
-        return v
+        return ENVIRONMENTS.known(v)
 
 
 def _without_unset(data, keys):

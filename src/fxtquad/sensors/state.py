@@ -94,9 +94,7 @@ class Sensors(BaseModel):
     @field_validator("model")
     @classmethod
     def _known_model(cls, v):
-        if v not in SENSORS:
-            raise ValueError(f"unknown sensor model {v!r}; choose one of {', '.join(SENSORS)}")
-        return v
+        return SENSORS.known(v)
 
     def check_steps(self, dt: float) -> tuple[int, int]:
         """Sample period and delay in steps of ``dt``.
