@@ -134,7 +134,11 @@ def _builtin_recipes() -> None:
 
     @c_init_recipe(crazyflie.FirmwareController)
     def _firmware(ctrl):
-        """One pass from the zero state, then ``xc += period * dxc`` on every entry."""
+        """One pass from the zero state, then ``xc += period * dxc`` on every entry (entries set from a
+        log, ``initial``, have no recipe)."""
+        if getattr(ctrl, "initial", None):
+            raise UnsupportedError(f"controller {ctrl.name!r}: its initial state set from a log "
+                                   f"({', '.join(ctrl.initial)}) has no C recipe")
         return InitRecipe(passes=1, relax=tuple(range(ctrl.state_size)), gain=ctrl._period)
 
 
