@@ -177,3 +177,43 @@ def test_warm_async_compiles_a_callee_first_and_waits_for_what_is_needed(tmp_pat
     for k in ks:  # both came from the workers' cache entries, compiled once each
         assert sum(k.dispatcher.stats.cache_hits.values()) == 1 and not k.dispatcher.stats.cache_misses
     assert _jit.warm_async(ks) is None  # nothing missing any more
+
+
+def test_two_processes_needing_one_kernel_compile_it_once(tmp_path, monkeypatch):
+    """The disk-cache lock: processes that ask for a kernel while another compiles it wait, then load its entry."""
+    import multiprocessing
+    import textwrap
+    import time
+
+    (tmp_path / "lock_kernels.py").write_text(textwrap.dedent('''
+        from numba import types
+        from fxtquad._jit import kernel
+
+        def _twice(x):
+            return 2.0 * x
+
+        twice = kernel(_twice, types.float64(types.float64))
+    '''))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import lock_kernels
+
+    k = lock_kernels.twice
+    ctx = multiprocessing.get_context("fork")
+
+    def child(conn):
+        d = k.dispatcher  # blocks on the lock the parent holds
+        conn.send((k(3.0), sum(d.stats.cache_hits.values()), sum(d.stats.cache_misses.values())))
+
+    mine = _jit.Kernel._make(k, k.options)
+    with _jit._cache_lock(mine):
+        pipes = [ctx.Pipe(duplex=False) for _ in range(2)]
+        procs = [ctx.Process(target=child, args=(w,)) for _, w in pipes]
+        for p in procs:
+            p.start()
+        time.sleep(0.5)
+        assert all(p.is_alive() for p in procs) and not any(r.poll() for r, _ in pipes)  # waiting
+        mine.compile(k.signature)  # what the lock holder compiles, into the disk cache
+    got = [r.recv() for r, _ in pipes]
+    for p in procs:
+        p.join()
+    assert got == [(6.0, 1, 0), (6.0, 1, 0)]  # both loaded the entry: neither compiled

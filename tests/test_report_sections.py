@@ -182,3 +182,64 @@ def test_the_real_motors_claim_names_the_other_laws_that_fly_where_fxt_ibs_flips
     claim = audit_motors({"rows": rows, "presets": ["paper", "weak", "strong"], "ideal": "paper"})
     assert claim["verdict"] == "holds" and "of fxt-ibs and fxt-ibs-sat only fxt-ibs-sat flies" in claim["reason"]
     assert "Other laws that fly there (not part of this claim): weak: indi" in claim["reason"]
+
+
+def test_sections_side_by_side_give_what_they_give_one_after_the_other(tmp_path):
+    """Sections in their own processes, two at once: the same results and extras, in list order, whatever
+    order they finish in; their progress bars reach the caller's reporter; a failing section's error is raised."""
+    import time
+
+    from fxtquad.experiments.concurrent import run_sections
+
+    def slow(key, wait, needs=(), reads=()):
+        s = _section(key, needs=needs, reads=reads, flies=[key])
+        run = s.run
+
+        def later(inputs):
+            (tmp_path / f"{key}.start").write_text(repr(time.time()))
+            with inputs.progress.task(f"bar {key}", 2) as step:
+                time.sleep(wait)
+                step()
+                step()
+            (tmp_path / f"{key}.end").write_text(repr(time.time()))
+            return run(inputs)
+
+        return Section(s.key, s.title, s.anchor, run=later, content=s.content, figures=s.figures, needs=s.needs)
+
+    sections = (slow("a", 0.6), slow("b", 0.0), slow("c", 0.1, needs=("a", "b"), reads=("a", "b")))
+
+    class Bars:
+        def __init__(self):
+            self.steps = {}
+
+        def task(self, name, total):
+            from contextlib import contextmanager
+
+            @contextmanager
+            def bar():
+                yield lambda n=1: self.steps.__setitem__(name, self.steps.get(name, 0) + n)
+
+            return bar()
+
+    def when(key, what):
+        return float((tmp_path / f"{key}.{what}").read_text())
+
+    bars = Bars()
+    side = run_all(bars, sections=sections, workers=2)
+    assert when("b", "start") < when("a", "end")  # side by side: b started while a was sleeping
+    alone = run_all(sections=sections, workers=1)
+    assert when("a", "end") <= when("b", "start")
+    for rep in (side, alone):
+        assert [k for k in rep.results if k in "abc"] == ["a", "b", "c"] and rep.results["c"] == {"sum": 3}
+        assert rep.flights == {"a": ["a"], "b": ["b"], "c": ["c"]}
+        assert set(rep.results["section_cpu_seconds"]) == {"a", "b", "c"}
+    assert {k: v for k, v in side.results.items() if "seconds" not in k and k != "generated"} == \
+        {k: v for k, v in alone.results.items() if "seconds" not in k and k != "generated"}
+    assert bars.steps == {"bar a": 2, "bar b": 2, "bar c": 2}
+
+    def broken(inputs):
+        raise ValueError("no such condition")
+
+    bad = Section("bad", "BAD", "bad", run=broken, content=lambda res, results: [])
+    with pytest.raises(ValueError, match="no such condition"):
+        list(run_sections([sections[0], bad], lambda s, p: s.run(Inputs(s, {}, {}, p)), Bars(), workers=2))

@@ -31,9 +31,12 @@ def test_results_json_is_strict_and_complete(reproduced):
         assert key in res
     from fxtquad.experiments.registry import SECTIONS
 
-    # where the time went: the warm-up and every section, and they add up to the simulations' time
+    # where the time went: every section's wall and CPU seconds (sections run side by side: each
+    # wall within the whole; the CPU seconds of the sections within those of the whole)
     assert set(res["section_seconds"]) == {"compile", *(s.key for s in SECTIONS)}
-    assert sum(res["section_seconds"].values()) <= res["simulation_seconds"]
+    assert set(res["section_cpu_seconds"]) == {s.key for s in SECTIONS}
+    assert max(res["section_seconds"].values()) <= res["simulation_seconds"]
+    assert sum(res["section_cpu_seconds"].values()) <= res["simulation_cpu_seconds"] + 0.5
 
 
 def test_table2_has_every_controller_and_the_papers_values(reproduced):

@@ -33,6 +33,7 @@ import inspect
 import threading
 import types as _pytypes
 import warnings
+from contextlib import contextmanager
 
 import numba
 import numpy as np
@@ -149,6 +150,63 @@ _REGISTRY: list = []  # every Kernel created, in creation order (what warm() com
 _LOCK = threading.RLock()
 
 
+@contextmanager
+def _cache_lock(disp):
+    """Hold an exclusive lock on ``disp``'s entry in the disk cache (a ``.lock`` file beside its index).
+
+    Processes that need the same kernel at once (the reproduction's sections, a fork_map's
+    workers, the background compilation) compile it once: the first compiles and writes the
+    cache, the others wait for the lock and then load what it wrote. Without a usable cache
+    directory (read-only, numba internals moved) nothing is locked.
+    """
+    import os
+
+    fd = None
+    try:
+        import fcntl
+
+        cf = disp._cache._cache_file
+        os.makedirs(cf._cache_path, exist_ok=True)
+        fd = os.open(os.path.join(cf._cache_path, cf._index_name + ".lock"), os.O_RDWR | os.O_CREAT, 0o644)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    except Exception:  # pragma: no cover - no lock: at worst two processes compile the same kernel
+        if fd is not None:
+            os.close(fd)
+        fd = None
+    if fd is not None:
+        _HELD.add(fd)
+    try:
+        yield
+    finally:
+        if fd is not None:
+            _HELD.discard(fd)
+            os.close(fd)  # releases the lock
+
+
+_HELD: set = set()  # the lock files this process holds open
+
+
+def _forget_held_locks() -> None:
+    # a forked child shares its parent's locks through the descriptors it inherits: close them,
+    # or a child that asks for a kernel its parent is compiling would wait on a lock it holds itself
+    import os
+
+    for fd in _HELD:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD.clear()
+
+
+try:
+    import os as _os
+
+    _os.register_at_fork(after_in_child=_forget_held_locks)
+except AttributeError:  # pragma: no cover - not POSIX
+    pass
+
+
 class Kernel:
     """A numba kernel with one explicit signature, compiled on first use.
 
@@ -223,9 +281,10 @@ class Kernel:
         for i, opts in enumerate(attempts):
             disp = self._make(opts)
             try:
-                # a Ctrl-C waits for the compilation: raised inside LLVM's callback into Python, ctypes would print it
-                with warnings.catch_warnings(), deferred_interrupts():  # function arguments are "experimental"
-                    warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+                # a Ctrl-C waits for the compilation: raised inside LLVM's callback into Python, ctypes would print it;
+                # another process compiling the same kernel is waited for, then its result loaded from the disk cache
+                with _cache_lock(disp), warnings.catch_warnings(), deferred_interrupts():
+                    warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)  # function arguments
                     disp.compile(self.signature)
             except NumbaError:
                 if i + 1 == len(attempts):

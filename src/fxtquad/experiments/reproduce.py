@@ -18,7 +18,7 @@ from pathlib import Path
 from .. import __version__
 from ..jsonsafe import json_safe
 from ..reporting.document import Chapter, Document, Figure, Markdown
-from .base import Inputs, run_order
+from .base import Inputs, Outcome, run_order
 from .progress import SilentProgress
 from .registry import SECTIONS
 
@@ -28,10 +28,13 @@ TITLE = ("fxtquad: reproduction of 'Fixed time controller for police quadcopter 
 
 @dataclass
 class Reproduction:
-    """Everything the reproduction computed: the results dict and, per section key, its flights."""
+    """Everything the reproduction computed: the results dict and, per section key, its flights
+    (and its figures, when :func:`run_all` drew them)."""
 
     results: dict
     flights: dict = field(default_factory=dict)
+    #: section key -> (its figures' stems, stem -> Figure) drawn by :func:`run_all` already
+    drawn: dict = field(default_factory=dict)
 
     def inputs(self, section, sections=SECTIONS) -> Inputs:
         """What ``section`` may read of this reproduction (its own and its needs' results and flights)."""
@@ -45,8 +48,12 @@ def _place(results: dict, section, value) -> None:
     node[section.path[-1]] = value
 
 
-def run_all(progress=None, sections=SECTIONS) -> Reproduction:
+def run_all(progress=None, sections=SECTIONS, workers: int | None = None, figures_dir=None) -> Reproduction:
     """Run every section; returns the results dict and the flights.
+
+    The sections run on every core, each in its own process and after the sections it needs
+    (:func:`.concurrent.run_sections`), and compile the kernels they need as they need them;
+    the results are placed in list order, the same whatever order they finish in.
 
     Parameters
     ----------
@@ -55,52 +62,69 @@ def run_all(progress=None, sections=SECTIONS) -> Reproduction:
     sections : sequence of Section
         The sections to run (default: all, :data:`~.registry.SECTIONS`); results.json holds
         them in this order.
+    workers : int, optional
+        Sections at once (default: the cores; 1 runs them here, one after the other).
+    figures_dir : str or Path, optional
+        Where each section draws its figures as soon as it has run, in its own process (beside
+        the sections still running); :func:`write_reports` then uses them. The flights of a
+        section that no other section needs are then not kept (``flights`` is None for it).
     """
-    from .._jit import end_async, warm_async
+    from .concurrent import cpu_seconds, run_sections
 
     progress = progress or SilentProgress()
-    t0 = time.perf_counter()
-    # every kernel missing from the disk cache compiles on the other cores while the sections run,
-    # those of the first flights first; a section waits only for a kernel it needs and is not ready
-    bg = warm_async(first=first_kernels())
-    seconds = {"compile": time.perf_counter() - t0}
+    t0, c0 = time.perf_counter(), cpu_seconds()
     done, flights, extra = {}, {}, {}
-    try:
-        for s in run_order(sections):
-            t1 = time.perf_counter()
-            out = s.run(Inputs(s, done, flights, progress))
-            seconds[s.key] = time.perf_counter() - t1
-            done[s.key], flights[s.key] = out.result, out.flights
-            extra.update(out.extra)
-    except BaseException:
-        end_async(bg, wait=False)
-        raise
-    t1 = time.perf_counter()
-    end_async(bg)  # the kernels no section needed, for the next run (nothing left, usually)
-    seconds["compile"] += time.perf_counter() - t1
-    res = {"fxtquad_version": __version__, "generated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-           **extra}
+    seconds, cpu, drawn = {}, {}, {}
+    needed = {n for s in sections for n in s.needs}
+
+    def run(s, prog):
+        out = s.run(Inputs(s, done, flights, prog))
+        if figures_dir is None:
+            return out, None
+        t1, c1 = time.perf_counter(), cpu_seconds()
+        mine = _draw_section(s, Inputs(s, {**done, s.key: out.result}, {**flights, s.key: out.flights}),
+                             figures_dir)
+        if s.key not in needed:  # nobody reads them again: not sent back
+            out = Outcome(out.result, None, out.extra)
+        return out, (mine, time.perf_counter() - t1, cpu_seconds() - c1)
+
+    order = run_order(sections)
+    for s, (out, figs), wall, spent in run_sections(order, run, progress, workers):
+        done[s.key], flights[s.key] = out.result, out.flights
+        extra[s.key], seconds[s.key], cpu[s.key] = out.extra, wall, spent
+        if figs is not None:
+            drawn[s.key], fig_wall, fig_cpu = figs
+            seconds[s.key] -= fig_wall
+            cpu[s.key] -= fig_cpu
+            seconds["figures"] = seconds.get("figures", 0.0) + fig_wall
+            cpu["figures"] = cpu.get("figures", 0.0) + fig_cpu
+    res = {"fxtquad_version": __version__, "generated": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    for s in order:  # in the order they ran one after the other before
+        res.update(extra[s.key])
     for s in sections:
         _place(res, s, done[s.key])
     res["simulation_seconds"] = time.perf_counter() - t0
-    res["section_seconds"] = seconds  # wall time of the kernels' warm-up and of each section's run
-    return Reproduction(res, flights)
+    # wall time of each section's run (sections run side by side: these add up to more than the whole);
+    # "compile": the warm-up before the sections, none now (each compiles what it needs when it needs it)
+    res["section_seconds"] = {"compile": 0.0, **{s.key: seconds[s.key] for s in order}}
+    # CPU time of each section (its process and its children, first compilations included) and of all
+    res["section_cpu_seconds"] = {s.key: cpu[s.key] for s in order}
+    if drawn:  # the figures drawn by the sections' processes, after each run (not in the above)
+        res["section_seconds"]["figures"] = seconds["figures"]
+        res["section_cpu_seconds"]["figures"] = cpu["figures"]
+    res["simulation_cpu_seconds"] = cpu_seconds() - c0
+    return Reproduction(res, flights, drawn)
 
 
-def first_kernels() -> list:
-    """The kernels the reproduction needs first, in order: the engine's loop, the ideal spiral flight's
-    blocks, then each controller in Table 2's order."""
-    from ..actuators.motors import ideal_kernel
-    from ..blocks import null_measure, null_project
-    from ..control import make_controller
-    from ..plant.quadrotor import eq6_output, quadrotor_rhs
-    from ..reference.trajectories import spiral_kernel
-    from ..simulation.engine import run_loop
-    from .paper import CONTROLLERS, available
+def _draw_section(s, inputs: Inputs, figures_dir) -> tuple[list, dict]:
+    """Draw the figures of section ``s``: (their stems in order, stem -> Figure)."""
+    from ..reporting.figures import save_all
 
-    laws = [getattr(make_controller(n), "kernel", None) for n in available(CONTROLLERS)]
-    return [run_loop, quadrotor_rhs, eq6_output, null_project, null_measure, ideal_kernel, spiral_kernel,
-            *(k for k in laws if k is not None)]
+    jobs = s.figures(inputs)
+    static = [j for j in jobs if not j.interactive]
+    paths = save_all([(j.stem, j.draw, j.args) for j in static], Path(figures_dir))
+    return [j.stem for j in jobs], {j.stem: (Figure(j.stem, j.caption, png=paths[j.stem]) if not j.interactive
+                                             else Figure(j.stem, j.caption, html=j.draw(*j.args))) for j in jobs}
 
 
 def document(results: dict, figure_stems: dict | None = None, sections=SECTIONS) -> Document:
@@ -130,6 +154,8 @@ def document(results: dict, figure_stems: dict | None = None, sections=SECTIONS)
 def draw_figures(rep: Reproduction, out_dir, sections=SECTIONS) -> tuple[dict, dict]:
     """Draw every section's figures into ``out_dir/figures`` (on every core).
 
+    The sections whose figures :func:`run_all` drew already (``rep.drawn``) are not drawn again.
+
     Returns
     -------
     figures : dict of str to Figure
@@ -139,21 +165,25 @@ def draw_figures(rep: Reproduction, out_dir, sections=SECTIONS) -> tuple[dict, d
     """
     from ..reporting.figures import save_all
 
-    jobs, stems = [], {}
+    jobs, stems, figures = [], {}, {}
     for s in sections:
         if s.stored(rep.results) is None:
+            continue
+        if s.key in rep.drawn:
+            stems[s.key], mine = rep.drawn[s.key]
+            figures.update(mine)
             continue
         mine = s.figures(rep.inputs(s, sections))
         stems[s.key] = [j.stem for j in mine]
         jobs += mine
-    seen = [j.stem for j in jobs]
+    seen = [x for v in stems.values() for x in v]
     dup = sorted({x for x in seen if seen.count(x) > 1})
     if dup:
         raise ValueError(f"figure stems drawn by more than one job: {dup}")
     static = [j for j in jobs if not j.interactive]
     paths = save_all([(j.stem, j.draw, j.args) for j in static], Path(out_dir) / "figures")
-    figures = {j.stem: (Figure(j.stem, j.caption, png=paths[j.stem]) if not j.interactive
-                        else Figure(j.stem, j.caption, html=j.draw(*j.args))) for j in jobs}
+    figures.update({j.stem: (Figure(j.stem, j.caption, png=paths[j.stem]) if not j.interactive
+                             else Figure(j.stem, j.caption, html=j.draw(*j.args))) for j in jobs})
     return figures, stems
 
 
@@ -174,8 +204,9 @@ def reproduce(out_dir: str | Path, progress=None, figures: bool = True, *, force
 
     out = Path(out_dir)
     check_target(out, force=force)  # before minutes of work, not after
-    rep = run_all(progress)
     with staged_output(out, command=command, force=force) as tmp:
+        # each section draws its figures into the staged output as soon as it has run
+        rep = run_all(progress, figures_dir=Path(tmp) / "figures" if figures else None)
         write_reports(rep, tmp, figures=figures)
     return out / "report.md"
 

@@ -1,0 +1,171 @@
+"""The reproduction's sections on every core: each section in its own forked process, as many at once as cores.
+
+:func:`run_sections` runs a list of sections, each after the sections it needs, in a process
+forked from this one when it can start: the process inherits every result and flight
+finished so far (nothing is pickled on the way in), runs the section, and sends back its
+:class:`~.base.Outcome` and its wall and CPU seconds. The longest sections (:data:`COST`) start
+first, so that the others fill the second core beside them. Each section compiles the
+kernels it needs when it first needs them; two processes needing the same kernel compile it
+once (a lock on its disk-cache entry, :mod:`fxtquad._jit`). A section computes exactly what it
+computes alone (its flights are deterministic), so the results do not depend on the order
+sections finish in: the caller places them in list order.
+
+Progress bars stay the caller's: a section's process sends its bars' steps back
+(:class:`_ForwardedProgress`). Ctrl-C and SIGTERM are the caller's too (:mod:`fxtquad.lifeline`):
+the sections' processes ignore SIGINT, die with the caller, and are ended by it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import resource
+import time
+import traceback
+from contextlib import contextmanager
+from multiprocessing.connection import wait as _wait_any
+
+#: Expected CPU seconds of the longest sections on a fresh install (their first kernels compiled
+#: included; measured on 2 cores), the order they start in when several can: the longest first.
+#: A section not listed costs little (one second).
+COST = {"beyond_the_paper_motors": 60.0, "beyond_the_paper": 45.0, "beyond_the_paper_baselines": 25.0,
+        "beyond_the_paper_rigid_body": 20.0, "embedded": 15.0, "table2": 14.0, "fixed_time": 10.0,
+        "against_real_flights": 10.0, "equal_budget_tuning": 8.0, "table3": 6.0}
+
+
+def cpu_seconds() -> float:
+    """CPU seconds [s] (user + system) of this process and of its children that have ended."""
+    c = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + c.ru_utime + c.ru_stime
+
+
+class _ForwardedProgress:
+    """The progress reporter a section's process sees: its bars are drawn by the caller's reporter."""
+
+    def __init__(self, conn):
+        self._conn = conn
+        self._tasks = 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    @contextmanager
+    def task(self, name: str, total: int):
+        self._tasks += 1
+        tid = self._tasks
+        self._conn.send(("task", tid, name, total))
+        try:
+            yield lambda n=1: self._conn.send(("step", tid, n))
+        finally:
+            self._conn.send(("end", tid))
+
+
+class SectionFailed(RuntimeError):
+    """A section's process failed with an error that could not be sent back as itself."""
+
+
+def _child(conn, run, section, owner: int) -> None:
+    from ..lifeline import child_init
+
+    child_init(owner)
+    t0 = time.perf_counter()
+    try:
+        out = run(section, _ForwardedProgress(conn))
+        msg = ("done", out, time.perf_counter() - t0, cpu_seconds())
+    except BaseException as err:  # noqa: BLE001 - sent to the caller, which raises it
+        msg = ("error", err, traceback.format_exc())
+    try:
+        conn.send(msg)
+    except Exception as err:  # the outcome or the error does not pickle
+        conn.send(("error", SectionFailed(f"section {section.key!r}: {type(err).__name__}: {err}"), ""))
+    conn.close()
+    os._exit(0)  # no atexit handlers, no flushing of the caller's inherited buffers
+
+
+def run_sections(order, run, progress, workers: int | None = None):
+    """Run ``order``'s sections ``workers`` at a time, each in a forked process; yield each as it ends.
+
+    Parameters
+    ----------
+    order : sequence of Section
+        Every section after those it needs (:func:`~.base.run_order`).
+    run : callable
+        ``run(section, progress) -> Outcome``, called in the section's process; it reads the
+        results of the sections it needs from this process's memory as it was at the fork, so
+        the caller must store each yielded outcome before asking for the next.
+    progress : progress reporter
+        The caller's (:mod:`.progress`); the sections' bars are drawn on it.
+    workers : int, optional
+        Sections at once (default: the cores). With one, or where processes cannot be forked,
+        the sections run here, one after the other.
+
+    Yields
+    ------
+    (Section, Outcome, float, float)
+        The section, what it returned, its wall and its CPU seconds (its process and its children).
+    """
+    from .._parallel import cores
+
+    workers = cores() if workers is None else max(1, int(workers))
+    if (workers <= 1 or "fork" not in multiprocessing.get_all_start_methods()
+            or multiprocessing.current_process().daemon):
+        for s in order:
+            t0, c0 = time.perf_counter(), cpu_seconds()
+            out = run(s, progress)
+            yield s, out, time.perf_counter() - t0, cpu_seconds() - c0
+        return
+    from ..lifeline import deferred_interrupts
+
+    ctx = multiprocessing.get_context("fork")
+    pending, done = list(order), set()
+    running: dict = {}  # connection -> (section, process, open bars)
+    try:
+        while pending or running:
+            while len(running) < workers:
+                ready = [s for s in pending if set(s.needs) <= done]
+                if not ready:
+                    break
+                s = max(ready, key=lambda s: COST.get(s.key, 1.0))  # the longest first; list order on ties
+                pending.remove(s)
+                mine, theirs = ctx.Pipe(duplex=False)
+                with deferred_interrupts():  # a half-forked process would print a traceback
+                    p = ctx.Process(target=_child, args=(theirs, run, s, os.getpid()), name=f"section {s.key}")
+                    p.start()
+                theirs.close()
+                running[mine] = (s, p, {})
+            for conn in _wait_any(list(running)):
+                s, p, bars = running[conn]
+                try:
+                    msg = conn.recv()
+                except EOFError:
+                    msg = ("error", SectionFailed(f"section {s.key!r}: its process ended without a result "
+                                                  f"(exit status {p.join() or p.exitcode})"), "")
+                if msg[0] == "task":
+                    bar = progress.task(msg[2], msg[3])
+                    bars[msg[1]] = (bar, bar.__enter__())
+                elif msg[0] == "step":
+                    bars[msg[1]][1](msg[2])
+                elif msg[0] == "end":
+                    bars.pop(msg[1])[0].__exit__(None, None, None)
+                else:
+                    del running[conn]
+                    conn.close()
+                    p.join()
+                    for bar, _ in bars.values():
+                        bar.__exit__(None, None, None)
+                    if msg[0] == "error":
+                        err = msg[1]
+                        if msg[2] and not isinstance(err, (KeyboardInterrupt, SystemExit)):
+                            err.add_note(f"in section {s.key!r}'s process:\n{msg[2]}")
+                        raise err
+                    done.add(s.key)
+                    yield s, msg[1], msg[2], msg[3]
+    finally:
+        for conn, (_, p, _) in running.items():
+            p.terminate()
+        for conn, (_, p, _) in running.items():
+            p.join()
+            conn.close()
