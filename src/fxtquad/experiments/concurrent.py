@@ -25,6 +25,8 @@ import traceback
 from contextlib import contextmanager
 from multiprocessing.connection import wait as _wait_any
 
+from .progress import SilentProgress
+
 #: Expected CPU seconds of the longest sections on a fresh install (their first kernels compiled
 #: included; measured on 2 cores), the order they start in when several can: the longest first.
 #: A section not listed costs little (one second).
@@ -39,18 +41,12 @@ def cpu_seconds() -> float:
     return time.process_time() + c.ru_utime + c.ru_stime
 
 
-class _ForwardedProgress:
+class _ForwardedProgress(SilentProgress):
     """The progress reporter a section's process sees: its bars are drawn by the caller's reporter."""
 
     def __init__(self, conn):
         self._conn = conn
         self._tasks = 0
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
     @contextmanager
     def task(self, name: str, total: int):
