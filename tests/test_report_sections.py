@@ -243,3 +243,31 @@ def test_sections_side_by_side_give_what_they_give_one_after_the_other(tmp_path)
     bad = Section("bad", "BAD", "bad", run=broken, content=lambda res, results: [])
     with pytest.raises(ValueError, match="no such condition"):
         list(run_sections([sections[0], bad], lambda s, p: s.run(Inputs(s, {}, {}, p)), Bars(), workers=2))
+
+
+def test_a_section_reading_flights_runs_in_their_process_and_flights_stay_there(tmp_path):
+    """``flights_of``: the reader runs right after the section whose flights it reads, in its process;
+    without ``keep_flights`` no flights come back; reading flights not declared is an error."""
+    import os
+
+    from fxtquad.experiments.concurrent import chain_of
+
+    def flier(inputs):
+        return Outcome({"pid": os.getpid()}, ["big"])
+
+    def reader(inputs):
+        return Outcome({"pid": os.getpid(), "got": inputs.flights("f")})
+
+    f = Section("f", "F", "f", run=flier, content=lambda r, a: [])
+    g = Section("g", "G", "g", run=reader, content=lambda r, a: [], needs=("f",), flights_of=("f",))
+    h = Section("h", "H", "h", run=lambda i: Outcome({"pid": os.getpid()}), content=lambda r, a: [])
+    assert [s.key for s in chain_of(f, [f, g, h], set())] == ["f", "g"]
+    for workers in (2, 1):
+        rep = run_all(sections=(f, g, h), workers=workers, keep_flights=False)
+        assert rep.results["g"]["got"] == ["big"] and rep.results["g"]["pid"] == rep.results["f"]["pid"]
+        if workers == 2:
+            assert rep.flights == {"f": None, "g": None, "h": None}
+            assert len({rep.results[k]["pid"] for k in "fh"} | {os.getpid()}) == 3
+    sneaky = Section("s", "S", "s", run=reader, content=lambda r, a: [], needs=("f",))
+    with pytest.raises(KeyError, match="flights_of"):
+        sneaky.run(Inputs(sneaky, {"f": {}}, {"f": ["big"]}))

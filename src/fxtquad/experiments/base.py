@@ -9,8 +9,9 @@ in that order. Its rules:
 2. ``run(inputs)`` flies its experiment and returns an :class:`Outcome`: the results
    (JSON-able: numbers, strings, lists, dicts; SI units, angles in rad), optionally its
    flights (for its figures and for sections that need them) and top-level extras.
-   ``inputs`` (:class:`Inputs`) holds the results and flights of the sections named in
-   ``needs`` only: reading another is an error, so ``needs`` is always the truth. A section
+   ``inputs`` (:class:`Inputs`) holds the results of the sections named in ``needs`` and the
+   flights of those in ``flights_of`` only: reading another is an error, so ``needs`` is always
+   the truth. A section
    runs after every section it needs (the list order otherwise).
 3. ``content(result, results)`` returns the blocks of its chapter (Markdown, headings,
    :class:`~fxtquad.reporting.format.Table`, details; :mod:`fxtquad.reporting.document`)
@@ -151,8 +152,15 @@ class Inputs:
         return self._results[self._allowed(key)]
 
     def flights(self, key: str | None = None):
-        """The flights of section ``key`` (default: this section's own); None if it kept none."""
-        return self._flights.get(self._allowed(key))
+        """The flights of section ``key`` (default: this section's own); None if it kept none.
+
+        Another section's flights are readable only when it is in this section's ``flights_of``.
+        """
+        key = self._allowed(key)
+        if key != self.section.key and key not in self.section.flights_of:
+            raise KeyError(f"section {self.section.key!r} reads the flights of {key!r} but does not list it in "
+                           "its flights_of")
+        return self._flights.get(key)
 
 
 def _no_figures(inputs: Inputs) -> list:
@@ -181,6 +189,9 @@ class Section:
         Keys of the sections whose results or flights ``run`` and ``figures`` read.
     stored_at : tuple of str
         Path of its results in results.json (default ``(key,)``), e.g. inside another's.
+    flights_of : tuple of str
+        Those of ``needs`` whose flights (not only results) it reads: it runs in their process,
+        right after them (:mod:`.concurrent`), so that flights are never sent between processes.
     """
 
     key: str
@@ -191,6 +202,7 @@ class Section:
     figures: Callable = _no_figures
     needs: tuple = ()
     stored_at: tuple = ()
+    flights_of: tuple = ()
 
     @property
     def path(self) -> tuple:

@@ -4,7 +4,8 @@
 forked from this one when it can start: the process inherits every result and flight
 finished so far (nothing is pickled on the way in), runs the section, and sends back its
 :class:`~.base.Outcome` and its wall and CPU seconds. The longest sections (:data:`COST`) start
-first, so that the others fill the second core beside them. Each section compiles the
+first, so that the others fill the second core beside them; a section that reads another's
+flights runs right after it in its process (flights, gigabytes, never travel). Each section compiles the
 kernels it needs when it first needs them; two processes needing the same kernel compile it
 once (a lock on its disk-cache entry, :mod:`fxtquad._jit`). A section computes exactly what it
 computes alone (its flights are deterministic), so the results do not depend on the order
@@ -63,45 +64,64 @@ class SectionFailed(RuntimeError):
     """A section's process failed with an error that could not be sent back as itself."""
 
 
-def _child(conn, run, section, owner: int) -> None:
+def _child(conn, run, chain, owner: int) -> None:
     from ..lifeline import child_init
 
     child_init(owner)
-    t0 = time.perf_counter()
-    try:
-        out = run(section, _ForwardedProgress(conn))
-        msg = ("done", out, time.perf_counter() - t0, cpu_seconds())
-    except BaseException as err:  # noqa: BLE001 - sent to the caller, which raises it
-        msg = ("error", err, traceback.format_exc())
-    try:
-        conn.send(msg)
-    except Exception as err:  # the outcome or the error does not pickle
-        conn.send(("error", SectionFailed(f"section {section.key!r}: {type(err).__name__}: {err}"), ""))
+    for section in chain:
+        t0, c0 = time.perf_counter(), cpu_seconds()
+        try:
+            out = run(section, _ForwardedProgress(conn))
+            msg = ("done", section.key, out, time.perf_counter() - t0, cpu_seconds() - c0)
+        except BaseException as err:  # noqa: BLE001 - sent to the caller, which raises it
+            msg = ("error", err, traceback.format_exc())
+        try:
+            conn.send(msg)
+        except Exception as err:  # the outcome or the error does not pickle
+            msg = ("error", SectionFailed(f"section {section.key!r}: {type(err).__name__}: {err}"), "")
+            conn.send(msg)
+        if msg[0] == "error":
+            break
     conn.close()
     os._exit(0)  # no atexit handlers, no flushing of the caller's inherited buffers
 
 
+def chain_of(s, pending, done) -> list:
+    """``s`` and the sections that read its flights (``flights_of``) and can run right after it, in its
+    process: each needs nothing but what is done or earlier in the chain (in ``pending``'s order)."""
+    chain = [s]
+    for f in pending:
+        have = done | {c.key for c in chain}
+        if f is not s and set(f.flights_of) & have - done and set(f.needs) <= have:
+            chain.append(f)
+    return chain
+
+
 def run_sections(order, run, progress, workers: int | None = None):
-    """Run ``order``'s sections ``workers`` at a time, each in a forked process; yield each as it ends.
+    """Run ``order``'s sections ``workers`` processes at a time, each forked; yield each section as it ends.
+
+    A section that reads another's flights (``flights_of``) runs in that section's process,
+    right after it (:func:`chain_of`), so that no flights are sent between processes for it.
 
     Parameters
     ----------
     order : sequence of Section
         Every section after those it needs (:func:`~.base.run_order`).
     run : callable
-        ``run(section, progress) -> Outcome``, called in the section's process; it reads the
-        results of the sections it needs from this process's memory as it was at the fork, so
-        the caller must store each yielded outcome before asking for the next.
+        ``run(section, progress) -> object`` (pickled back), called in the section's process; it
+        reads the results of the sections it needs from this process's memory as it was at the
+        fork (and what the sections before it in its process stored there), so the caller must
+        store each yielded result before asking for the next.
     progress : progress reporter
         The caller's (:mod:`.progress`); the sections' bars are drawn on it.
     workers : int, optional
-        Sections at once (default: the cores). With one, or where processes cannot be forked,
+        Processes at once (default: the cores). With one, or where processes cannot be forked,
         the sections run here, one after the other.
 
     Yields
     ------
-    (Section, Outcome, float, float)
-        The section, what it returned, its wall and its CPU seconds (its process and its children).
+    (Section, object, float, float)
+        The section, what ``run`` returned, its wall and its CPU seconds (its process and its children).
     """
     from .._parallel import cores
 
@@ -116,8 +136,9 @@ def run_sections(order, run, progress, workers: int | None = None):
     from ..lifeline import deferred_interrupts
 
     ctx = multiprocessing.get_context("fork")
+    by_key = {s.key: s for s in order}
     pending, done = list(order), set()
-    running: dict = {}  # connection -> (section, process, open bars)
+    running: dict = {}  # connection -> (process, open bars, keys of its chain not done yet)
     try:
         while pending or running:
             while len(running) < workers:
@@ -125,20 +146,24 @@ def run_sections(order, run, progress, workers: int | None = None):
                 if not ready:
                     break
                 s = max(ready, key=lambda s: COST.get(s.key, 1.0))  # the longest first; list order on ties
-                pending.remove(s)
+                chain = chain_of(s, pending, done)
+                for c in chain:
+                    pending.remove(c)
                 mine, theirs = ctx.Pipe(duplex=False)
                 with deferred_interrupts():  # a half-forked process would print a traceback
-                    p = ctx.Process(target=_child, args=(theirs, run, s, os.getpid()), name=f"section {s.key}")
+                    p = ctx.Process(target=_child, args=(theirs, run, chain, os.getpid()), name=f"section {s.key}")
                     p.start()
                 theirs.close()
-                running[mine] = (s, p, {})
+                running[mine] = (p, {}, [c.key for c in chain])
             for conn in _wait_any(list(running)):
-                s, p, bars = running[conn]
+                p, bars, keys = running[conn]
                 try:
                     msg = conn.recv()
                 except EOFError:
-                    msg = ("error", SectionFailed(f"section {s.key!r}: its process ended without a result "
-                                                  f"(exit status {p.join() or p.exitcode})"), "")
+                    p.join()
+                    msg = ("error", None, "") if not keys else \
+                        ("error", SectionFailed(f"section {keys[0]!r}: its process ended without a result "
+                                                f"(exit status {p.exitcode})"), "")
                 if msg[0] == "task":
                     bar = progress.task(msg[2], msg[3])
                     bars[msg[1]] = (bar, bar.__enter__())
@@ -146,22 +171,24 @@ def run_sections(order, run, progress, workers: int | None = None):
                     bars[msg[1]][1](msg[2])
                 elif msg[0] == "end":
                     bars.pop(msg[1])[0].__exit__(None, None, None)
-                else:
+                elif msg[0] == "done":
+                    keys.remove(msg[1])
+                    done.add(msg[1])
+                    yield by_key[msg[1]], msg[2], msg[3], msg[4]
+                else:  # the process's end: an error, or its chain done
                     del running[conn]
                     conn.close()
                     p.join()
                     for bar, _ in bars.values():
                         bar.__exit__(None, None, None)
-                    if msg[0] == "error":
+                    if msg[1] is not None:
                         err = msg[1]
                         if msg[2] and not isinstance(err, (KeyboardInterrupt, SystemExit)):
-                            err.add_note(f"in section {s.key!r}'s process:\n{msg[2]}")
+                            err.add_note(f"in a section's process:\n{msg[2]}")
                         raise err
-                    done.add(s.key)
-                    yield s, msg[1], msg[2], msg[3]
     finally:
-        for conn, (_, p, _) in running.items():
+        for conn, (p, _, _) in running.items():
             p.terminate()
-        for conn, (_, p, _) in running.items():
+        for conn, (p, _, _) in running.items():
             p.join()
             conn.close()

@@ -48,7 +48,8 @@ def _place(results: dict, section, value) -> None:
     node[section.path[-1]] = value
 
 
-def run_all(progress=None, sections=SECTIONS, workers: int | None = None, figures_dir=None) -> Reproduction:
+def run_all(progress=None, sections=SECTIONS, workers: int | None = None, figures_dir=None,
+            keep_flights: bool = True) -> Reproduction:
     """Run every section; returns the results dict and the flights.
 
     The sections run on every core, each in its own process and after the sections it needs
@@ -63,11 +64,13 @@ def run_all(progress=None, sections=SECTIONS, workers: int | None = None, figure
         The sections to run (default: all, :data:`~.registry.SECTIONS`); results.json holds
         them in this order.
     workers : int, optional
-        Sections at once (default: the cores; 1 runs them here, one after the other).
+        Processes at once (default: the cores; 1 runs the sections here, one after the other).
     figures_dir : str or Path, optional
         Where each section draws its figures as soon as it has run, in its own process (beside
-        the sections still running); :func:`write_reports` then uses them. The flights of a
-        section that no other section needs are then not kept (``flights`` is None for it).
+        the sections still running); :func:`write_reports` then uses them (``drawn``).
+    keep_flights : bool
+        Return the flights (False: ``flights`` is None for every section whose flights no
+        section in another process reads; they are not sent back, which saves gigabytes).
     """
     from .concurrent import cpu_seconds, run_sections
 
@@ -75,22 +78,25 @@ def run_all(progress=None, sections=SECTIONS, workers: int | None = None, figure
     t0, c0 = time.perf_counter(), cpu_seconds()
     done, flights, extra = {}, {}, {}
     seconds, cpu, drawn = {}, {}, {}
-    needed = {n for s in sections for n in s.needs}
+    # flights read by a section that may not run in their process (it needs more than them)
+    far = {k for s in sections for k in s.flights_of if set(s.needs) - {k}}
 
     def run(s, prog):
         out = s.run(Inputs(s, done, flights, prog))
-        if figures_dir is None:
-            return out, None
-        t1, c1 = time.perf_counter(), cpu_seconds()
-        mine = _draw_section(s, Inputs(s, {**done, s.key: out.result}, {**flights, s.key: out.flights}),
-                             figures_dir)
-        if s.key not in needed:  # nobody reads them again: not sent back
+        done[s.key], flights[s.key] = out.result, out.flights  # for what runs next in this process
+        figs = None
+        if figures_dir is not None:
+            t1, c1 = time.perf_counter(), cpu_seconds()
+            mine = _draw_section(s, Inputs(s, done, flights), figures_dir)
+            figs = (mine, time.perf_counter() - t1, cpu_seconds() - c1)
+        if not keep_flights and s.key not in far:
             out = Outcome(out.result, None, out.extra)
-        return out, (mine, time.perf_counter() - t1, cpu_seconds() - c1)
+        return out, figs
 
     order = run_order(sections)
     for s, (out, figs), wall, spent in run_sections(order, run, progress, workers):
-        done[s.key], flights[s.key] = out.result, out.flights
+        done.setdefault(s.key, out.result)  # (run here, one after the other: stored by run already)
+        flights.setdefault(s.key, out.flights)
         extra[s.key], seconds[s.key], cpu[s.key] = out.extra, wall, spent
         if figs is not None:
             drawn[s.key], fig_wall, fig_cpu = figs
@@ -206,7 +212,7 @@ def reproduce(out_dir: str | Path, progress=None, figures: bool = True, *, force
     check_target(out, force=force)  # before minutes of work, not after
     with staged_output(out, command=command, force=force) as tmp:
         # each section draws its figures into the staged output as soon as it has run
-        rep = run_all(progress, figures_dir=Path(tmp) / "figures" if figures else None)
+        rep = run_all(progress, figures_dir=Path(tmp) / "figures" if figures else None, keep_flights=False)
         write_reports(rep, tmp, figures=figures)
     return out / "report.md"
 
