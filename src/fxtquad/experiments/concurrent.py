@@ -29,8 +29,9 @@ from multiprocessing.connection import wait as _wait_any
 from .progress import SilentProgress
 
 #: Expected CPU seconds of the longest sections on a fresh install (their first kernels compiled
-#: included; measured on 2 cores), the order they start in when several can: the longest first.
-#: A section not listed costs little (one second).
+#: included), the order they start in when several can: the longest first. Estimates from the
+#: sections' walls of earlier reproductions (results.json ``section_seconds``); to be replaced by
+#: ``section_cpu_seconds`` measured on an idle machine. A section not listed costs one second.
 COST = {"beyond_the_paper_motors": 60.0, "beyond_the_paper": 45.0, "beyond_the_paper_baselines": 25.0,
         "beyond_the_paper_rigid_body": 20.0, "embedded": 15.0, "table2": 14.0, "fixed_time": 10.0,
         "against_real_flights": 10.0, "equal_budget_tuning": 8.0, "table3": 6.0}
