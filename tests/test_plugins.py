@@ -45,25 +45,9 @@ def _clean_registry():
 
 
 @pytest.fixture
-def install(tmp_path, monkeypatch):
-    """``install(dist, {name: "module:attr"}, modules={file: text})``: a distribution with entry points."""
-
-    def make(dist: str, entries: dict, modules: dict | None = None):
-        site = tmp_path / f"site-{dist}"
-        info = site / f"{dist.replace('-', '_')}-0.1.0.dist-info"
-        info.mkdir(parents=True)
-        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1.0\n")
-        lines = "".join(f"{k} = {v}\n" for k, v in entries.items())
-        (info / "entry_points.txt").write_text(f"[fxtquad.controllers]\n{lines}")
-        for rel, text in (modules or {}).items():
-            (site / rel).parent.mkdir(parents=True, exist_ok=True)
-            (site / rel).write_text(text)
-        monkeypatch.syspath_prepend(str(site))
-        importlib.invalidate_caches()
-        REGISTRY.reset_plugins()
-        return site
-
-    return make
+def install(install_dist):
+    """``install(dist, {name: "module:attr"}, modules={file: text})``: a distribution with controller entry points."""
+    return lambda dist, entries, modules=None: install_dist(dist, {"fxtquad.controllers": entries}, modules)
 
 
 # --- registration ------------------------------------------------------------------------------
@@ -410,8 +394,7 @@ def test_new_controller_refuses_a_taken_or_unusable_name(name, message, tmp_path
 
 # --- the package's own lists read from the registry and the classes ------------------------------
 def test_the_experiments_selections_and_the_c_recipes_come_from_the_classes():
-    from fxtquad.codegen.emit import init_recipe
-    from fxtquad.control.base import InitRecipe
+    from fxtquad.codegen.recipes import RECIPES, InitRecipe, c_init_recipe, init_recipe
     from fxtquad.experiments.paper import CONTROLLERS, FIXED_TIME_CONTROLLERS
     from fxtquad.experiments.saturation import SAT_CONTROLLERS
 
@@ -434,8 +417,15 @@ def test_the_experiments_selections_and_the_c_recipes_come_from_the_classes():
 
     from fxtquad.codegen.translate import UnsupportedError
 
-    with pytest.raises(UnsupportedError, match="define c_init_recipe beside initial_state in "):
+    with pytest.raises(UnsupportedError, match="register one for .*NoRecipe with fxtquad.codegen.recipes"):
         init_recipe(NoRecipe())
+    # the contract knows nothing of C: a recipe is registered where the exporter keeps them
+    assert not hasattr(fxtquad.control.Controller, "c_init_recipe")
+    c_init_recipe(NoRecipe)(lambda ctrl: InitRecipe(passes=1, from_aux=((0, 0),)))
+    try:
+        assert init_recipe(NoRecipe()) == InitRecipe(passes=1, from_aux=((0, 0),))
+    finally:
+        RECIPES.pop(NoRecipe)
 
 
 def test_resolve_is_the_one_lookup_and_warnings_stay_quiet_without_plugins():

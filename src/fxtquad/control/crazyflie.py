@@ -54,7 +54,7 @@ from ..errors import InputError
 from ..params import segments, tunable
 from ..plant.quadrotor import DPHI, DPSI, DTHETA, PHI, THETA
 from ..plant.vehicle import PRESETS
-from .base import InitRecipe, KernelController
+from .base import KernelController
 
 #: The firmware's tick [s] (1 kHz, sheet 1.1).
 TICK = 1e-3
@@ -478,10 +478,10 @@ class FirmwareController(KernelController):
         return 0.0
 
     def initial_state(self, x0, r0, vehicle):
-        """The state after one firmware step from the hovering zero state (:meth:`c_init_recipe`): previous
-        measurements on the first ones, held outputs at the first outputs; then the entries named in
-        ``initial`` set to their values (the firmware's quantity: a full integral, its preload taken off;
-        a flight started mid-air from a log)."""
+        """The state after one firmware step from the hovering zero state: previous measurements on
+        the first ones, held outputs at the first outputs; then the entries named in ``initial`` set
+        to their values (the firmware's quantity: a full integral, its preload taken off; a flight
+        started mid-air from a log). The C export's recipe is in :mod:`fxtquad.codegen.recipes`."""
         xc = np.zeros(self.state_size)
         _, dxc, _ = self.compute(0.0, x0, xc, r0, vehicle)
         for i in range(self.state_size):
@@ -489,10 +489,6 @@ class FirmwareController(KernelController):
         for name, value in self.initial.items():
             xc[self.state_names.index(name)] = value - self.preload(name, vehicle)
         return xc
-
-    def c_init_recipe(self):
-        """One pass from the zero state, then ``xc += period * dxc`` on every entry."""
-        return InitRecipe(passes=1, relax=tuple(range(self.state_size)), gain=self._period)
 
 
 def check_initial(name: str, names, initial) -> dict[str, float]:
