@@ -1,6 +1,8 @@
 """Per-step compute time of every controller and the 100-s spiral wall time of each.
 
-Run: ``python benchmarks/bench_controllers.py`` (``--solving`` for the online-solving laws only). Medians over repeated batches; the
+Run: ``python benchmarks/bench_controllers.py`` (``--solving`` for the online-solving laws only; ``--solving --json
+docs/data/solving.json`` also writes their timings, from which docs/performance.md and docs/controllers.md compute
+the per-step claims: :func:`fxtquad.reporting.claims.solving_claims`). Medians over repeated batches; the
 compiled per-step figure calls each kernel from a compiled loop on states recorded from
 its own spiral flight (see fxtquad/experiments/timing.py), and is compared with the
 paper's Table 3 (28.69 us with integral terms). The last table times every law against
@@ -63,13 +65,22 @@ def interleaved(rounds: int = 21, base: str = "fxt-ibs") -> None:
         print(f"{n:<16}{statistics.median(times[n]):>8.3f} us   {statistics.median(ratios[n]):>5.2f}x {base}")
 
 
-def solving(seconds: float = 10.0, presets=("paper-limited", "crazyflie", "hummingbird")) -> None:
+def solving(seconds: float = 10.0, presets=("paper-limited", "crazyflie", "hummingbird"), json_path=None) -> dict:
     """The laws that solve online (``mpc``, ``nmpc``): each call of the law timed inside a flight of the
     spiral's first ``seconds`` on each real-motor vehicle; the median over the solves (the control
-    steps of the MPC), over the held steps, and the mean per engine step (what a flight pays)."""
+    steps of the MPC) with its distribution-free 95 % interval, over the held steps, and the mean per
+    engine step (what a flight pays). Returned, and written to ``json_path`` when given [s]."""
+    import datetime
+    import json
+    import os
+
     import numpy as np
 
+    from fxtquad.experiments.timing import median_interval
     from fxtquad.scenario import load_scenario
+
+    load0 = os.getloadavg()[0]
+    rows = []
 
     print(f"\nonline-solving laws, the spiral's first {seconds:g} s (median per solve = per MPC control step):")
     print(f"{'controller':<10}{'vehicle':<15}{'solves':>7}{'median solve':>14}{'p90 solve':>11}{'median hold':>13}"
@@ -96,12 +107,28 @@ def solving(seconds: float = 10.0, presets=("paper-limited", "crazyflie", "hummi
             per = np.mean([d for _, d in calls]) * 1e6
             print(f"{name:<10}{preset:<15}{len(solve):>7}{np.median(solve):>11.3f} ms{np.percentile(solve, 90):>8.3f} ms"
                   f"{np.median(hold):>10.1f} us{per:>8.1f} us  {r.status.value}")
+            med, lo, hi = median_interval(solve * 1e-3)
+            rows.append({"controller": name, "vehicle": preset, "solves": int(len(solve)), "median_solve_s": med,
+                         "median_solve_low_s": lo, "median_solve_high_s": hi,
+                         "p90_solve_s": float(np.percentile(solve, 90)) * 1e-3,
+                         "median_hold_s": float(np.median(hold)) * 1e-6, "mean_step_s": per * 1e-6,
+                         "status": r.status.value})
+    out = {"schema": "fxtquad-solving/1", "fxtquad_version": fxtquad.__version__,
+           "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+           "load": 0.5 * (load0 + os.getloadavg()[0]), "cores": os.cpu_count(), "seconds": seconds,
+           "table3_with_integral_ms": TABLE3["with_integral_ms"],
+           "command": "python benchmarks/bench_controllers.py --solving --json " + str(json_path), "rows": rows}
+    if json_path:
+        from pathlib import Path
+
+        Path(json_path).write_text(json.dumps(out, indent=1) + "\n")
+    return out
 
 
 if __name__ == "__main__":
     import sys
 
     if "--solving" in sys.argv:
-        solving()
+        solving(json_path=sys.argv[sys.argv.index("--json") + 1] if "--json" in sys.argv else None)
     else:
         main()

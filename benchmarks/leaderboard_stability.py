@@ -11,6 +11,12 @@ it benches every row (``fxtquad bench leaderboard`` into ``--root/seed-S``, resu
 prints Kendall's tau between the two orders (:func:`scipy.stats.kendalltau`) and every row
 whose rank under the second seed lies outside its rank interval under the first, and the other
 way round. Target: tau >= 0.8 and no row outside its interval.
+
+``--into docs/data/leaderboard.json`` writes the result into that leaderboard's ``stability``
+field (``kendall_tau``, ``rows``, ``moved``, ``seeds``, ``suite``, ``quick``, ``command``), from
+which the README and docs/performance.md compute the stability claim
+(:func:`fxtquad.reporting.claims.leaderboard_claims`: "not measured" on other rows than the
+leaderboard's).
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import argparse
 import json
 import os
 import shutil
+import sys
 import time
 import tomllib
 from pathlib import Path
@@ -69,6 +76,7 @@ def main() -> None:
     ap.add_argument("--gains", default="both")
     ap.add_argument("--root", default="out/stability")
     ap.add_argument("-j", "--workers", type=int, default=2)
+    ap.add_argument("--into", default=None, help="A leaderboard.json to record the result in (its 'stability').")
     args = ap.parse_args()
     from fxtquad.bench.tools import leaderboard
     from fxtquad.control import builtin_names
@@ -95,6 +103,18 @@ def main() -> None:
     for (c, g), r1, i1, r2, i2 in got["moved"]:
         print(f"  {c} ({g}): rank {r1} in {i1} -> rank {r2} in {i2}")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+    if args.into:
+        record(Path(args.into), got, args, boards[0]["suite"])
+
+
+def record(path: Path, got: dict, args, suite: dict) -> None:
+    """Write ``got`` (:func:`compare`) into the ``stability`` field of the leaderboard JSON at ``path``."""
+    data = json.loads(path.read_text())
+    data["stability"] = {"kendall_tau": got["tau"], "rows": got["rows"],
+                         "moved": [[c, g, r1, i1, r2, i2] for (c, g), r1, i1, r2, i2 in got["moved"]],
+                         "seeds": list(args.seeds), "suite": suite["name"], "quick": bool(args.quick),
+                         "command": "python benchmarks/leaderboard_stability.py " + " ".join(sys.argv[1:])}
+    path.write_text(json.dumps(data, indent=1) + "\n")
 
 
 if __name__ == "__main__":

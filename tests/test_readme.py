@@ -43,9 +43,11 @@ def test_every_generated_block_is_what_headline_json_and_the_leaderboard_give():
     lb = ((ROOT / readme.LEADERBOARD).read_text(encoding="utf-8"), readme.load_leaderboard_data(ROOT / readme.LEADERBOARD_DATA))
     text = _readme()
     names = [m.group("name") for m in readme._MARK.finditer(text)]
-    assert set(names) == set(readme.BLOCKS), "every block the module makes appears once in the README"
-    assert len(names) == len(set(names))
-    assert readme.stale_blocks(text, h, lb) == [], "run: python -m fxtquad.reporting.readme"
+    assert len(names) == len(set(names)), "a block appears at most once in the README"
+    everywhere = {m.group("name") for f in readme.GENERATED for m in readme._MARK.finditer((ROOT / f).read_text())}
+    assert everywhere == set(readme.BLOCKS), "every block the module makes appears in a generated file"
+    src = {"solving": readme.load_solving(ROOT / readme.SOLVING)}
+    assert readme.stale_blocks(text, h, lb, src) == [], "run: python -m fxtquad.reporting.readme"
 
 
 def test_the_check_command_fails_on_a_stale_readme(tmp_path):

@@ -21,91 +21,16 @@ in that order. Its rules:
    arguments, caption), drawn together on every core; they appear in its chapter.
 
 Claims carry a :class:`Verdict`, never words read back with a regex; a qualified verdict
-keeps its qualification in ``scope`` (:class:`Claim`).
+keeps its qualification in ``scope`` (:class:`Claim`). Both are defined in
+:mod:`fxtquad.reporting.claims`, beside the claims the README computes from its numbers.
 """
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
-
-class Verdict(enum.Enum):
-    """The verdict of a claim, and how the report colours it (``tone``)."""
-
-    HOLDS = "holds"
-    HOLDS_TRIVIALLY = "holds (trivially)"
-    DOES_NOT_HOLD = "does not hold"
-    NOT_TESTABLE = "not testable as stated"
-    #: a measurement whose interval does not decide (e.g. timings that do not exclude equal times)
-    NOT_MEASURABLE = "not measurable"
-
-    @property
-    def tone(self) -> str:
-        """``ok``, ``bad`` or ``warn`` (:data:`fxtquad.reporting.format.TONES`)."""
-        return {Verdict.HOLDS: "ok", Verdict.DOES_NOT_HOLD: "bad"}.get(self, "warn")
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One row of a claims audit.
-
-    Attributes
-    ----------
-    claim : str
-        The paper's claim, with where it is made.
-    measured : str
-        What we measured, in numbers.
-    verdict : Verdict
-    reason : str
-        Why the verdict follows from the measurement.
-    scope : str
-        Qualifies the verdict ("only for the saturation-aware law"); empty when it is plain.
-    extra : dict
-        Further data kept in results.json with the row (e.g. ``per_vehicle``).
-    judged : str
-        What the verdict is about: the controller(s), their gains and the flights (subset, step)
-        it was measured on, e.g. ``"fxt-ibs vs pid, default gains; the 100-s spiral, preset paper"``.
-    numbers : dict
-        The numbers the verdict is computed from (name -> value), kept with the row so that a
-        reproduction whose numbers move differs from the stored one (docs/data/headline.json).
-    paper : bool
-        Whether the claim is the paper's (False: a question of ours, "beyond the paper").
-    timed : bool
-        Whether the verdict rests on timings, which differ between machines and loads.
-    """
-
-    claim: str
-    measured: str
-    verdict: Verdict
-    reason: str
-    scope: str = ""
-    extra: dict = field(default_factory=dict)
-    judged: str = ""
-    numbers: dict = field(default_factory=dict)
-    paper: bool = True
-    timed: bool = False
-
-    @property
-    def verdict_text(self) -> str:
-        """The verdict as the report says it: ``"does not hold for the paper's law; ..."``."""
-        return f"{self.verdict.value} {self.scope}".strip()
-
-    def as_dict(self) -> dict:
-        """The results.json row: ``claim``, ``measured``, ``verdict`` (the enum's value), ``scope``, ``reason``,
-        ``judged``, ``numbers``, ``paper``, ``timed``, then :attr:`extra`."""
-        return {"claim": self.claim, "measured": self.measured, "verdict": self.verdict.value, "scope": self.scope,
-                "reason": self.reason, "judged": self.judged, "numbers": dict(self.numbers), "paper": self.paper,
-                "timed": self.timed, **self.extra}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Claim":
-        """The row read back from results.json (``ValueError`` for a verdict that is not a :class:`Verdict`)."""
-        known = {"claim", "measured", "verdict", "scope", "reason", "judged", "numbers", "paper", "timed"}
-        return cls(d["claim"], d["measured"], Verdict(d["verdict"]), d["reason"], d.get("scope", ""),
-                   {k: v for k, v in d.items() if k not in known}, d.get("judged", ""), dict(d.get("numbers") or {}),
-                   bool(d.get("paper", True)), bool(d.get("timed", False)))
+from ..reporting.claims import Claim, Verdict  # noqa: F401 (a section's claim rows; defined with the claims of the README)
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,10 @@ reports the targets on the flights the identification never saw.
 
 from __future__ import annotations
 
+from ..reporting.claims import real_flight_claims, real_flight_numbers
 from ..reporting.document import Heading, Markdown
 from .base import Outcome
+from .report import claims_table
 
 #: Results key and report heading.
 RESULTS_KEY = "against_real_flights"
@@ -26,8 +28,11 @@ def run_section(inputs) -> Outcome:
     from ..realdata import shipped_data
     from ..realdata.validate import validate
 
-    rows, refused, summary = validate(shipped_data())
-    return Outcome({"summary": summary, "flights": [r.row() for r in rows]})
+    import inspect
+
+    vehicle = inspect.signature(validate).parameters["vehicle"].default  # validate's own default, named in the claims
+    rows, refused, summary = validate(shipped_data(), vehicle=vehicle)
+    return Outcome({"summary": summary, "flights": [r.row() for r in rows], "vehicle": vehicle})
 
 
 def content(sec: dict, results: dict) -> list:
@@ -35,7 +40,9 @@ def content(sec: dict, results: dict) -> list:
     from ..realdata.report import flight_table, summary_blocks
 
     est = sec["summary"].get("estimator_model", {})
+    claims = [c.as_dict() for c in real_flight_claims(real_flight_numbers(sec))]
     return [Markdown(INTRO), Heading("Targets (flights not used for identification)"), *summary_blocks(sec["summary"]),
+            Heading("Claims on the real vehicle (computed from the targets' numbers)"), claims_table(claims),
             Markdown(f"Estimator model measured on the train flights: latency {est.get('delay', 0) * 1e3:.0f} ms "
                      f"(reported, not flown), position noise {est.get('position_noise', 0) * 1e3:.1f} mm.",
                      css="small"),

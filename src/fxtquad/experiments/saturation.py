@@ -26,6 +26,7 @@ from ..control.fxt_sat import FxtSatGains, settling_bound_sat, settling_curve_bo
 from ..metrics import tracking_errors
 from ..metrics.core import TRANSIENT
 from ..plant.vehicle import PRESETS
+from ..reporting.claims import mpc_claims
 from ..reporting.document import Heading, Markdown
 from ..reporting.format import MISSING, Table, num
 from ..scenario import load_scenario
@@ -294,4 +295,5 @@ def content(sec: dict, results: dict) -> list:
     return [Heading("Every controller on every vehicle, ideal and real motors"), motor, Markdown(n["motor"]),
             Heading(f"Fixed-time check on {sec['fixed_time']['vehicle']}"), fixed, Markdown(n["fixed"]),
             Heading("Moderate Dryden wind with drag"), wind, Markdown(n["wind"]),
-            Heading("Claims audit on real motors"), claims_table([sec["claim"]])]
+            Heading("Claims audit on real motors"),
+            claims_table([sec["claim"], *(c.as_dict() for c in mpc_claims(sec["motor_table"]))])]

@@ -31,13 +31,19 @@ import sys
 from pathlib import Path
 
 from ..jsonsafe import json_safe, revive
+from . import claims as C
 from .format import MISSING, Table, num
 
 #: The repository's files this module reads and writes (relative to the repository root).
 HEADLINE = Path("docs/data/headline.json")
 LEADERBOARD = Path("docs/leaderboard.md")
 LEADERBOARD_DATA = Path("docs/data/leaderboard.json")
+#: The online-solving laws' timings (``benchmarks/bench_controllers.py --solving --json``; timed, so not
+#: in the headline).
+SOLVING = Path("docs/data/solving.json")
 README = Path("README.md")
+#: Every file with generated blocks, the README first (the docs pages quote the same numbers and verdicts).
+GENERATED = (README, Path("docs/validation.md"), Path("docs/controllers.md"), Path("docs/performance.md"))
 
 _MARK = re.compile(r"(<!-- generated:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
                    re.S)
@@ -56,7 +62,10 @@ def headline(results: dict) -> dict:
         ``table2`` (per controller: status, fail time [s], x/y/z RMS [m], yaw RMS [rad]) and the
         paper's rows, ``fig13`` settling times [s], ``claims`` (claim, verdict, scope),
         ``fixed_time`` (attitude verdicts), ``real_motors`` (RMS after 10 s [m] or the flip, per
-        preset and controller), the fxtquad version.
+        preset and controller, and the ideal preset), ``tuning``, ``real_flights``
+        (:func:`fxtquad.reporting.claims.real_flight_numbers`), the fxtquad version. The claims beyond
+        the paper's (real flights, mpc/nmpc, the leaderboard) are computed from these numbers when the
+        blocks are rendered (:mod:`fxtquad.reporting.claims`).
     """
     t2 = results["table2"]
     table2 = []
@@ -78,25 +87,9 @@ def headline(results: dict) -> dict:
                **{k: r.get(k) for k in ("x_rms_after", "y_rms_after", "z_rms_after")}} for r in mt.get("rows", [])]
     return {"fxtquad_version": results.get("fxtquad_version"), "table2": table2, "paper_table2": t2.get("paper"),
             "paper_row_for": t2.get("paper_row_for"), "fig13": fig13, "claims": claims, "fixed_time": fixed,
-            "real_motors": {"presets": mt.get("presets", []), "rows": motors},
+            "real_motors": {"presets": mt.get("presets", []), "ideal": mt.get("ideal"), "rows": motors},
             "tuning": _tuning_headline(results.get("equal_budget_tuning")),
-            "real_flights": _real_flights_headline(results.get("against_real_flights"))}
-
-
-def _real_flights_headline(sec) -> dict | None:
-    """The real-flight targets (closed loop, open loop, ranking) from the section's summary, or None."""
-    if not sec:
-        return None
-    s = sec["summary"]
-    cl, ol, rk = s.get("closed_loop", {}), s.get("open_loop", {}), s.get("ranking", {})
-    speeds = {k: {"real_difference": v["real_difference"], "sim_difference": v["sim_difference"],
-                  "sign_reproduced": v["sign_reproduced"]} for k, v in rk.items() if isinstance(v, dict)}
-    return {"test_flights": s.get("test_flights"), "closed_median": cl.get("median_abs_ratio_minus_1"),
-            "closed_worst": cl.get("worst_factor"), "closed_lost": len(cl.get("simulation_lost", [])),
-            "closed_median_completed": cl.get("median_abs_ratio_minus_1_completed"),
-            "open_median": ol.get("median_ratio"), "open_worst_trefoil": ol.get("worst_trefoil_ratio"),
-            "open_median_trimmed": ol.get("median_ratio_trimmed"), "speeds": speeds,
-            "speeds_reproduced": rk.get("speeds_reproduced")}
+            "real_flights": C.real_flight_numbers(results.get("against_real_flights"))}
 
 
 def _claim_headline(c: dict) -> dict:
@@ -335,54 +328,139 @@ def claims_tuned_block(h: dict) -> str:
     return Table(["claim", "judged on", "default gains", "tuned gains"], rows).markdown()
 
 
+def _verdict(c) -> str:
+    """A computed verdict as a cell: bold, with its scope; a timed one says so."""
+    return C.claims_rows([c])[0][3]
+
+
+def claims_table_block(claims, reason: bool = False) -> str:
+    """Claims beyond the paper's as a table: claim, what it judges, what was measured, the verdict (and why)."""
+    rows = [r if reason else r[:4] for r in C.claims_rows(claims)]
+    return Table(["claim", "judged on", "measured", "verdict", *(["why"] if reason else [])], rows).markdown()
+
+
 def real_flights_block(h: dict) -> str:
-    """How close the simulator is to the real Crazyflie, and whether it ranks its two controllers as reality does."""
+    """How close the simulator is to the real Crazyflie, and whether it ranks its two controllers as reality
+    does: each target with its verdict (:func:`fxtquad.reporting.claims.real_flight_claims`)."""
     r = h.get("real_flights")
     if not r:
         return "(no real-flight validation yet)"
-    rows = [["closed loop: median \\|sim/real − 1\\| of the position RMS", num(r["closed_median"]), "≤ 0.20"],
-            ["closed loop: worst factor (a lost simulation counts as ∞)", num(r["closed_worst"]), "≤ 1.6"],
-            ["closed loop: median over the completed simulations", num(r["closed_median_completed"]), ""],
-            ["open loop: median specific-force RMSE / constant-thrust baseline", num(r["open_median"]), "≤ 0.7"],
-            ["open loop: worst trefoil flight", num(r["open_worst_trefoil"]), "≤ 0.7"],
-            ["sign of (Mellinger − PID) tracking RMS reproduced", f"{r['speeds_reproduced']} of 3 speeds", "≥ 2"]]
-    return Table([f"{r['test_flights']} test flights", "measured", "target"], rows).markdown()
+    c = C.real_flight_claims(r)
+    t = {**C.REAL_TARGETS, **(r.get("targets") or {})}
+    rows = [["closed loop: median \\|sim/real − 1\\| of the position RMS", num(r["closed_median"]),
+             f"≤ {num(t['closed_median'], '.2f')}", _verdict(c[0])],
+            ["closed loop: worst factor (a lost simulation counts as ∞)", num(r["closed_worst"]),
+             f"≤ {num(t['closed_factor'], 'g')}", _verdict(c[1])],
+            ["closed loop: median over the completed simulations", num(r["closed_median_completed"]), "", ""],
+            ["open loop: median specific-force RMSE / constant-thrust baseline", num(r["open_median"]),
+             f"≤ {num(t['open'], 'g')}", _verdict(c[2])],
+            ["open loop: worst trefoil flight", num(r["open_worst_trefoil"]), f"≤ {num(t['open'], 'g')}", _verdict(c[3])],
+            ["sign of (Mellinger − PID) tracking RMS reproduced", f"{r['speeds_reproduced']} of 3 speeds",
+             f"≥ {t['speeds']}", _verdict(c[4])]]
+    return (f"Judged on {c[0].judged}.\n\n"
+            + Table([f"{r['test_flights']} test flights", "measured", "target", "verdict"], rows).markdown())
 
 
-#: Block name -> how it is made from (headline, leaderboard: its text and its data).
+def real_flights_detail_block(h: dict) -> str:
+    """Per controller, the completed test flights' agreement; per trefoil speed, the real and simulated
+    (Mellinger − PID) differences."""
+    r = h.get("real_flights")
+    if not r:
+        return "(no real-flight validation yet)"
+    per = [[f"`{c}`", num(r.get("controllers", {}).get(c), ".0f"), num(v["flights"], ".0f"), num(v["median"], ".2g"),
+            num(v["worst_factor"], ".3g")] for c, v in (r.get("completed") or {}).items()]
+    sp = [[s, num(v["real_difference"], "+.2g"), num(v["sim_difference"], "+.2g"),
+           "yes" if v["sign_reproduced"] else ("not testable" if v["sim_difference"] is None else "no")]
+          for s, v in (r.get("speeds") or {}).items()]
+    return (Table(["controller", "test flights", "completed", "median \\|sim/real − 1\\|", "worst factor"], per).markdown()
+            + "\n\n" + Table(["trefoil speed", "real Mellinger − PID [m]", "simulated [m]", "sign reproduced"],
+                              sp).markdown())
+
+
+def mpc_claims_block(h: dict) -> str:
+    """``mpc`` and ``nmpc`` against ``fxt-ibs-sat`` on real motors, computed from the real-motor table."""
+    return claims_table_block(C.mpc_claims(h.get("real_motors")), reason=True)
+
+
+def solving_claims_block(solving: dict | None) -> str:
+    """The online-solving laws' cost per control step against their targets and the paper's Table 3."""
+    return claims_table_block(C.solving_claims(solving), reason=True)
+
+
+def leaderboard_claims_block(h: dict, data: dict | None) -> str:
+    """The leaderboard's stability claim (from its ``stability`` field), and the reproduction's controllers
+    that have no row (computed from the headline and the leaderboard's rows)."""
+    text = claims_table_block(C.leaderboard_claims(data), reason=True)
+    flown = list(dict.fromkeys([*(r["controller"] for r in h.get("table2", [])),
+                                *(r["controller"] for r in (h.get("real_motors") or {}).get("rows", []))]))
+    ranked = {r["controller"] for r in (data or {}).get("rows", [])}
+    missing = [n for n in flown if n not in ranked]
+    if data and missing:
+        text += ("\n\nControllers of the reproduction without a leaderboard row: "
+                 + ", ".join(f"`{n}`" for n in missing) + ".")
+    return text
+
+
+def load_solving(path) -> dict | None:
+    """``solving.json`` (:data:`SOLVING`), or None when there is none."""
+    p = Path(path)
+    return revive(json.loads(p.read_text())) if p.is_file() else None
+
+
+#: An alias kept for callers of the earlier name (:func:`fxtquad.reporting.claims.real_flight_numbers`).
+_real_flights_headline = C.real_flight_numbers
+
+
+#: Block name -> how it is made from (headline, leaderboard: its text and its data, other sources:
+#: ``{"solving": solving.json}``).
 BLOCKS = {
-    "table2": lambda h, lb: table2_block(h),
-    "fig13": lambda h, lb: fig13_block(h),
-    "claims": lambda h, lb: claims_block(h),
-    "fixed-time": lambda h, lb: fixed_time_block(h),
-    "real-motors": lambda h, lb: real_motors_block(h),
-    "leaderboard": lambda h, lb: leaderboard_block(*lb) if isinstance(lb, tuple) else leaderboard_block(lb),
-    "tuning": lambda h, lb: tuning_block(h),
-    "tuning-real": lambda h, lb: tuning_real_block(h),
-    "claims-tuned": lambda h, lb: claims_tuned_block(h),
-    "real-flights": lambda h, lb: real_flights_block(h),
+    "table2": lambda h, lb, src: table2_block(h),
+    "fig13": lambda h, lb, src: fig13_block(h),
+    "claims": lambda h, lb, src: claims_block(h),
+    "fixed-time": lambda h, lb, src: fixed_time_block(h),
+    "real-motors": lambda h, lb, src: real_motors_block(h),
+    "mpc-claims": lambda h, lb, src: mpc_claims_block(h),
+    "solving-claims": lambda h, lb, src: solving_claims_block(src.get("solving")),
+    "leaderboard": lambda h, lb, src: leaderboard_block(*lb) if isinstance(lb, tuple) else leaderboard_block(lb),
+    "leaderboard-claims": lambda h, lb, src: leaderboard_claims_block(h, lb[1] if isinstance(lb, tuple) else None),
+    "tuning": lambda h, lb, src: tuning_block(h),
+    "tuning-real": lambda h, lb, src: tuning_real_block(h),
+    "claims-tuned": lambda h, lb, src: claims_tuned_block(h),
+    "real-flights": lambda h, lb, src: real_flights_block(h),
+    "real-flights-detail": lambda h, lb, src: real_flights_detail_block(h),
 }
 
 
-def render(readme: str, h: dict, leaderboard="") -> str:
-    """``readme`` with every generated block rewritten from the headline and the leaderboard
-    (``docs/leaderboard.md``'s text, or ``(text, leaderboard.json data)``).
+def render(readme: str, h: dict, leaderboard="", sources: dict | None = None) -> str:
+    """``readme`` (the README or a docs page) with every generated block rewritten from the headline, the
+    leaderboard (``docs/leaderboard.md``'s text, or ``(text, leaderboard.json data)``) and the other
+    ``sources`` (``{"solving": solving.json data}``).
 
     Raises
     ------
     KeyError
         A marker names a block this module does not make.
     """
+    src = sources or {}
+
     def repl(m):
-        return m.group(1) + BLOCKS[m.group("name")](h, leaderboard).rstrip("\n") + "\n" + m.group(4)
+        return m.group(1) + BLOCKS[m.group("name")](h, leaderboard, src).rstrip("\n") + "\n" + m.group(4)
 
     return _MARK.sub(repl, readme)
 
 
-def stale_blocks(readme: str, h: dict, leaderboard="") -> list[str]:
+def stale_blocks(readme: str, h: dict, leaderboard="", sources: dict | None = None) -> list[str]:
     """Names of the generated blocks whose text differs from what they would be now."""
-    fresh = {m.group("name"): m.group("body") for m in _MARK.finditer(render(readme, h, leaderboard))}
-    return [m.group("name") for m in _MARK.finditer(readme) if m.group("body") != fresh[m.group("name")]]
+    fresh = [m.group("body") for m in _MARK.finditer(render(readme, h, leaderboard, sources))]
+    return [m.group("name") for m, body in zip(_MARK.finditer(readme), fresh) if m.group("body") != body]
+
+
+def sources_at(root) -> tuple[dict, tuple, dict]:
+    """The headline, the leaderboard ``(text, data)`` and the other sources of the repository at ``root``."""
+    root = Path(root)
+    lb = ((root / LEADERBOARD).read_text() if (root / LEADERBOARD).exists() else "",
+          load_leaderboard_data(root / LEADERBOARD_DATA))
+    return load_headline(root / HEADLINE), lb, {"solving": load_solving(root / SOLVING)}
 
 
 def main(argv=None) -> int:
@@ -403,18 +481,18 @@ def main(argv=None) -> int:
         h = headline(revive(json.loads(Path(args.results).read_text())))
         (root / HEADLINE).parent.mkdir(parents=True, exist_ok=True)
         (root / HEADLINE).write_text(json.dumps(json_safe(h), indent=1, allow_nan=False) + "\n")
-    h = load_headline(root / HEADLINE)
-    lb = ((root / LEADERBOARD).read_text() if (root / LEADERBOARD).exists() else "",
-          load_leaderboard_data(root / LEADERBOARD_DATA))
-    text = (root / README).read_text()
+    h, lb, src = sources_at(root)
+    files = [f for f in GENERATED if (root / f).exists()]
     if args.check:
-        stale = stale_blocks(text, h, lb)
+        stale = {f: stale_blocks((root / f).read_text(), h, lb, src) for f in files}
+        stale = {f: v for f, v in stale.items() if v}
         if stale:
-            print(f"README.md: stale generated blocks: {', '.join(stale)} "
-                  "(python -m fxtquad.reporting.readme to refresh)", file=sys.stderr)
+            print("stale generated blocks: " + "; ".join(f"{f}: {', '.join(v)}" for f, v in stale.items())
+                  + " (python -m fxtquad.reporting.readme to refresh)", file=sys.stderr)
             return 1
         return 0
-    (root / README).write_text(render(text, h, lb))
+    for f in files:
+        (root / f).write_text(render((root / f).read_text(), h, lb, src))
     return 0
 
 

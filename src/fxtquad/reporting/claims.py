@@ -1,0 +1,474 @@
+"""Claims and their verdicts: the rows every claims table is made of, and the claims beyond the paper's
+that the README and the docs compute from the numbers they cite.
+
+A :class:`Claim` is one row: the claim, what it judges (controller, gains, flights), the numbers
+its :class:`Verdict` is computed from, the verdict and why. The paper's claims are audited by the
+reproduction (:mod:`fxtquad.experiments.paper`); the functions here judge the claims this package
+makes about itself, each from one source of numbers and nothing else:
+
+* :func:`real_flight_claims` -- how close the simulator is to the real Crazyflie, closed and open
+  loop, and whether it ranks the firmware's two controllers as reality does; from the reproduction's
+  section "Against real flights" (:func:`real_flight_numbers`, the same numbers ``fxtquad validate``
+  writes to validation.json);
+* :func:`mpc_claims` -- ``mpc`` and ``nmpc`` against ``fxt-ibs-sat`` on real motors, from the
+  reproduction's real-motor table;
+* :func:`solving_claims` -- their cost per control step against the targets and the paper's Table 3,
+  from ``docs/data/solving.json`` (``benchmarks/bench_controllers.py --solving --json``; timed);
+* :func:`leaderboard_claims` -- the leaderboard's stability under another seed root, from
+  ``docs/data/leaderboard.json`` (its ``stability`` field; "not measured" without it).
+
+Each returns claims whose verdict is "not testable as stated" or "not measured" where its numbers
+are missing, so a table generated from them never states a verdict nothing measured. This module
+sits in :mod:`fxtquad.reporting` so that the README generator (:mod:`.readme`) and the report's
+sections compute the same verdicts from the same numbers.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+from .format import num
+
+class Verdict(enum.Enum):
+    """The verdict of a claim, and how the report colours it (``tone``)."""
+
+    HOLDS = "holds"
+    HOLDS_TRIVIALLY = "holds (trivially)"
+    DOES_NOT_HOLD = "does not hold"
+    NOT_TESTABLE = "not testable as stated"
+    #: a measurement whose interval does not decide (e.g. timings that do not exclude equal times)
+    NOT_MEASURABLE = "not measurable"
+    #: nothing was measured yet (a field its source does not carry, a benchmark not run)
+    NOT_MEASURED = "not measured"
+
+    @property
+    def tone(self) -> str:
+        """``ok``, ``bad`` or ``warn`` (:data:`fxtquad.reporting.format.TONES`)."""
+        return {Verdict.HOLDS: "ok", Verdict.DOES_NOT_HOLD: "bad"}.get(self, "warn")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One row of a claims audit.
+
+    Attributes
+    ----------
+    claim : str
+        The paper's claim, with where it is made.
+    measured : str
+        What we measured, in numbers.
+    verdict : Verdict
+    reason : str
+        Why the verdict follows from the measurement.
+    scope : str
+        Qualifies the verdict ("only for the saturation-aware law"); empty when it is plain.
+    extra : dict
+        Further data kept in results.json with the row (e.g. ``per_vehicle``).
+    judged : str
+        What the verdict is about: the controller(s), their gains and the flights (subset, step)
+        it was measured on, e.g. ``"fxt-ibs vs pid, default gains; the 100-s spiral, preset paper"``.
+    numbers : dict
+        The numbers the verdict is computed from (name -> value), kept with the row so that a
+        reproduction whose numbers move differs from the stored one (docs/data/headline.json).
+    paper : bool
+        Whether the claim is the paper's (False: a question of ours, "beyond the paper").
+    timed : bool
+        Whether the verdict rests on timings, which differ between machines and loads.
+    """
+
+    claim: str
+    measured: str
+    verdict: Verdict
+    reason: str
+    scope: str = ""
+    extra: dict = field(default_factory=dict)
+    judged: str = ""
+    numbers: dict = field(default_factory=dict)
+    paper: bool = True
+    timed: bool = False
+
+    @property
+    def verdict_text(self) -> str:
+        """The verdict as the report says it: ``"does not hold for the paper's law; ..."``."""
+        return f"{self.verdict.value} {self.scope}".strip()
+
+    def as_dict(self) -> dict:
+        """The results.json row: ``claim``, ``measured``, ``verdict`` (the enum's value), ``scope``, ``reason``,
+        ``judged``, ``numbers``, ``paper``, ``timed``, then :attr:`extra`."""
+        return {"claim": self.claim, "measured": self.measured, "verdict": self.verdict.value, "scope": self.scope,
+                "reason": self.reason, "judged": self.judged, "numbers": dict(self.numbers), "paper": self.paper,
+                "timed": self.timed, **self.extra}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Claim":
+        """The row read back from results.json (``ValueError`` for a verdict that is not a :class:`Verdict`)."""
+        known = {"claim", "measured", "verdict", "scope", "reason", "judged", "numbers", "paper", "timed"}
+        return cls(d["claim"], d["measured"], Verdict(d["verdict"]), d["reason"], d.get("scope", ""),
+                   {k: v for k, v in d.items() if k not in known}, d.get("judged", ""), dict(d.get("numbers") or {}),
+                   bool(d.get("paper", True)), bool(d.get("timed", False)))
+
+
+
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _number(v) -> bool:
+    """A measured number (finite or infinite), not None/NaN."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v)
+
+
+# --------------------------------------------------------------------- against real flights
+#: The targets of the real-flight validation when the summary does not carry them (the same numbers
+#: :func:`fxtquad.realdata.validate.summarise` judges by).
+REAL_TARGETS = {"closed_median": 0.20, "closed_factor": 1.6, "open": 0.7, "speeds": 2}
+
+
+def real_flight_numbers(sec: dict | None) -> dict | None:
+    """The numbers the real-flight claims cite, from the section "Against real flights" (its ``summary``
+    and ``flights``, as results.json and validation.json hold them), or None without the section.
+
+    Returns
+    -------
+    dict
+        ``test_flights``; closed loop ``closed_median`` (median of |sim/real − 1| of the position RMS,
+        a lost simulation counted as ∞), ``closed_worst`` (the worst factor sim/real or real/sim),
+        ``closed_lost``, ``closed_median_completed``; open loop ``open_median`` and ``open_worst_trefoil``
+        (specific-force RMSE over the constant-thrust baseline), ``open_median_trimmed``; per trefoil
+        speed the real and simulated (Mellinger − PID) mean position RMS [m] (``speeds``),
+        ``speeds_reproduced``; the targets; ``vehicle``; ``controllers`` (test flights per controller);
+        ``completed`` (per controller: completed test flights, their median |sim/real − 1| and worst factor).
+    """
+    if not sec:
+        return None
+    s = sec["summary"]
+    cl, ol, rk = s.get("closed_loop", {}), s.get("open_loop", {}), s.get("ranking", {})
+    speeds = {k: {"real_difference": v["real_difference"], "sim_difference": v["sim_difference"],
+                  "sign_reproduced": v["sign_reproduced"]} for k, v in rk.items() if isinstance(v, dict)}
+    test, seen = [], set()
+    for f in sec.get("flights", []):  # a file that repeats another byte for byte counts once, as in the summary
+        if f.get("status") == "excluded" or f.get("used_for_identification") or f.get("digest") in seen:
+            continue
+        seen.add(f.get("digest"))
+        test.append(f)
+    per = {}
+    for f in test:
+        per[f["controller"]] = per.get(f["controller"], 0) + 1
+    completed = {}
+    for c in per:
+        r = sorted(f["sim_over_real"] for f in test if f["controller"] == c and _finite(f.get("sim_over_real")))
+        dev = sorted(abs(x - 1.0) for x in r)
+        completed[c] = {"flights": len(r), "median": _median(dev), "worst_factor": max((max(x, 1 / x) for x in r
+                                                                                        if x > 0), default=None)}
+    return {"test_flights": s.get("test_flights"), "closed_median": cl.get("median_abs_ratio_minus_1"),
+            "closed_worst": cl.get("worst_factor"), "closed_lost": len(cl.get("simulation_lost", [])),
+            "closed_median_completed": cl.get("median_abs_ratio_minus_1_completed"),
+            "open_median": ol.get("median_ratio"), "open_worst_trefoil": ol.get("worst_trefoil_ratio"),
+            "open_median_trimmed": ol.get("median_ratio_trimmed"), "speeds": speeds,
+            "speeds_reproduced": rk.get("speeds_reproduced"),
+            "targets": {"closed_median": cl.get("target_median", REAL_TARGETS["closed_median"]),
+                        "closed_factor": cl.get("target_factor", REAL_TARGETS["closed_factor"]),
+                        "open": ol.get("target", REAL_TARGETS["open"]), "speeds": REAL_TARGETS["speeds"]},
+            "vehicle": sec.get("vehicle", "the identified vehicle"), "controllers": dict(sorted(per.items())),
+            "completed": dict(sorted(completed.items()))}
+
+
+def _median(v: list) -> float | None:
+    """The median of a sorted list, None for an empty one."""
+    if not v:
+        return None
+    n = len(v)
+    return v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2])
+
+
+def _at_most(claim: str, judged: str, value, target, what: str, numbers: dict, lost: int = 0) -> Claim:
+    """A claim "``value`` <= ``target``" (not testable when nothing was measured)."""
+    if not _number(value):
+        return Claim(claim, f"{what}: not measured", Verdict.NOT_TESTABLE, "No test flight gave this number.",
+                     judged=judged, numbers=numbers, paper=False)
+    holds = value <= target
+    why = f"{what} {num(value)} {'<=' if holds else '>'} {num(target, 'g')}"
+    if lost and not math.isfinite(value):
+        why += f" ({lost} simulation{'s' if lost > 1 else ''} lost, counted as ∞)"
+    return Claim(claim, f"{what} {num(value)}", Verdict.HOLDS if holds else Verdict.DOES_NOT_HOLD, why + ".",
+                 judged=judged, numbers=numbers, paper=False)
+
+
+def real_flight_claims(rf: dict | None) -> list[Claim]:
+    """How close the simulator is to the real vehicle, and whether it ranks the firmware controllers as
+    reality does, judged on the test flights (never used for identification).
+
+    Parameters
+    ----------
+    rf : dict or None
+        :func:`real_flight_numbers` (the headline's ``real_flights``); None: every claim not testable.
+    """
+    rf = rf or {}
+    t = {**{"closed_median": REAL_TARGETS["closed_median"], "closed_factor": REAL_TARGETS["closed_factor"],
+            "open": REAL_TARGETS["open"], "speeds": REAL_TARGETS["speeds"]}, **(rf.get("targets") or {})}
+    ctrl = rf.get("controllers") or {}
+    who = (" and ".join(f"{c} ({n} flights)" for c, n in ctrl.items()) if ctrl else "cf-pid and cf-mellinger")
+    base = (f"the firmware's {who} with the firmware's gains, in {rf.get('vehicle', 'the identified vehicle')} (identified from "
+            f"the train split); the {num(rf.get('test_flights'), '.0f')} test flights of the shipped NanoBench data, "
+            "never used for identification")
+    closed = base + "; position RMS against the logged setpoint over each flight's window, a lost simulation counts as ∞"
+    opened = base + "; the model's specific force from the logged PWM and battery against the accelerometer"
+    lost = rf.get("closed_lost") or 0
+    out = [
+        _at_most(f"closed loop: the simulator's tracking error within {num(100 * t['closed_median'], '.0f')} % of the "
+                 "real vehicle's (median |sim/real − 1| of the position RMS)", closed, rf.get("closed_median"),
+                 t["closed_median"], "median |sim/real − 1|",
+                 {"median": rf.get("closed_median"), "target": t["closed_median"],
+                  "median_completed": rf.get("closed_median_completed"), "lost": lost}, lost),
+        _at_most(f"closed loop: every test flight within a factor {num(t['closed_factor'], 'g')} of the real one",
+                 closed, rf.get("closed_worst"), t["closed_factor"], "worst factor",
+                 {"worst": rf.get("closed_worst"), "target": t["closed_factor"], "lost": lost}, lost),
+        _at_most(f"open loop: the model's specific force within {num(t['open'], 'g')} x the error of a constant thrust "
+                 "(median over the test flights)", opened, rf.get("open_median"), t["open"],
+                 "median RMSE / constant-thrust baseline",
+                 {"median": rf.get("open_median"), "target": t["open"], "median_trimmed": rf.get("open_median_trimmed")}),
+        _at_most(f"open loop: every trefoil test flight within {num(t['open'], 'g')} x the constant-thrust error", opened,
+                 rf.get("open_worst_trefoil"), t["open"], "worst trefoil flight",
+                 {"worst": rf.get("open_worst_trefoil"), "target": t["open"]}),
+        _ranking_claim(rf.get("speeds") or {}, t["speeds"], base),
+    ]
+    return out
+
+
+def _ranking_claim(speeds: dict, need: int, base: str) -> Claim:
+    """Whether the simulation orders cf-pid and cf-mellinger as the real flights do, per trefoil speed."""
+    claim = (f"the simulator ranks the firmware's PID and Mellinger as reality does: the sign of (Mellinger − PID) "
+             f"mean tracking RMS on the paired trefoils, at {need} of the 3 speeds at least")
+    judged = base + "; the paired trefoil flights of each speed (mean position RMS per controller)"
+    fate, numbers = {}, {}
+    for speed, v in speeds.items():
+        real, sim = v.get("real_difference"), v.get("sim_difference")
+        numbers[f"{speed}/real"], numbers[f"{speed}/sim"] = real, sim
+        if not _finite(real) or not _finite(sim):
+            fate[speed] = "not testable (a simulation lost)" if _finite(real) else "not testable"
+        elif (real > 0) == (sim > 0) and real != 0:
+            fate[speed] = f"reproduced ({num(sim, '+.2g')} against {num(real, '+.2g')} m)"
+        else:
+            fate[speed] = f"the opposite sign ({num(sim, '+.2g')} against {num(real, '+.2g')} m)"
+    done = sum(f.startswith("reproduced") for f in fate.values())
+    open_ = sum(f.startswith("not testable") for f in fate.values())
+    numbers["reproduced"], numbers["not_testable"] = done, open_
+    scope = "; ".join(f"{s}: {f}" for s, f in fate.items())
+    measured = f"{done} of {len(fate)} speeds reproduced"
+    if not fate or open_ == len(fate):
+        return Claim(claim, measured, Verdict.NOT_TESTABLE, "No speed has both a real and a simulated difference.",
+                     scope, judged=judged, numbers=numbers, paper=False)
+    if done >= need:
+        return Claim(claim, measured, Verdict.HOLDS, f"The sign is reproduced at {done} speeds.", f"({scope})",
+                     judged=judged, numbers=numbers, paper=False)
+    reason = f"The sign is reproduced at {done} speed{'s' if done != 1 else ''} only; a lost simulation counts as not reproduced"
+    if done + open_ >= need:
+        reason += ", and the speeds not testable could still decide it once their simulations fly"
+    return Claim(claim, measured, Verdict.DOES_NOT_HOLD, reason + ".", f"({scope})", judged=judged, numbers=numbers,
+                 paper=False)
+
+
+# --------------------------------------------------------------------- mpc and nmpc
+#: The online-solving laws and the law they are held against on real motors.
+SOLVING_LAWS = ("mpc", "nmpc")
+MPC_REFERENCE = "fxt-ibs-sat"
+
+
+def position_rms_after(row: dict) -> float | None:
+    """Position RMS after the transient [m] of a real-motor table row: the root of the per-axis mean
+    squares (x, y, z RMS over the same samples), None when a number is missing."""
+    v = [row.get(k) for k in ("x_rms_after", "y_rms_after", "z_rms_after")]
+    return math.sqrt(sum(x * x for x in v)) if all(_number(x) for x in v) else None
+
+
+def mpc_claims(real_motors: dict | None, laws=SOLVING_LAWS, reference: str = MPC_REFERENCE) -> list[Claim]:
+    """Each online-solving law at least as good as ``reference`` in position RMS after 10 s on the spiral
+    on every preset with limited motors (the real-motor table: preset, controller, flip, RMS after 10 s).
+
+    A preset where the law was not flown (``nmpc`` without CasADi) or where neither flies is not testable
+    there; a flip (or a failed flight) of the law where ``reference`` flies loses.
+    """
+    rm = real_motors or {}
+    rows = rm.get("rows") or []
+    ideal = rm.get("ideal", "paper")
+    presets = [p for p in rm.get("presets", []) if p != ideal]
+    cell = {(r["vehicle"], r["controller"]): r for r in rows}
+    out = []
+    for law in laws:
+        claim = (f"{law} at least as good as {reference} on real motors: position RMS after 10 s of the 100-s "
+                 "spiral, every preset with limited motors")
+        judged = (f"{law} and {reference}, default gains; the 100-s spiral (eq. 79) on {', '.join(presets) or 'no preset'} "
+                  "(motor limits and lag), position RMS after 10 s (the root of x, y, z RMS after 10 s); a flip "
+                  "(tilt >= 60 deg) or a failed flight loses")
+        numbers, fate, lost_at = {}, {}, []
+        for p in presets:
+            a, b = cell.get((p, law)), cell.get((p, reference))
+            ea = position_rms_after(a) if a and a["ok"] else None
+            eb = position_rms_after(b) if b and b["ok"] else None
+            numbers[f"{p}/{law}"], numbers[f"{p}/{reference}"] = ea, eb
+            if a is None:
+                fate[p] = None  # not flown
+            elif ea is None and eb is None:
+                fate[p] = None
+            elif ea is None:
+                fate[p] = False
+                lost_at.append(f"{p}: {law} {'flips' if a['flip'] else a['status']} ({num(a['max_tilt_deg'], '.0f')} deg)")
+            else:
+                fate[p] = eb is None or ea <= eb
+        tested = {p: f for p, f in fate.items() if f is not None}
+        ratios = {p: numbers[f"{p}/{law}"] / numbers[f"{p}/{reference}"] for p in tested
+                  if numbers[f"{p}/{law}"] is not None and numbers[f"{p}/{reference}"]}
+        measured = "; ".join(f"{p}: {num(numbers[f'{p}/{law}'], '.2g')} against {num(numbers[f'{p}/{reference}'], '.2g')} m"
+                             for p in presets if fate.get(p) is not None) or "not flown"
+        ideal_row = cell.get((ideal, law))
+        note = ""
+        if ideal_row is not None and not ideal_row["ok"]:
+            note = (f" On the ideal preset {ideal} (unlimited motors, not judged here) {law} "
+                    f"{'flips' if ideal_row['flip'] else ideal_row['status']} ({num(ideal_row['max_tilt_deg'], '.0f')} deg).")
+        if not tested:
+            out.append(Claim(claim, measured, Verdict.NOT_TESTABLE, f"{law} was not flown on these presets (or neither "
+                             "law flies there)." + note, judged=judged, numbers=numbers, paper=False))
+            continue
+        better = [p for p, f in tested.items() if f]
+        worse = [p for p, f in tested.items() if not f]
+        untested = [p for p, f in fate.items() if f is None]
+        ratio_text = ", ".join(f"{p} x{num(r, '.2g')}" for p, r in ratios.items())
+        reason = f"{law} / {reference} position RMS: {ratio_text}." if ratio_text else ""
+        if lost_at:
+            reason += " " + "; ".join(lost_at) + "."
+        parts = []
+        if worse:
+            verdict = Verdict.DOES_NOT_HOLD
+            parts = ([f"holds on {', '.join(better)}"] if better else []) + [f"not on {', '.join(worse)}"]
+        else:
+            verdict = Verdict.HOLDS
+        if untested:
+            parts.append(f"not testable on {', '.join(untested)}")
+        scope = f"({'; '.join(parts)})" if parts else ""
+        out.append(Claim(claim, measured, verdict, (reason + note).strip(), scope, judged=judged,
+                         numbers=numbers, paper=False))
+    return out
+
+
+#: The targets per control step of the online-solving laws [s] (median per solve).
+SOLVE_TARGETS = {"mpc": 1e-3, "nmpc": 5e-3}
+
+
+def solving_claims(solving: dict | None, targets=SOLVE_TARGETS) -> list[Claim]:
+    """Each online-solving law's cost per control step (one solve) against its target, and per engine step
+    against the paper's Table 3, from ``docs/data/solving.json`` (``benchmarks/bench_controllers.py
+    --solving --json``). Timed: the verdict is the machine's and its load's (said with it).
+
+    The per-solve verdict follows the 95 % interval of the median over a flight's solves (the worst
+    vehicle's): below the target holds, above does not, straddling is "not measurable".
+    """
+    rows = (solving or {}).get("rows") or []
+    load = (solving or {}).get("load")
+    paper_ms = (solving or {}).get("table3_with_integral_ms")
+    when = (f"timed on {solving.get('date', 'an unknown date')} at load {num(load, '.1f')} on "
+            f"{num(solving.get('cores'), '.0f')} cores" if solving else "")
+    out = []
+    for law, target in targets.items():
+        mine = [r for r in rows if r["controller"] == law]
+        claim = f"{law} costs at most {num(target * 1e3, 'g')} ms per control step (median per solve)"
+        judged = (f"{law}, default gains; each call timed inside the spiral's first {num((solving or {}).get('seconds'), 'g')} s "
+                  f"on {', '.join(r['vehicle'] for r in mine) or 'no vehicle'}; the worst vehicle's median")
+        if not mine:
+            out.append(Claim(claim, "not timed", Verdict.NOT_MEASURED, "docs/data/solving.json has no row for "
+                             f"{law} (python benchmarks/bench_controllers.py --solving --json docs/data/solving.json).",
+                             judged=judged, numbers={}, paper=False, timed=True))
+            continue
+        worst = max(mine, key=lambda r: r["median_solve_s"])
+        lo, hi = worst.get("median_solve_low_s"), worst.get("median_solve_high_s")
+        numbers = {f"{r['vehicle']}/median_solve_s": r["median_solve_s"] for r in mine}
+        numbers |= {"low_s": lo, "high_s": hi, "target_s": target, "load": load}
+        measured = "; ".join(f"{r['vehicle']}: {num(r['median_solve_s'] * 1e3, '.3g')} ms" for r in mine)
+        if _finite(lo) and _finite(hi) and hi <= target:
+            verdict = Verdict.HOLDS
+        elif _finite(lo) and lo > target:
+            verdict = Verdict.DOES_NOT_HOLD
+        else:
+            verdict = Verdict.NOT_MEASURABLE
+        reason = (f"Worst median {num(worst['median_solve_s'] * 1e3, '.3g')} ms ({worst['vehicle']}), 95 % interval "
+                  f"{num(lo * 1e3 if _finite(lo) else lo, '.3g')}-{num(hi * 1e3 if _finite(hi) else hi, '.3g')} ms, "
+                  f"against {num(target * 1e3, 'g')} ms; {when}.")
+        out.append(Claim(claim, measured, verdict, reason, judged=judged, numbers=numbers, paper=False, timed=True))
+    per = [r for r in rows if _finite(r.get("mean_step_s"))]
+    claim = ("the online-solving laws cost orders of magnitude more per engine step than the paper's law "
+             "(Table 3: 0.02869 ms with integral terms)")
+    judged = ("mpc and nmpc, default gains, mean per 1-ms engine step (solves and held steps) in the spiral's first "
+              f"{num((solving or {}).get('seconds'), 'g')} s, against Table 3 as printed")
+    if not per or not _finite(paper_ms):
+        out.append(Claim(claim, "not timed", Verdict.NOT_MEASURED, "docs/data/solving.json is missing or has no "
+                         "per-step mean.", judged=judged, numbers={}, paper=False, timed=True))
+        return out
+    factor = {f"{r['controller']}/{r['vehicle']}": r["mean_step_s"] / (paper_ms * 1e-3) for r in per}
+    low = min(factor.values())
+    orders = math.floor(math.log10(low)) if low > 0 else 0
+    verdict = Verdict.HOLDS if low >= 10 else Verdict.DOES_NOT_HOLD
+    out.append(Claim(claim, ", ".join(f"{k} x{num(v, '.3g')}" for k, v in factor.items()), verdict,
+                     f"The cheapest is x{num(low, '.3g')} Table 3's time ({orders} order{'s' if orders != 1 else ''} "
+                     f"of magnitude at least); {when}.", judged=judged,
+                     numbers={**factor, "table3_ms": paper_ms, "load": load}, paper=False, timed=True))
+    return out
+
+
+# --------------------------------------------------------------------- the leaderboard
+#: The stability targets: Kendall's tau between the orders under two seed roots, rows outside their interval.
+STABILITY_TAU = 0.8
+
+
+def leaderboard_claims(data: dict | None) -> list[Claim]:
+    """The leaderboard's order is stable: Kendall's tau between the orders under two seed roots at least
+    0.8 and no row outside its rank interval, from ``leaderboard.json``'s ``stability`` field
+    (``benchmarks/leaderboard_stability.py --into``: ``kendall_tau``, ``moved``, ``rows``, ``seeds``,
+    ``quick``, ``suite``). "Not measured" while the field is absent or measured on other rows than the
+    leaderboard's (another subset, fewer rows): then the scope says what was measured instead.
+    """
+    claim = (f"the leaderboard's order is stable under another seed root (Kendall's tau >= {STABILITY_TAU:g} between "
+             "the two orders, no row outside its rank interval)")
+    if not data:
+        return [Claim(claim, "no leaderboard", Verdict.NOT_MEASURED, "There is no leaderboard.json.", paper=False)]
+    su = data["suite"]
+    subset = f"{su['name']} (version {su['version']}, {su['split']} split{', quick subset' if su.get('quick') else ''})"
+    judged = f"the {len(data['rows'])} rows of the leaderboard on {subset}, fxtquad {data.get('fxtquad_version')}"
+    st = data.get("stability")
+    if not st or not _number(st.get("kendall_tau")):
+        return [Claim(claim, "not measured", Verdict.NOT_MEASURED, "leaderboard.json has no stability field (python "
+                      "benchmarks/leaderboard_stability.py --into docs/data/leaderboard.json adds it).",
+                      judged=judged, numbers={"kendall_tau": None}, paper=False)]
+    tau, moved = float(st["kendall_tau"]), st.get("moved")
+    moved_n = len(moved) if isinstance(moved, list) else moved
+    seeds = st.get("seeds") or []
+    numbers = {"kendall_tau": tau, "moved": moved_n, "rows": st.get("rows"), "seeds": list(seeds)}
+    measured = f"tau {num(tau, '.3f')} over {num(st.get('rows'), '.0f')} rows, {num(moved_n, '.0f')} rows outside their interval"
+    same = bool(st.get("quick")) == bool(su.get("quick")) and st.get("rows") == len(data["rows"]) and \
+        st.get("suite", su["name"]) == su["name"]
+    if not same:
+        where = f"{st.get('suite', su['name'])}{', quick subset' if st.get('quick') else ''}"
+        return [Claim(claim, measured, Verdict.NOT_MEASURED, "The stability was measured on other rows than this "
+                      "leaderboard's.", f"for these {len(data['rows'])} rows; measured on {where}, "
+                      f"{num(st.get('rows'), '.0f')} rows: {measured}", judged=judged, numbers=numbers, paper=False)]
+    ok = tau >= STABILITY_TAU and moved_n == 0
+    return [Claim(claim, measured, Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
+                  f"Seed roots {', '.join(str(s) for s in seeds)}: tau {num(tau, '.3f')} "
+                  f"({'>=' if tau >= STABILITY_TAU else '<'} {STABILITY_TAU:g}), {num(moved_n, '.0f')} rows moved out "
+                  "of their rank interval.", judged=judged, numbers=numbers, paper=False)]
+
+
+def claims_rows(claims) -> list[list[str]]:
+    """Claim rows for a Markdown table: the claim, what it judges, what was measured, the verdict (bold, with
+    its scope; a timed one says so) and why."""
+    rows = []
+    for c in claims:
+        verdict = f"**{c.verdict.value}**" + (f" {c.scope}" if c.scope else "")
+        if c.timed:
+            verdict += " (timed: the machine's and its load's)"
+        rows.append([c.claim, c.judged or "\u2014", c.measured, verdict, c.reason])
+    return rows
+
+
+__all__ = ["Claim", "Verdict", "leaderboard_claims", "mpc_claims", "position_rms_after", "real_flight_claims",
+           "real_flight_numbers", "solving_claims", "claims_rows"]
