@@ -229,3 +229,30 @@ def test_moving_an_mpc_number_or_the_leaderboards_stability_makes_their_blocks_s
     timed = readme.stale_blocks((ROOT / "docs/performance.md").read_text(encoding="utf-8"), h, lb,
                                 {"solving": _solving(0.4e-3, 0.8e-3)})
     assert "solving-claims" in timed
+
+
+# --------------------------------------------------------------------- the Cortex-M4F targets
+def _m4f(**build):
+    b = {"warnings": "", "double_calls": [], "instructions_per_step": {"median": 1332, "max": 1353}, "flash_bytes": 3176,
+         "top_functions": {"powf": 0.5}, "max_rel_error": 1e-6, "max_rel_error_float_inputs": 1e-7} | build
+    return {"controller": "fxt-ibs", "builds": {"float-O2": b}, "closed_loop": [{"judged": True, "rel_diff": 0.005}]}
+
+
+def test_the_cortex_m4f_targets_follow_the_builds_numbers():
+    """docs/export-c.md's target verdicts (experiments/embedded.targets) move with the numbers they cite."""
+    from fxtquad.experiments import embedded
+
+    def verdicts(rep):
+        return [ok for _, ok, _ in embedded.targets([rep])]
+
+    assert verdicts(_m4f()) == [True, True, True, True, True]
+    assert verdicts(_m4f(warnings="w: unused"))[0] is False
+    assert verdicts(_m4f(double_calls=["__aeabi_dmul"]))[0] is False
+    over = _m4f(instructions_per_step={"median": 1400, "max": embedded.TARGET_FXT_IBS_INSTRUCTIONS + 1})
+    assert verdicts(over)[1] is False and verdicts(over)[2] is True
+    assert verdicts(_m4f(flash_bytes=embedded.TARGET_FXT_IBS_FLASH + 1))[1] is False
+    assert verdicts(_m4f(instructions_per_step={"median": 6000, "max": embedded.TARGET_INSTRUCTIONS + 1}))[2] is False
+    assert verdicts(_m4f(max_rel_error=2 * embedded.TARGET_FLOAT_REL_ERROR))[3] is False
+    loop = _m4f()
+    loop["closed_loop"][0]["rel_diff"] = 0.02
+    assert verdicts(loop)[4] is False
