@@ -256,3 +256,17 @@ def test_the_cortex_m4f_targets_follow_the_builds_numbers():
     loop = _m4f()
     loop["closed_loop"][0]["rel_diff"] = 0.02
     assert verdicts(loop)[4] is False
+
+
+def test_the_tuned_real_motor_claim_names_its_test_flights_and_says_when_the_sets_predate_the_objective():
+    """The judged text is computed from the objective and the shipped sets' provenance, not written once."""
+    from fxtquad.experiments import tuning
+
+    real = {"objective": "track-real", "objective_hash": "b" * 64,
+            "test": {"kind": "suite", "suite": "fxtquad-2", "split": "test", "tasks": ("eight-medium",), "quick": True},
+            "rows": [{"costs": {"objective_hash": "b" * 64}}, {"costs": None}]}
+    assert tuning._test_flights(real) == ("the test flights: the quick subset of the fxtquad-2 suite's test split "
+                                          "(tasks eight-medium)")
+    real["rows"][0]["costs"]["objective_hash"] = "a" * 64
+    text = tuning._test_flights(real)
+    assert "earlier definition of track-real" in text and "aaaaaaaaaaaa" in text and "not on the current" in text

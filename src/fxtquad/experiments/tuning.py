@@ -61,7 +61,8 @@ def _costs(t) -> dict:
     p = t.provenance
     return {"train_default": p.get("train_default"), "train_tuned": p.get("train_tuned"),
             "test_default": p.get("test_default"), "test_tuned": p.get("test_tuned"), "budget": p.get("budget"),
-            "seed": p.get("seed"), "n_params": p.get("n_params"), "best_trial": p.get("best_trial")}
+            "seed": p.get("seed"), "n_params": p.get("n_params"), "best_trial": p.get("best_trial"),
+            "objective_hash": p.get("objective_hash")}
 
 
 def _constraint(objective: str):
@@ -141,7 +142,7 @@ def run_real(progress, motors: dict) -> dict:
             entry["costs"] = _costs(sets[(p, n)])
         rows.append(entry)
     return {"objective": REAL_OBJECTIVE, "objective_hash": obj.hash(), "constraint": list(cons), "scenario": "spiral",
-            "presets": presets, "rows": rows}
+            "test": obj.test.describe(), "presets": presets, "rows": rows}
 
 
 def _find(rows, controller, vehicle=None):
@@ -223,6 +224,20 @@ def _reduction_claims(ideal: dict) -> list[Claim]:
     return claims
 
 
+def _test_flights(real: dict) -> str:
+    """Which test flights the shipped sets' costs come from: the objective's test split when the sets were
+    tuned under its current definition, else that they were not (their provenance keeps another hash)."""
+    hashes = {r["costs"].get("objective_hash") for r in real["rows"] if r.get("costs")}
+    t = real.get("test") or {}
+    split = (f"{'the quick subset of ' if t.get('quick') else ''}the {t.get('suite')} suite's {t.get('split')} split"
+             + (f" (tasks {', '.join(t['tasks'])})" if t.get("tasks") else "")) if t else "the objective's test split"
+    if hashes and hashes != {real.get("objective_hash")}:
+        return (f"the sets were tuned under an earlier definition of {real['objective']} (provenance objective hash "
+                f"{', '.join(sorted(str(h)[:12] for h in hashes))}, now {str(real.get('objective_hash'))[:12]}: "
+                f"{split}), so their costs are not on the current test flights")
+    return f"the test flights: {split}"
+
+
 def _real_claim(real: dict) -> list[Claim]:
     per, parts = {}, []
     for p in real["presets"]:
@@ -262,9 +277,8 @@ def _real_claim(real: dict) -> list[Claim]:
                          "scope_tuned": scope, "per_vehicle": per},
                   judged=(f"the better of {' / '.join(REAL_LAWS)} against {' and '.join(BASELINES)}, default gains and "
                           f"each vehicle's {real['objective']} set; the objective's test cost (mean position RMS, a "
-                          "failed flight costs 10) on the quick subset of the fxtquad-1 suite's test split (hover and "
-                          f"the medium figure-eight; still air, wind, rotor fault, input delay), on "
-                          f"{', '.join(per)}"),
+                          f"failed flight costs 10) as each shipped set's provenance stores it, on {', '.join(per)}; "
+                          + _test_flights(real)),
                   numbers={f"{p}/{k}/{b}": v for p, d in per.items() for k in ("margin_default", "margin_tuned")
                            for b, v in d[k].items()},
                   paper=False)]
