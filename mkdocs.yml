@@ -62,6 +62,7 @@ nav:
       - Disturbance observers: observer.md
   - The paper:
       - Errata: paper-errata.md
+      - Claims audit: claims-audit.md
   - Plants:
       - The rigid body: rigid-body.md
   - API reference:

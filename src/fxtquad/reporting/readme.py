@@ -9,12 +9,18 @@ The README's tables live between markers ``<!-- generated:NAME -->`` and
 * ``docs/data/leaderboard.json``: the benchmark's leaderboard (``fxtquad bench leaderboard``),
   whose rows are rendered with the caption that says what they rank (suite, version, split,
   flights; :mod:`fxtquad.reporting.leaderboard`, as ``docs/leaderboard.md`` is); without it, the
-  first table of ``docs/leaderboard.md`` is copied.
+  first table of ``docs/leaderboard.md`` is copied;
+* ``docs/data/solving.json``: the online-solving laws' timings
+  (``benchmarks/bench_controllers.py --solving --json``), for the claims on their cost.
+
+The claims beyond the paper's (real flights, ``mpc``/``nmpc``, the leaderboard) are computed from
+those numbers here, when the blocks are rendered (:mod:`fxtquad.reporting.claims`). The docs pages
+in :data:`GENERATED` carry generated blocks too; every command below covers them.
 
 Commands (from the repository root)::
 
-    python -m fxtquad.reporting.readme --results out/reproduce/results.json   # refresh headline.json and README.md
-    python -m fxtquad.reporting.readme --check                                 # exit 1 if README.md is stale
+    python -m fxtquad.reporting.readme --results out/reproduce/results.json   # refresh headline.json, README.md, docs
+    python -m fxtquad.reporting.readme --check                                 # exit 1 if a generated block is stale
 
 ``tests/test_readme.py`` fails when README.md's generated blocks differ from what
 headline.json and the leaderboard give, and ``tests/test_reproduce.py`` when a fresh
@@ -464,7 +470,8 @@ def sources_at(root) -> tuple[dict, tuple, dict]:
 
 
 def main(argv=None) -> int:
-    """``python -m fxtquad.reporting.readme``: refresh headline.json (``--results``) and README.md, or ``--check``.
+    """``python -m fxtquad.reporting.readme``: refresh headline.json (``--results``), README.md and the docs pages of
+    :data:`GENERATED`, or ``--check``.
 
     Returns
     -------
@@ -474,7 +481,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fxtquad.reporting.readme", description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", help="results.json of a reproduction: refresh docs/data/headline.json from it")
     ap.add_argument("--root", default=".", help="repository root (default: the current directory)")
-    ap.add_argument("--check", action="store_true", help="only check; exit 1 if README.md is stale")
+    ap.add_argument("--check", action="store_true", help="only check; exit 1 if a generated block is stale")
     args = ap.parse_args(argv)
     root = Path(args.root)
     if args.results:
