@@ -15,10 +15,12 @@ from pathlib import Path
 
 import pytest
 
-from fxtquad.realdata.validate import FlightValidation, summarise
+from fxtquad.realdata.validate import summarise
 from fxtquad.reporting import claims as C
 from fxtquad.reporting import readme
 from fxtquad.reporting.claims import Verdict
+
+from test_realdata_validate import _row  # a validated flight of given real and simulated RMS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -71,19 +73,11 @@ def test_the_ranking_claim_counts_reproduced_signs_and_says_which_speeds_cannot_
     assert C.real_flight_claims(_rf(speeds=lost))[4].verdict is Verdict.NOT_TESTABLE
 
 
-def _frow(file, ctrl, real, sim, digest):
-    n = {"real_position_rms": real, "digest": digest, "specific_force_rmse": 1.0, "specific_force_rmse_unbiased": 0.5,
-         "trimmed_specific_force_rmse": 0.6, "baseline_specific_force_rmse": 2.0}
-    if sim is not None:
-        n.update(sim_position_rms=sim, sim_over_real=sim / real)
-    return FlightValidation(file, ctrl, "completed" if sim is not None else "diverged", numbers=n)
-
-
 def test_the_real_flight_numbers_are_the_summarys_and_count_each_controllers_completed_flights():
-    rows = [_frow("a/mellinger/B9_trefoil_slow_rep1.csv", "cf-mellinger", 0.3, 0.33, "d1"),
-            _frow("a/mellinger/B9_trefoil_slow_rep2.csv", "cf-mellinger", 0.3, 0.33, "d1"),  # the same file again
-            _frow("a/pid/B9_trefoil_slow_rep1.csv", "cf-pid", 0.2, 0.24, "d2"),
-            _frow("a/pid/B9_trefoil_fast_rep1.csv", "cf-pid", 0.5, None, "d3")]
+    rows = [_row("a/mellinger/B9_trefoil_slow_rep1.csv", "cf-mellinger", 0.3, 0.33, "d1"),
+            _row("a/mellinger/B9_trefoil_slow_rep2.csv", "cf-mellinger", 0.3, 0.33, "d1"),  # the same file again
+            _row("a/pid/B9_trefoil_slow_rep1.csv", "cf-pid", 0.2, 0.24, "d2"),
+            _row("a/pid/B9_trefoil_fast_rep1.csv", "cf-pid", 0.5, None, "d3")]
     test = {"a/mellinger/B9_trefoil_slow_rep1", "a/mellinger/B9_trefoil_slow_rep2", "a/pid/B9_trefoil_slow_rep1",
             "a/pid/B9_trefoil_fast_rep1"}
     summary = summarise(rows, test)
