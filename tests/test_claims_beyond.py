@@ -264,3 +264,21 @@ def test_the_tuned_real_motor_claim_names_its_test_flights_and_says_when_the_set
     real["rows"][0]["costs"]["objective_hash"] = "a" * 64
     text = tuning._test_flights(real)
     assert "earlier definition of track-real" in text and "aaaaaaaaaaaa" in text and "not on the current" in text
+
+
+def test_the_reports_real_flight_chapter_shows_the_claims_computed_from_its_summary():
+    from fxtquad.experiments import real_flights
+    from fxtquad.reporting.format import Table
+
+    rows = [_row("a/mellinger/B9_trefoil_slow_rep1.csv", "cf-mellinger", 0.3, 0.33, "d1"),
+            _row("a/pid/B9_trefoil_slow_rep1.csv", "cf-pid", 0.2, 0.21, "d2")]
+    summary = summarise(rows, {"a/mellinger/B9_trefoil_slow_rep1", "a/pid/B9_trefoil_slow_rep1"})
+    sec = {"summary": summary, "flights": [r.row() for r in rows], "vehicle": "crazyflie-nb"}
+
+    def verdicts(sec):
+        table = next(b for b in real_flights.content(sec, {}) if isinstance(b, Table) and b.header[0] == "claim")
+        return [r[3].text for r in table.rows]
+
+    assert verdicts(sec)[0] == "**holds**"  # median |sim/real - 1| = 0.075
+    sec["summary"]["closed_loop"]["median_abs_ratio_minus_1"] = 0.5
+    assert verdicts(sec)[0] == "**does not hold**"

@@ -257,7 +257,14 @@ def real_motors_block(h: dict) -> str:
             else:
                 cells.append(f"flips ({num(r['max_tilt_deg'], '.0f')}°)" if r["flip"] else _status(r))
         rows.append(cells)
-    return Table(["controller", *[f"`{p}`" for p in presets]], rows).markdown()
+    text = Table(["controller", *[f"`{p}`" for p in presets]], rows).markdown()
+    lost = {n: [p for p in presets if not next((r["ok"] for r in rm["rows"] if r["controller"] == n
+                                                 and r["vehicle"] == p), True)] for n in names}
+    every = [n for n in names if not lost[n]]
+    if names:
+        text += ("\n\nFly every preset without a flip: " + (", ".join(f"`{n}`" for n in every) or "none")
+                 + ". Flip or fail: " + "; ".join(f"`{n}` on {', '.join(v)}" for n, v in lost.items() if v) + ".")
+    return text
 
 
 def leaderboard_block(text: str, data: dict | None = None) -> str:
