@@ -282,3 +282,16 @@ def test_the_reports_real_flight_chapter_shows_the_claims_computed_from_its_summ
     assert verdicts(sec)[0] == "**holds**"  # median |sim/real - 1| = 0.075
     sec["summary"]["closed_loop"]["median_abs_ratio_minus_1"] = 0.5
     assert verdicts(sec)[0] == "**does not hold**"
+
+
+def test_the_shipped_leaderboard_page_is_what_its_data_gives():
+    """docs/leaderboard.md whole (ranks, ties, intervals, margins, what it ranks) is leaderboard.json rendered."""
+    from fxtquad.bench.tools import leaderboard_markdown
+
+    data = readme.load_leaderboard_data(ROOT / readme.LEADERBOARD_DATA)
+    if data is None:
+        pytest.skip("no docs/data/leaderboard.json yet (fxtquad bench leaderboard writes it)")
+    assert (ROOT / readme.LEADERBOARD).read_text(encoding="utf-8") == leaderboard_markdown(data)
+    moved = copy.deepcopy(data)
+    moved["rows"][0]["shown"] = "tied (1-2)"
+    assert leaderboard_markdown(moved) != leaderboard_markdown(data)

@@ -170,7 +170,8 @@ def leaderboard_markdown(data: dict) -> str:
     su = data["suite"]
     lines = [f"# Leaderboard ({su['name']}{', quick subset' if su['quick'] else ''})", "",
              leaderboard_caption(data), "",
-             f"Every built-in controller on the benchmark suite {su['name']} (hash `{su['hash'][:16]}`, {su['split']} "
+             f"{len({r['controller'] for r in data['rows']})} controllers (the command's, below) on the benchmark suite "
+             f"{su['name']} (hash `{su['hash'][:16]}`, {su['split']} "
              f"split), fxtquad {data['fxtquad_version']}. Success score: {data['score_definition']}; tracking score: "
              f"{data['tracking_definition']}. Rows are ordered by success score, then tracking score. A rank is shown "
              "where the paired bootstrap separates a row from both its neighbours (the 95 % interval of the score "
