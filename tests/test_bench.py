@@ -135,7 +135,7 @@ def test_fxtquad_2_is_the_default_and_every_cell_holds_20_distinct_flights():
 
 
 def test_fxtquad_2_flies_the_crazyflie_identified_from_real_flights():
-    """The suite's Crazyflie is crazyflie-nb: its own 40 ms delay (the delay condition and stress
+    """The suite's Crazyflie is crazyflie-nb: its own 15 ms delay (the delay condition and stress
     add to it), its motors bounded at the preset's limit, and the identified drag."""
     from fxtquad.realdata.identify import load_identified
 
@@ -147,16 +147,17 @@ def test_fxtquad_2_flies_the_crazyflie_identified_from_real_flights():
         by.setdefault((j.vehicle, j.condition), []).append(j)
     nominal = by[("crazyflie-nb", "nominal")][0]
     v = nominal.scenario.build_vehicle()
-    assert v.actuators.delay == 0.04 and v.actuators.force_min == 0.0
+    own = get_vehicle("crazyflie-nb").actuators.delay
+    assert v.actuators.delay == own > 0 and v.actuators.force_min == 0.0
     assert v.actuators.force_max == v.force_limit == get_vehicle("crazyflie-nb").force_limit
     assert list(nominal.scenario.aero.drag) == list(ident.drag_quadratic)
-    for j in by[("crazyflie-nb", "delay")]:  # 15-25 ms added to the vehicle's 40 ms
-        extra = j.scenario.build_vehicle().actuators.delay - 0.04
+    for j in by[("crazyflie-nb", "delay")]:  # 15-25 ms added to the vehicle's own
+        extra = j.scenario.build_vehicle().actuators.delay - own
         assert extra == pytest.approx(j.draws["@d"], abs=1e-12) and 0.015 - 1e-12 <= extra <= 0.025 + 1e-12
     for j in by[("paper-limited", "delay")]:  # a vehicle without its own delay gets the drawn one
         assert j.scenario.build_vehicle().actuators.delay == j.draws["@d"]
     for j in su.stress_jobs("delay", "crazyflie-nb", 0.05, "pid"):  # the margin is latency added
-        assert j.scenario.build_vehicle().actuators.delay == pytest.approx(0.09, abs=1e-12)
+        assert j.scenario.build_vehicle().actuators.delay == pytest.approx(own + 0.05, abs=1e-12)
 
 
 @pytest.mark.parametrize("edit, where", [
@@ -559,6 +560,49 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
                                  "--out", str(tmp_path / "again.md")])
     assert r.exit_code == 0, r.output
     assert (tmp_path / "again.md").read_text().split("Regenerate with")[0] == text.split("Regenerate with")[0]
+
+    # stability: the same rows under a second seed root, into ROOT/seed-S, compared by Kendall's tau
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "-c", "smc", "--suite", str(mini_file),
+                                 "--gains", "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"),
+                                 "--out", str(tmp_path / "stab.md"), "--stability-seed", "8"])
+    assert r.exit_code == 0, r.output
+    st = json.loads((tmp_path / "stab.json").read_text())["stability"]
+    other = json.loads((tmp_path / "lb" / "seed-8" / "leaderboard.json").read_text())
+    assert other["suite"]["hash"] != data["suite"]["hash"] and st["seed_roots"] == [7, 8] and st["rows"] == 2
+    ra = {r["controller"]: r["rank"] for r in data["rows"]}
+    rb = {r["controller"]: r["rank"] for r in other["rows"]}
+    assert st["kendall_tau"] == (1.0 if ra == rb else -1.0)  # two rows: the same order or the other
+    for c in ("pid", "smc"):  # a row moved iff its rank left the other root's interval
+        lo, hi = next(r["rank_interval"] for r in data["rows"] if r["controller"] == c)
+        lo2, hi2 = next(r["rank_interval"] for r in other["rows"] if r["controller"] == c)
+        out_of = not (lo <= rb[c] <= hi) or not (lo2 <= ra[c] <= hi2)
+        assert out_of == any(m["controller"] == c for m in st["moved"])
+    assert "Kendall's tau" in (tmp_path / "stab.md").read_text() and "Kendall's tau" in r.output
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
+                                 "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"), "--out",
+                                 str(tmp_path / "s.md"), "--stability-seed", "7"])
+    assert r.exit_code == 2 and "--stability-seed" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
+                                 "default", "-q", "-j", "1", "--root", str(tmp_path / "lb2"), "--out",
+                                 str(tmp_path / "s.md"), "--stability-seed", "-3"])
+    assert r.exit_code == 2 and "0..2^63-1" in r.output and not (tmp_path / "lb2").exists()  # before any flight
+
+
+def test_order_stability_counts_rows_that_leave_their_interval():
+    from fxtquad.bench.ranking import order_stability
+
+    def board(ranks, width=0):
+        return {"rows": [{"controller": c, "gains": "default", "rank": k, "rank_interval": [k - width, k + width]}
+                         for c, k in ranks.items()]}
+
+    a = board({"a": 1, "b": 2, "c": 3, "d": 4})
+    same = order_stability(a, board({"a": 1, "b": 2, "c": 3, "d": 4}))
+    assert same["kendall_tau"] == 1.0 and same["moved"] == [] and same["met"] == {"kendall_tau": True, "moved": True}
+    swap = order_stability(a, board({"a": 2, "b": 1, "c": 3, "d": 4}))
+    assert swap["kendall_tau"] == pytest.approx(4 / 6)  # 5 concordant pairs, 1 discordant
+    assert {m["controller"] for m in swap["moved"]} == {"a", "b"} and not swap["met"]["kendall_tau"]
+    wide = order_stability(board({"a": 1, "b": 2, "c": 3, "d": 4}, width=1), board({"a": 2, "b": 1, "c": 3, "d": 4}, 1))
+    assert wide["moved"] == []  # inside the intervals: not moved
 
 
 CHROMIUM = Path("/usr/bin/chromium")

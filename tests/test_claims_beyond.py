@@ -164,12 +164,16 @@ def _board(stability=None, quick=False, n=3):
 def test_the_stability_claim_reads_the_leaderboards_field_and_says_not_measured_without_it():
     (c,) = C.leaderboard_claims(_board())
     assert c.verdict is Verdict.NOT_MEASURED and "the 3 rows of the leaderboard on fxtquad-2 (version 2, test split)" in c.judged
-    st = {"kendall_tau": 0.85, "rows": 3, "moved": [], "seeds": [1, 2], "suite": "fxtquad-2", "quick": False}
+    # the field as fxtquad bench leaderboard --stability-seed writes it (bench.ranking.order_stability)
+    st = {"seed_roots": [1, 2], "rows": 3, "kendall_tau": 0.85, "moved": [], "targets": {"kendall_tau": 0.8, "moved": 0}}
     assert C.leaderboard_claims(_board(st))[0].verdict is Verdict.HOLDS
     assert C.leaderboard_claims(_board(st | {"kendall_tau": 0.7}))[0].verdict is Verdict.DOES_NOT_HOLD
-    assert C.leaderboard_claims(_board(st | {"moved": [["c1", "default", 1, [1, 1], 3, [2, 3]]]}))[0].verdict \
-        is Verdict.DOES_NOT_HOLD
-    # measured on the quick subset's rows, not this leaderboard's: not measured here, and said what was
+    assert C.leaderboard_claims(_board(st | {"targets": {"kendall_tau": 0.9}}))[0].verdict is Verdict.DOES_NOT_HOLD
+    moved = [{"controller": "c1", "gains": "default", "rank": [1, 3], "rank_interval": [[1, 1], [2, 3]]}]
+    assert C.leaderboard_claims(_board(st | {"moved": moved}))[0].verdict is Verdict.DOES_NOT_HOLD
+    (c,) = C.leaderboard_claims(_board(st | {"rows": 2}))
+    assert c.verdict is Verdict.HOLDS and c.scope == "(on the 2 rows both orders rank)"
+    # measured on the quick subset, not this leaderboard's: not measured here, and said what was
     (c,) = C.leaderboard_claims(_board(st | {"quick": True, "rows": 2, "kendall_tau": 0.822}))
     assert c.verdict is Verdict.NOT_MEASURED and "quick subset" in c.scope and "tau 0.822" in c.scope
     assert C.leaderboard_claims(None)[0].verdict is Verdict.NOT_MEASURED
@@ -216,9 +220,10 @@ def test_moving_an_mpc_number_or_the_leaderboards_stability_makes_their_blocks_s
     assert "mpc-claims" in readme.stale_blocks((ROOT / "docs/controllers.md").read_text(encoding="utf-8"), moved, lb, src)
     text, data = lb
     stable = copy.deepcopy(data)
-    stable["stability"] = {"kendall_tau": 0.9, "rows": len(data["rows"]), "moved": [], "seeds": [1, 2],
-                           "suite": data["suite"]["name"], "quick": data["suite"]["quick"]}
-    assert readme.stale_blocks(readme_text, h, (text, stable), src) == ["leaderboard-claims"]
+    stable["stability"] = {"seed_roots": [1, 2], "rows": len(data["rows"]), "kendall_tau": 0.9, "moved": [],
+                           "targets": {"kendall_tau": 0.8, "moved": 0}}
+    # the caption says the stability too (reporting.leaderboard), the claim judges it
+    assert readme.stale_blocks(readme_text, h, (text, stable), src) == ["leaderboard", "leaderboard-claims"]
     assert "**holds**" in _block(readme.render(readme_text, h, (text, stable), src), "leaderboard-claims")
     timed = readme.stale_blocks((ROOT / "docs/performance.md").read_text(encoding="utf-8"), h, lb,
                                 {"solving": _solving(0.4e-3, 0.8e-3)})

@@ -15,7 +15,8 @@ makes about itself, each from one source of numbers and nothing else:
 * :func:`solving_claims` -- their cost per control step against the targets and the paper's Table 3,
   from ``docs/data/solving.json`` (``benchmarks/bench_controllers.py --solving --json``; timed);
 * :func:`leaderboard_claims` -- the leaderboard's stability under another seed root, from
-  ``docs/data/leaderboard.json`` (its ``stability`` field; "not measured" without it).
+  ``docs/data/leaderboard.json`` (its ``stability`` field, ``fxtquad bench leaderboard
+  --stability-seed``; "not measured" without it).
 
 Each returns claims whose verdict is "not testable as stated" or "not measured" where its numbers
 are missing, so a table generated from them never states a verdict nothing measured. This module
@@ -422,10 +423,11 @@ STABILITY_TAU = 0.8
 
 def leaderboard_claims(data: dict | None) -> list[Claim]:
     """The leaderboard's order is stable: Kendall's tau between the orders under two seed roots at least
-    0.8 and no row outside its rank interval, from ``leaderboard.json``'s ``stability`` field
-    (``benchmarks/leaderboard_stability.py --into``: ``kendall_tau``, ``moved``, ``rows``, ``seeds``,
-    ``quick``, ``suite``). "Not measured" while the field is absent or measured on other rows than the
-    leaderboard's (another subset, fewer rows): then the scope says what was measured instead.
+    0.8 and no row outside its rank interval, from ``leaderboard.json``'s ``stability`` field (``fxtquad
+    bench leaderboard --stability-seed S``: :func:`fxtquad.bench.ranking.order_stability`'s
+    ``kendall_tau``, ``moved``, ``rows``, ``seed_roots``, ``targets``). "Not measured" while the field is
+    absent or measured on another subset than the leaderboard's (a ``quick`` or ``suite`` that differs);
+    measured on fewer rows than the leaderboard ranks, the scope says on which.
     """
     claim = (f"the leaderboard's order is stable under another seed root (Kendall's tau >= {STABILITY_TAU:g} between "
              "the two orders, no row outside its rank interval)")
@@ -436,26 +438,28 @@ def leaderboard_claims(data: dict | None) -> list[Claim]:
     judged = f"the {len(data['rows'])} rows of the leaderboard on {subset}, fxtquad {data.get('fxtquad_version')}"
     st = data.get("stability")
     if not st or not _number(st.get("kendall_tau")):
-        return [Claim(claim, "not measured", Verdict.NOT_MEASURED, "leaderboard.json has no stability field (python "
-                      "benchmarks/leaderboard_stability.py --into docs/data/leaderboard.json adds it).",
-                      judged=judged, numbers={"kendall_tau": None}, paper=False)]
+        return [Claim(claim, "not measured", Verdict.NOT_MEASURED, "leaderboard.json has no stability field (fxtquad "
+                      "bench leaderboard --stability-seed S measures it).", judged=judged, numbers={"kendall_tau": None},
+                      paper=False)]
+    target = float((st.get("targets") or {}).get("kendall_tau", STABILITY_TAU))
     tau, moved = float(st["kendall_tau"]), st.get("moved")
     moved_n = len(moved) if isinstance(moved, list) else moved
-    seeds = st.get("seeds") or []
-    numbers = {"kendall_tau": tau, "moved": moved_n, "rows": st.get("rows"), "seeds": list(seeds)}
-    measured = f"tau {num(tau, '.3f')} over {num(st.get('rows'), '.0f')} rows, {num(moved_n, '.0f')} rows outside their interval"
-    same = bool(st.get("quick")) == bool(su.get("quick")) and st.get("rows") == len(data["rows"]) and \
-        st.get("suite", su["name"]) == su["name"]
-    if not same:
+    seeds = st.get("seed_roots") or st.get("seeds") or []
+    rows = st.get("rows")
+    numbers = {"kendall_tau": tau, "target": target, "moved": moved_n, "rows": rows, "seed_roots": list(seeds)}
+    measured = f"tau {num(tau, '.3f')} over {num(rows, '.0f')} rows, {num(moved_n, '.0f')} rows outside their interval"
+    other = ("quick" in st and bool(st["quick"]) != bool(su.get("quick"))) or st.get("suite", su["name"]) != su["name"]
+    if other:
         where = f"{st.get('suite', su['name'])}{', quick subset' if st.get('quick') else ''}"
-        return [Claim(claim, measured, Verdict.NOT_MEASURED, "The stability was measured on other rows than this "
-                      "leaderboard's.", f"for these {len(data['rows'])} rows; measured on {where}, "
-                      f"{num(st.get('rows'), '.0f')} rows: {measured}", judged=judged, numbers=numbers, paper=False)]
-    ok = tau >= STABILITY_TAU and moved_n == 0
+        return [Claim(claim, measured, Verdict.NOT_MEASURED, "The stability was measured on another subset than this "
+                      "leaderboard's.", f"for these {len(data['rows'])} rows; measured on {where}: {measured}",
+                      judged=judged, numbers=numbers, paper=False)]
+    ok = tau >= target and moved_n == 0
+    scope = f"(on the {rows} rows both orders rank)" if rows != len(data["rows"]) else ""
     return [Claim(claim, measured, Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
                   f"Seed roots {', '.join(str(s) for s in seeds)}: tau {num(tau, '.3f')} "
-                  f"({'>=' if tau >= STABILITY_TAU else '<'} {STABILITY_TAU:g}), {num(moved_n, '.0f')} rows moved out "
-                  "of their rank interval.", judged=judged, numbers=numbers, paper=False)]
+                  f"({'>=' if tau >= target else '<'} {target:g}), {num(moved_n, '.0f')} rows moved out "
+                  "of their rank interval.", scope, judged=judged, numbers=numbers, paper=False)]
 
 
 def claims_rows(claims) -> list[list[str]]:
