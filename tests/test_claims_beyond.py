@@ -300,3 +300,21 @@ def test_the_shipped_leaderboard_page_is_what_its_data_gives():
     moved = copy.deepcopy(data)
     moved["rows"][0]["shown"] = "tied (1-2)"
     assert leaderboard_markdown(moved) != leaderboard_markdown(data)
+
+
+def test_the_leaderboard_page_says_when_the_tuned_sets_predate_their_objective(monkeypatch):
+    """What the tuned rows were tuned on is the objective's train split only when the shipped sets carry
+    its current hash; otherwise the page says they were tuned under an earlier definition."""
+    from types import SimpleNamespace
+
+    from fxtquad.bench import tools
+    from fxtquad.bench.run import TUNED_OBJECTIVE
+    from fxtquad.tuning import load_objective, shipped
+
+    now = load_objective(TUNED_OBJECTIVE).hash()
+    sets = [SimpleNamespace(objective=TUNED_OBJECTIVE, provenance={"objective_hash": now})]
+    monkeypatch.setattr(shipped, "tuned_sets", lambda: sets)
+    assert "earlier definition" not in tools.tuned_origin() and f"objective `{TUNED_OBJECTIVE}`" in tools.tuned_origin()
+    sets.append(SimpleNamespace(objective=TUNED_OBJECTIVE, provenance={"objective_hash": "f" * 64}))
+    text = tools.tuned_origin()
+    assert "earlier definition of it" in text and "f" * 12 in text and text.endswith(f"now {now[:12]})")

@@ -169,7 +169,19 @@ def tuned_origin() -> str:
     what = f"the {tr.split} split of {tr.suite}" + ("'s quick subset" if tr.quick else "")
     if tr.tasks:
         what += " (" + ", ".join(f"`{t}`" for t in tr.tasks) + ")"
-    return f"{what}, objective `{obj.name}`"
+    return f"{what}, objective `{obj.name}`" + _earlier_definition(obj)
+
+
+def _earlier_definition(obj) -> str:
+    """A clause when the shipped sets of objective ``obj`` were tuned under another definition of it (their
+    provenance keeps another objective hash), else ""."""
+    from ..tuning.shipped import tuned_sets
+
+    hashes = {str(t.provenance.get("objective_hash")) for t in tuned_sets() if t.objective == obj.name}
+    if not hashes or hashes == {obj.hash()}:
+        return ""
+    return (f" -- as defined now: the shipped sets were tuned under an earlier definition of it (provenance "
+            f"objective hash {', '.join(sorted(h[:12] for h in hashes))}, now {obj.hash()[:12]})")
 
 
 def label_of(card: dict) -> str:
