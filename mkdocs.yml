@@ -65,6 +65,7 @@ nav:
       - Claims audit: claims-audit.md
   - Plants:
       - The rigid body: rigid-body.md
+      - Parts of one's own: plugins.md
   - API reference:
       - Simulation: api/simulation.md
       - Controllers: api/control.md

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from ..reporting.claims import real_flight_claims, real_flight_numbers
 from ..reporting.document import Heading, Markdown
+from ..reporting.format import num
 from .base import Outcome
 from .report import claims_table
 
@@ -37,13 +38,14 @@ def run_section(inputs) -> Outcome:
 
 def content(sec: dict, results: dict) -> list:
     """The chapter: the targets with their verdicts, then every flight."""
-    from ..realdata.report import flight_table, summary_blocks
+    from ..realdata.report import causes_table, flight_table, summary_blocks
 
     est = sec["summary"].get("estimator_model", {})
     claims = [c.as_dict() for c in real_flight_claims(real_flight_numbers(sec))]
     return [Markdown(INTRO), Heading("Targets (flights not used for identification)"), *summary_blocks(sec["summary"]),
             Heading("Claims on the real vehicle (computed from the targets' numbers)"), claims_table(claims),
-            Markdown(f"Estimator model measured on the train flights: latency {est.get('delay', 0) * 1e3:.0f} ms "
-                     f"(reported, not flown), position noise {est.get('position_noise', 0) * 1e3:.1f} mm.",
+            Markdown(f"Estimator model measured on the train flights: latency {num(est.get('delay', 0) * 1e3, '.0f')} ms "
+                     f"(reported, not flown), position noise {num(est.get('position_noise', 0) * 1e3, '.1f')} mm.",
                      css="small"),
+            Heading("Measured causes, per flight"), causes_table(sec["flights"]),
             Heading("Every flight"), flight_table(sec["flights"])]

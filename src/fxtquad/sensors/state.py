@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ..blocks import Block, Registry, jit_discrete
+from ..blocks import Block, Registry, builder_of, jit_discrete
 from ..validation import vec3, zeros3
 from ..params import segments
 from ..layout import (ACCEL_SIZE, DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, SENSOR_SIZE,  # noqa: F401
@@ -47,7 +47,8 @@ GROUPS = {"position": (X, Y, Z), "velocity": (DX, DY, DZ), "attitude": (PHI, THE
 #: is this module's sensor of the eq. 7 state and the accelerometer.
 #: Sensor models by name; an installed package adds its own under the entry-point group
 #: ``fxtquad.sensors`` (a builder of the signature of :func:`sensor_block`, returning a Block).
-SENSORS = Registry("sensors.model", "sensor model", group="fxtquad.sensors")
+SENSORS = Registry("sensors.model", "sensor model", group="fxtquad.sensors",
+                   coerce=lambda name, value: builder_of(value, "sensors.model"))
 #: The sensor model a ``[sensors]`` table without ``model`` means.
 DEFAULT_SENSOR = "state"
 
@@ -93,9 +94,7 @@ class Sensors(BaseModel):
     @field_validator("model")
     @classmethod
     def _known_model(cls, v):
-        if v not in SENSORS:
-            raise ValueError(f"unknown sensor model {v!r}; choose one of {', '.join(SENSORS)}")
-        return v
+        return SENSORS.known(v)
 
     def check_steps(self, dt: float) -> tuple[int, int]:
         """Sample period and delay in steps of ``dt``.
