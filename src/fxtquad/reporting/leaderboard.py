@@ -27,8 +27,9 @@ def _stability(st) -> str:
     moved = len(st["moved"])
     which = "" if st.get("gains", "both") == "both" else f" of the {st['gains']}-gains rows"
     return (f" Under a second seed root ({st['seed_roots'][1]}) the order{which} has Kendall's tau "
-            f"{num(st['kendall_tau'], '.3f')} with this one; {moved or 'no'} row{'' if moved == 1 else 's'} left "
-            "its rank interval.")
+            f"{num(st['kendall_tau'], '.3f')} with this one; " + (
+                "no row left its rank interval." if not moved else
+                f"{moved} row{'' if moved == 1 else 's'} left {'its' if moved == 1 else 'their'} rank interval."))
 
 
 def _pct(rate) -> str:
