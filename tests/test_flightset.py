@@ -22,8 +22,8 @@ def _campaign():
 
 def _jobset():
     su = load_suite("fxtquad-2")
-    return JobSet.of(su.jobs("test", "pid", tasks=["hover"], vehicles=["crazyflie"])[:3]
-                     + su.jobs("test", "pid", tasks=["step"], vehicles=["crazyflie"])[:2])
+    return JobSet.of(su.jobs("test", "pid", tasks=["hover"], vehicles=["crazyflie-nb"])[:3]
+                     + su.jobs("test", "pid", tasks=["step"], vehicles=["crazyflie-nb"])[:2])
 
 
 @pytest.mark.parametrize("make", [_campaign, _jobset], ids=["Campaign", "JobSet"])
