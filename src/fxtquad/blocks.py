@@ -331,6 +331,18 @@ class Registry:
         """Whether the entry ``name`` declares ``capability`` (see :meth:`entry` for unknown names)."""
         return capability in self.entry(name).capabilities
 
+    def require(self, name, capability: str, field: str, does: str) -> None:
+        """Refuse a scenario that asks ``name`` for a ``capability`` it does not declare.
+
+        Raises
+        ------
+        InputError
+            ``"<field>: the <what> <name> <does> (it does not declare the '<capability>' capability)"``.
+        """
+        if not self.can(name, capability):
+            raise InputError(f"{field}: the {self.what} {name!r} {does} (it does not declare the {capability!r} "
+                             "capability)")
+
     def unregister(self, name: str) -> None:
         """Remove ``name`` (no error if absent)."""
         self._entries.pop(name, None)

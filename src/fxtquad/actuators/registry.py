@@ -19,7 +19,6 @@ The wiring (:func:`fxtquad.simulation.flight.wire`) looks the name up here.
 from __future__ import annotations
 
 from ..blocks import Registry, builder_of
-from ..errors import InputError
 from .motors import actuator_block
 
 #: Actuator models by name; an installed package adds its own under the entry-point group
@@ -60,12 +59,9 @@ def actuator_block_of(model: str | None, actuators, arm: float, u0, dt: float, f
     """
     model = DEFAULT_ACTUATOR if model is None else model
     build = ACTUATORS.get(model)
-    if actuators.delay > 0.0 and not ACTUATORS.can(model, "delay"):
-        raise InputError(f"actuators.delay: the actuator model {model!r} does not apply a delay (it does not "
-                         "declare the 'delay' capability)")
+    if actuators.delay > 0.0:
+        ACTUATORS.require(model, "delay", "actuators.delay", "does not apply a delay")
     if faults is None:
         return build(actuators, arm, u0, dt)
-    if not ACTUATORS.can(model, "faults"):
-        raise InputError(f"faults: the actuator model {model!r} does not apply faults (it does not declare the "
-                         "'faults' capability)")
+    ACTUATORS.require(model, "faults", "faults", "does not apply faults")
     return build(actuators, arm, u0, dt, faults=faults)

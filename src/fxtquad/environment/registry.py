@@ -15,7 +15,6 @@ rather than flown without it.
 from __future__ import annotations
 
 from ..blocks import Registry, builder_of
-from ..errors import InputError
 from .wind import environment_block
 
 #: Environment models by name; an installed package adds its own under the entry-point group
@@ -55,7 +54,6 @@ def environment_block_of(model: str | None, wind, disturbance, dt: float, n_step
     model = DEFAULT_ENVIRONMENT if model is None else model
     build = ENVIRONMENTS.get(model)
     for table, spec in (("wind", wind), ("disturbance", disturbance)):
-        if spec.active and not ENVIRONMENTS.can(model, table):
-            raise InputError(f"{table}: the environment model {model!r} does not read [{table}] (it does not "
-                             f"declare the {table!r} capability)")
+        if spec.active:
+            ENVIRONMENTS.require(model, table, table, f"does not read [{table}]")
     return build(wind, disturbance, dt, n_steps, rngs)

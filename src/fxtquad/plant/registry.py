@@ -12,7 +12,6 @@ knows which plant it flies.
 from __future__ import annotations
 
 from ..blocks import Registry, builder_of
-from ..errors import InputError
 from .quadrotor import eq6_plant
 from .rigid_body import rigid_body_plant
 
@@ -61,7 +60,5 @@ def plant_block(model: str, vehicle, y0, drag=(0.0, 0.0, 0.0), environment: bool
     build = PLANTS.get(model)
     if payload is None:
         return build(vehicle, y0, drag, environment, dt)
-    if not PLANTS.can(model, "payload"):
-        raise InputError(f"payload: the plant {model!r} cannot carry a payload (it does not declare the "
-                         "'payload' capability)")
+    PLANTS.require(model, "payload", "payload", "cannot carry a payload")
     return build(vehicle, y0, drag, environment, dt, payload=payload)
