@@ -28,6 +28,7 @@ Three details matter for speed and for a correct cache:
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import inspect
 import threading
@@ -286,6 +287,11 @@ class Kernel:
                 with _cache_lock(disp), warnings.catch_warnings(), deferred_interrupts():
                     warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)  # function arguments
                     disp.compile(self.signature)
+                    if not getattr(getattr(disp, "stats", None), "cache_hits", True):
+                        # a real compilation leaves LLVM modules whose finalizers call into LLVM: collect
+                        # them here, while Ctrl-C waits, not at a later collection that a Ctrl-C could
+                        # interrupt inside a finalizer ('Exception ignored in ObjectRef.__del__', CI)
+                        gc.collect()
             except NumbaError:
                 if i + 1 == len(attempts):
                     raise
