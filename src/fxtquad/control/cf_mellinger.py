@@ -35,7 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import jit_controller, jit_helper, sincos
 from ..params import field_layout, pack_fields, segments, tunable
-from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
+from ..layout import DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
 from .crazyflie import (ATT_DIVIDER, GRAVITY, H, TICK, FirmwareController, clamp, firmware_inputs, gain,
                         gyro_filter, hardware_vector, held_outputs, phase, trunc)
@@ -134,15 +134,15 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
     dt = ATT_DIVIDER * TICK
     m = g[G.mass]
     # position part: errors, integrals (z as an offset from its hover preload), desired force
-    ep = (r[0] - x[X], r[1] - x[Y], r[2] - x[Z])
-    ev = (r[3] - x[DX], r[4] - x[DY], r[5] - x[DZ])
+    ep = (r[REF.x] - x[X], r[REF.y] - x[Y], r[REF.z] - x[Z])
+    ev = (r[REF.vx] - x[DX], r[REF.vy] - x[DY], r[REF.vz] - x[DZ])
     iz0 = g[OFF_D + D.iz0]
     ix = clamp(xc[S.ip] + ep[0] * dt, -g[G.i_range_xy], g[G.i_range_xy])
     iy = clamp(xc[S.ip + 1] + ep[1] * dt, -g[G.i_range_xy], g[G.i_range_xy])
     iz = clamp((xc[S.ip + 2] + iz0) + ep[2] * dt, -g[G.i_range_z], g[G.i_range_z])
-    F0 = m * r[6] + g[G.kp_xy] * ep[0] + g[G.kd_xy] * ev[0] + g[G.ki_xy] * ix
-    F1 = m * r[7] + g[G.kp_xy] * ep[1] + g[G.kd_xy] * ev[1] + g[G.ki_xy] * iy
-    F2 = m * r[8] + g[G.kp_z] * ep[2] + g[G.kd_z] * ev[2] + g[G.ki_z] * iz + m * GRAVITY
+    F0 = m * r[REF.ax] + g[G.kp_xy] * ep[0] + g[G.kd_xy] * ev[0] + g[G.ki_xy] * ix
+    F1 = m * r[REF.ay] + g[G.kp_xy] * ep[1] + g[G.kd_xy] * ev[1] + g[G.ki_xy] * iy
+    F2 = m * r[REF.az] + g[G.kp_z] * ep[2] + g[G.kd_z] * ev[2] + g[G.ki_z] * iz + m * GRAVITY
     R = zyx_matrix(x[PHI], x[THETA], x[PSI])
     T = F0 * R[2] + F1 * R[5] + F2 * R[8]
     # desired attitude from the force and the set-point yaw
@@ -155,7 +155,7 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
         zd0 = R[2]
         zd1 = R[5]
         zd2 = R[8]
-    sy, cy = sincos(r[15])
+    sy, cy = sincos(r[REF.yaw])
     y0, y1, y2 = cross(zd0, zd1, zd2, cy, sy, 0.0)
     ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     if ny > _TINY:
@@ -173,7 +173,8 @@ def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
     ery = -2.0 * eh[1]  # legacy pitch sign
     erz = 2.0 * eh[2]
     # rate errors (legacy y), their derivative, attitude integrals
-    wd0, wd1, wd2 = flat_rates(r[6], r[7], r[8], r[9], r[10], r[11], r[15], r[16], GRAVITY)
+    wd0, wd1, wd2 = flat_rates(r[REF.ax], r[REF.ay], r[REF.az], r[REF.jx], r[REF.jy], r[REF.jz], r[REF.yaw],
+                               r[REF.yaw_rate], GRAVITY)
     ewx = wd0 - wp
     ewy = -(wd1 - wq)
     ewz = wd2 - wr

@@ -35,7 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import jit_controller, jit_helper, sincos
 from ..params import field_layout, pack_fields, segments, tunable
-from ..plant.quadrotor import DX, DY, DZ, PHI, PSI, THETA, X, Y, Z
+from ..layout import DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
 from .crazyflie import (H, INT16_MAX, TICK, FirmwareController, clamp, firmware_inputs, gain, gyro_filter,
                         hardware_vector, held_outputs, lowpass_coefficients, phase, trunc)
@@ -230,13 +230,13 @@ def cf_pid_kernel(t, x, xc, r, g, u, dxc, aux):
     t_int, c_r, c_p, c_y = held_outputs(xc, S.thrust, t_h)  # thrust, roll, pitch, yaw: consecutive states
     if pos > 0.0:  # position and velocity loops, 100 Hz, in the frame of the estimated yaw
         sp, cp = sincos(x[PSI])
-        xb_sp = cp * r[0] + sp * r[1]
-        yb_sp = -sp * r[0] + cp * r[1]
+        xb_sp = cp * r[REF.x] + sp * r[REF.y]
+        yb_sp = -sp * r[REF.x] + cp * r[REF.y]
         xb = cp * x[X] + sp * x[Y]
         yb = -sp * x[X] + cp * x[Y]
         vdx = _el(xb_sp, xb, xc, dxc, 0, g)
         vdy = _el(yb_sp, yb, xc, dxc, 1, g)
-        vdz = _el(r[2], x[Z], xc, dxc, 2, g)
+        vdz = _el(r[REF.z], x[Z], xc, dxc, 2, g)
         vbx = cp * x[DX] + sp * x[DY]
         vby = -sp * x[DX] + cp * x[DY]
         tl = g[G.tilt_limit]
@@ -254,7 +254,7 @@ def cf_pid_kernel(t, x, xc, r, g, u, dxc, aux):
         dxc[S.thrust] = ((t_new - t_h) - xc[S.thrust]) / h
         t_int = t_new
     if att > 0.0:  # attitude and rate loops, 500 Hz (legacy pitch: positive nose up)
-        yaw_des = wrap180(r[15] * _DEG)
+        yaw_des = wrap180(r[REF.yaw] * _DEG)
         rr = _el(roll_des, x[PHI] * _DEG, xc, dxc, 6, g)
         rp = _el(pitch_des, -x[THETA] * _DEG, xc, dxc, 7, g)
         ry = _el(yaw_des, x[PSI] * _DEG, xc, dxc, 8, g)
