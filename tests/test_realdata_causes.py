@@ -178,10 +178,78 @@ def test_ablations_change_one_cause_at_a_time_and_land_in_the_diagnostics():
                         ablations=True)
     d = r.row()["diagnostics"]
     ab = d["ablations"]
-    assert set(ab) == {"battery_median", "integrals_at_hover", "equal_motors", "open_loop_delay"}
+    assert set(ab) == {"battery_median", "integrals_at_hover", "equal_motors", "motor_trim_before_window",
+                       "open_loop_delay"}
     assert r.status == "completed" and ab["open_loop_delay"]["status"] == "diverged"  # the 40 ms limit cycle
     sim = r.numbers["sim_position_rms"]
-    for k in ("battery_median", "integrals_at_hover", "equal_motors"):  # none of these is the cause here
+    for k in ("battery_median", "integrals_at_hover", "equal_motors", "motor_trim_before_window"):  # not the cause here
         assert ab[k]["status"] == "completed" and abs(ab[k]["sim_position_rms"] - sim) < 0.01
     assert set(d["initial_integrals"]) == {"z_integral", "vx_integral", "vy_integral", "vz_integral"}
+    assert d["motor_trim"]["identified"] == load_identified().motor_gains
     assert d["sim_motor_spread"] < 5 * d["real_motor_spread"]
+
+
+RAMP = "flights/B6_linear_ramp_rep2"  # a test flight: only measured here, never fitted
+
+
+def test_at_the_cap_the_model_has_the_thrust_the_vehicle_had():
+    # the one flight outside 1.6 has a motor at 65535 on a quarter of its rows; on those rows the
+    # model's thrust per mass (logged PWM and battery through the identified map) is the
+    # accelerometer's within 1 %: the map does not overstate the thrust at the cap at 3.2 V
+    from fxtquad.realdata.identify import specific_force
+
+    model = load_identified()
+    for key in (RAMP, "flights/B2_circle_fast_rep2"):  # 3.2 V test, 3.1 V train
+        f = _flight(key)
+        i0, i1 = flight_window(f)
+        d = thrust_offset(model, f, (i0, i1))
+        cap = np.any(f.pwm[i0:i1] >= 65535.0, axis=1)
+        assert d["pwm_at_cap_share"] == pytest.approx(cap.mean()) and cap.sum() >= 10
+        ratio = f.specific_force[i0:i1, 2][cap].mean() / specific_force(model, f)[i0:i1, 2][cap].mean()
+        assert d["cap_rows_accelerometer_over_model"] == pytest.approx(ratio, rel=1e-12)
+        assert abs(ratio - 1.0) < 0.01
+        assert d["battery"]["median"] < 3.3
+    # the cap binds on one motor at a time: the others are thousands of counts below
+    f = _flight(RAMP)
+    i0, i1 = flight_window(f)
+    top = f.pwm[i0:i1] >= 65535.0
+    assert top[:, 3].sum() > 0.95 * np.any(top, axis=1).sum() and np.all(top.sum(axis=1) <= 1)
+
+
+def test_motor_trim_before_the_window_is_the_flight_s_own():
+    from fxtquad.realdata.identify import SIGNS
+    from fxtquad.realdata.identify import motor_forces as logged_forces
+    from fxtquad.realdata.validate import motor_trim
+
+    model = load_identified()
+    f = _flight(RAMP)
+    i0, i1 = flight_window(f)
+    s0 = start_row(f, i0)
+    before, window = motor_trim(model, f, s0, i0), motor_trim(model, f, i0, i1)
+    # independent: the trimmed forces' mean roll, pitch and yaw moments over those rows vanish, mean gain 1
+    F = logged_forces(model.model_copy(update={"motor_gains": [1.0] * 4}), f)[s0:i0].mean(axis=0)
+    assert SIGNS @ (np.asarray(before) * F) == pytest.approx(np.zeros(3), abs=1e-12)
+    assert np.mean(before) == pytest.approx(1.0)
+    # this flight's motors share the thrust unlike the train average (motor 1 strong, motor 4 weak):
+    # the 0.7 s before the window say so, to within 0.04 of the window's own
+    assert max(abs(a - b) for a, b in zip(before, window)) < 0.045
+    assert max(abs(a - b) for a, b in zip(model.motor_gains, window)) > 0.15
+    assert before[0] > 1.2 and before[3] < 0.8
+
+
+def test_motion_capture_and_the_accelerometer_disagree_as_much_as_the_model_does():
+    # the open loop's floor: motion capture's body specific force against the accelerometer, both
+    # means removed, nothing modelled, is over half the constant's RMS on a medium trefoil
+    from fxtquad.realdata.identify import kinematic_specific_force
+    from fxtquad.realdata.validate import open_loop
+
+    model = load_identified()
+    f = _flight("paired-trefoil/pid/B9_trefoil_medium_rep1")
+    w = flight_window(f)
+    ol = open_loop(model, f, w)
+    meas = f.specific_force[w[0]:w[1]]
+    kin = kinematic_specific_force(f)[w[0]:w[1]]
+    e = (kin - kin.mean(axis=0)) - (meas - meas.mean(axis=0))
+    assert ol["kinematic_specific_force_rmse_unbiased"] == pytest.approx(math.sqrt(np.mean(np.sum(e * e, axis=1))))
+    assert ol["kinematic_specific_force_rmse_unbiased"] > 0.6 * ol["baseline_specific_force_rmse"]
+    assert ol["specific_force_rmse_unbiased"] > 0.6 * ol["baseline_specific_force_rmse"]

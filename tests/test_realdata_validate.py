@@ -139,7 +139,8 @@ def test_setpoint_knots_drop_held_repeats_but_keep_long_holds():
 
 def _row(file, ctrl, real, sim, digest):
     n = {"real_position_rms": real, "digest": digest, "specific_force_rmse": 1.0, "specific_force_rmse_unbiased": 0.5,
-         "trimmed_specific_force_rmse": 0.6, "baseline_specific_force_rmse": 2.0}
+         "trimmed_specific_force_rmse": 0.6, "baseline_specific_force_rmse": 2.0,
+         "kinematic_specific_force_rmse_unbiased": 0.4}
     if sim is not None:
         n.update(sim_position_rms=sim, sim_over_real=sim / real)
     return FlightValidation(file, ctrl, "completed" if sim is not None else "diverged", numbers=n)

@@ -90,6 +90,11 @@ def summary_blocks(summary: dict) -> list:
                      "(diagnostic)", ""])
         rows.append(["open loop, each flight's mean offset removed: median", num(ol["median_ratio_unbiased"]),
                      "(diagnostic)", ""])
+        rows.append(["open loop, mean offset removed: worst trefoil flight", num(ol.get("worst_trefoil_ratio_unbiased")),
+                     "(diagnostic)", ""])
+        rows.append(["motion capture against the accelerometer, means removed (no model): median / worst trefoil",
+                     f"{num(ol.get('median_ratio_kinematic'))} / {num(ol.get('worst_trefoil_ratio_kinematic'))}",
+                     "(the measurement's floor)", ""])
         rows.append(["open loop: slow flights, median", num(ol["slow_flights_median_ratio"]), "(not expected)", ""])
     rk = summary.get("ranking")
     if rk:

@@ -143,7 +143,10 @@ def open_loop(model: Identified, f: RealFlight, w: tuple[int, int], trim: float 
     """Specific force and angular acceleration of the model against the logs over window ``w`` (module docstring).
 
     ``specific_force_rmse`` is the identified model's; ``trimmed_specific_force_rmse`` the same with
-    the thrust scaled by the flight's pre-window ``trim`` (:func:`thrust_trim`).
+    the thrust scaled by the flight's pre-window ``trim`` (:func:`thrust_trim`);
+    ``kinematic_specific_force_rmse_unbiased`` is motion capture's body specific force
+    (:func:`~.identify.kinematic_specific_force`) against the accelerometer, both means removed:
+    how well an independent measurement of the same quantity agrees with it (no model).
     """
     i0, i1 = w
     full = specific_force(model, f)
@@ -153,6 +156,7 @@ def open_loop(model: Identified, f: RealFlight, w: tuple[int, int], trim: float 
         - model.drag_linear[1] * body_velocity(f)[i0:i1, 2] / model.mass
     meas = f.specific_force[i0:i1]
     base = meas - meas.mean(axis=0)
+    kin = kinematic_specific_force(f)[i0:i1]
     aa_m = _smooth(angular_acceleration(f))[i0:i1]
     aa_p = _smooth(angular_acceleration_model(model, f))[i0:i1]
     aa_m = aa_m - aa_m.mean(axis=0)
@@ -167,6 +171,7 @@ def open_loop(model: Identified, f: RealFlight, w: tuple[int, int], trim: float 
         "specific_force_bias": [float(v) for v in bias],
         "specific_force_rmse_unbiased": _rms_rows(pred - meas - bias),
         "trimmed_specific_force_rmse": _rms_rows(trimmed - meas),
+        "kinematic_specific_force_rmse_unbiased": _rms_rows(kin - kin.mean(axis=0) - base),
         "thrust_trim": trim,
         "angular_acceleration_rmse": _rms_rows(aa_p - aa_m),
         "baseline_angular_acceleration_rmse": _rms_rows(aa_m),
@@ -203,7 +208,9 @@ def make_controller_for(name: str, vehicle, vbat: float, model: Identified, trim
     by the flight's ``trim``, the identified battery term and the vehicle as their reference; the
     battery is the series ``trace`` [V, one sample per :data:`~.identify.ROW` from the
     simulation's start] when given, else constant at ``vbat``; ``initial`` sets named state
-    entries (:func:`logged_integrators`). Any other registered controller gets its defaults.
+    entries (:func:`logged_integrators`); ``motor_gains`` is ``True`` (the identified gains),
+    ``False`` (four equal motors) or four gains [-] (:func:`motor_trim`). Any other registered
+    controller gets its defaults.
     """
     from ..control import make_controller
 
@@ -219,10 +226,30 @@ def make_controller_for(name: str, vehicle, vbat: float, model: Identified, trim
         hw = CrazyflieHardware.of(vehicle, thrust_map=tm, battery_voltage=float(vbat), battery_trace=tuple(trace),
                                   battery_step=ROW, battery_coefficient=float(model.battery_coefficient),
                                   battery_v_ref=float(model.v_ref),
-                                  motor_gains=tuple(float(k) for k in model.motor_gains) if motor_gains else
-                                  (1.0, 1.0, 1.0, 1.0))
+                                  motor_gains=_gains(model, motor_gains))
         ctrl = type(ctrl)(hardware=hw, initial=initial)
     return ctrl
+
+
+def _gains(model: Identified, motor_gains) -> tuple[float, float, float, float]:
+    """The four motor gains a closed loop flies: the identified ones, four equal ones, or those given."""
+    if motor_gains is True:
+        return tuple(float(k) for k in model.motor_gains)
+    if motor_gains is False:
+        return (1.0, 1.0, 1.0, 1.0)
+    return tuple(float(k) for k in motor_gains)
+
+
+def motor_trim(model: Identified, f: RealFlight, s0: int, i0: int) -> list[float]:
+    """Each motor's gain [-] (mean 1) that makes the mean roll, pitch and yaw moments of rows ``s0``
+    to ``i0`` vanish, from the logged PWM through the identified map at equal gains: the
+    identification's step 3 (:func:`~.identify.identify`) on one flight's rows. Measured before the
+    scored window (``i0`` its first row), it says how that flight's motors share the thrust."""
+    from .identify import SIGNS
+
+    F = motor_forces(model.model_copy(update={"motor_gains": [1.0, 1.0, 1.0, 1.0]}), f)[s0:i0].sum(axis=0)
+    A = np.vstack([SIGNS * F[None, :], np.full(4, 0.25)])
+    return [float(v) for v in np.linalg.solve(A, np.array([0.0, 0.0, 0.0, 1.0]))]
 
 
 def battery_trace(f: RealFlight, s0: int, i1: int) -> tuple[float, ...]:
@@ -318,13 +345,14 @@ def start_row(f: RealFlight, i0: int) -> int:
 def closed_loop(f: RealFlight, w: tuple[int, int], controller: str, vehicle_name: str, model: Identified,
                 est: EstimatorModel, seed: int, trim: float = 1.0,
                 overrides: dict | None = None, battery: str = "series",
-                seeded: bool = True, motor_gains: bool = True) -> tuple[dict, dict, str, str]:
+                seeded: bool = True, motor_gains: bool | list[float] = True) -> tuple[dict, dict, str, str]:
     """Fly the flight's setpoints in the simulator (module docstring).
 
     ``battery`` is ``"series"`` (the logged voltage over time, :func:`battery_trace`) or
     ``"median"`` (constant at the window's median); ``seeded`` starts the firmware controller's
     integrals from the log (:func:`logged_integrators`), else at their hover values;
-    ``motor_gains`` gives each motor its identified gain, else all four the map's thrust.
+    ``motor_gains`` gives each motor its identified gain (``True``), all four the map's thrust
+    (``False``), or the four gains given (:func:`motor_trim`).
 
     Returns
     -------
@@ -452,18 +480,23 @@ def thrust_offset(model: Identified, f: RealFlight, w: tuple[int, int]) -> dict:
     ``kinematics_over_model``: motion capture's over the model's (the thrust per mass the map misses:
     battery, propellers, mass); their product is the accelerometer's over the model's. Also the
     battery (median, range, the drop from the first kept row), the share of rows with a motor at the
-    65535 cap, and the height (ground effect: lowest and median height over the window) [m].
+    65535 cap and the accelerometer's over the model's body-z specific force on those rows (``None``
+    with fewer than 10), and the height (ground effect: lowest and median height over the window) [m].
     """
     i0, i1 = w
     meas = f.specific_force[i0:i1, 2].mean()
     kin = kinematic_specific_force(f)[i0:i1, 2].mean()
-    pred = specific_force(model, f)[i0:i1, 2].mean()
+    full = specific_force(model, f)
+    pred = full[i0:i1, 2].mean()
+    cap = np.any(f.pwm[i0:i1] >= 65535.0, axis=1)
     vb = f.vbat[i0:i1]
     return {"accelerometer_over_kinematics": float(meas / kin), "kinematics_over_model": float(kin / pred),
             "accelerometer_over_model": float(meas / pred),
             "battery": {"median": float(np.median(vb)), "min": float(vb.min()), "max": float(vb.max()),
                         "first_row": float(f.vbat[0])},
-            "pwm_at_cap_share": float(np.mean(np.any(f.pwm[i0:i1] >= 65535.0, axis=1))),
+            "pwm_at_cap_share": float(np.mean(cap)),
+            "cap_rows_accelerometer_over_model": float(f.specific_force[i0:i1, 2][cap].mean()
+                                                       / full[i0:i1, 2][cap].mean()) if cap.sum() >= 10 else None,
             "height_min": float(f.position[i0:i1, 2].min()), "height_median": float(np.median(f.position[i0:i1, 2]))}
 
 
@@ -472,9 +505,11 @@ def validate_flight(f: RealFlight, controller: str, vehicle_name: str, model: Id
     """One flight's open- and closed-loop comparison (module docstring).
 
     ``diagnostics`` holds the measured causes (:func:`thrust_offset`, the integrals the simulation
-    started from, the real and simulated motor spread); with ``ablations`` also the simulated
-    position RMS with the battery at its median, with the integrals at their hover values, with
-    four equal motors, and with the open loop's delay, each changed alone.
+    started from, the real and simulated motor spread, the motor gains measured before the window
+    and over it, :func:`motor_trim`); with ``ablations`` also the simulated position RMS with the
+    battery at its median, with the integrals at their hover values, with four equal motors, with
+    the motor gains measured before the window (and the thrust trim through them), and with the
+    open loop's delay, each changed alone.
     """
     ctrl = f.controller_hint if controller == AUTO else controller
     if f.real_fraction < MIN_REAL:
@@ -493,8 +528,11 @@ def validate_flight(f: RealFlight, controller: str, vehicle_name: str, model: Id
     numbers["battery_median"] = float(np.median(f.vbat[i0:i1]))
     numbers["real_fraction"] = float(f.real_fraction)
     numbers["cuts"] = [[int(a), int(b), r] for a, b, r in f.cuts]
+    trim_before = motor_trim(model, f, start_row(f, i0), i0)
     diag = {"thrust_offset": thrust_offset(model, f, w),
-            "real_motor_spread": motor_spread(motor_forces(model, f)[i0:i1])}
+            "real_motor_spread": motor_spread(motor_forces(model, f)[i0:i1]),
+            "motor_trim": {"before_window": trim_before, "window": motor_trim(model, f, i0, i1),
+                           "identified": [float(k) for k in model.motor_gains]}}
     status, message, series = "completed", "", {}
     if closed:
         sim, series, status, message = closed_loop(f, w, ctrl, vehicle_name, model, est, seed, trim)
@@ -508,10 +546,14 @@ def validate_flight(f: RealFlight, controller: str, vehicle_name: str, model: Id
         if ablations:
             variants = {"battery_median": {"battery": "median"}, "integrals_at_hover": {"seeded": False},
                         "equal_motors": {"motor_gains": False},
+                        "motor_trim_before_window": {"motor_gains": trim_before},
                         "open_loop_delay": {"overrides": {"actuators": {"delay": float(model.delay)}}}}
             abl = {}
+            # the thrust trim measured through the same motors (the collective depends on the gains)
+            trims = {"motor_trim_before_window": thrust_trim(
+                model.model_copy(update={"motor_gains": trim_before}), f, i0)}
             for name, kw in variants.items():
-                s2, _, st2, _ = closed_loop(f, w, ctrl, vehicle_name, model, est, seed, trim, **kw)
+                s2, _, st2, _ = closed_loop(f, w, ctrl, vehicle_name, model, est, seed, trims.get(name, trim), **kw)
                 abl[name] = {"status": st2, "sim_position_rms": s2.get("sim_position_rms")}
             diag["ablations"] = abl
     numbers["diagnostics"] = diag
@@ -560,11 +602,15 @@ def summarise(rows: list[FlightValidation], test: set[str]) -> dict:
         sf = [r.numbers["specific_force_rmse"] / b for r, b in zip(flown, base)]
         sfu = [r.numbers["specific_force_rmse_unbiased"] / b for r, b in zip(flown, base)]
         sft = [r.numbers["trimmed_specific_force_rmse"] / b for r, b in zip(flown, base)]
+        sfk = [r.numbers["kinematic_specific_force_rmse_unbiased"] / b for r, b in zip(flown, base)]
         tre = [(r, s) for r, s in zip(flown, sf) if "trefoil" in r.file]
         out["open_loop"] = {
             "median_ratio": float(np.median(sf)), "median_ratio_unbiased": float(np.median(sfu)),
             "median_ratio_trimmed": float(np.median(sft)),
             "worst_trefoil_ratio_trimmed": _max([s for r, s in zip(flown, sft) if "trefoil" in r.file]),
+            "worst_trefoil_ratio_unbiased": _max([s for r, s in zip(flown, sfu) if "trefoil" in r.file]),
+            "median_ratio_kinematic": float(np.median(sfk)),
+            "worst_trefoil_ratio_kinematic": _max([s for r, s in zip(flown, sfk) if "trefoil" in r.file]),
             "worst_trefoil_ratio": float(max(s for _, s in tre)) if tre else None,
             "slow_flights_median_ratio": _median([s for r, s in zip(flown, sf) if "_slow" in r.file]),
             "target": 0.7, "met_median": bool(np.median(sf) <= 0.7),
