@@ -253,3 +253,17 @@ def test_motion_capture_and_the_accelerometer_disagree_as_much_as_the_model_does
     assert ol["kinematic_specific_force_rmse_unbiased"] == pytest.approx(math.sqrt(np.mean(np.sum(e * e, axis=1))))
     assert ol["kinematic_specific_force_rmse_unbiased"] > 0.6 * ol["baseline_specific_force_rmse"]
     assert ol["specific_force_rmse_unbiased"] > 0.6 * ol["baseline_specific_force_rmse"]
+
+
+def test_the_shipped_motor_gains_balance_the_train_split_s_moments():
+    # the identification's step 3 recomputed from the train flights: bit for bit the shipped gains
+    from fxtquad.realdata.identify import ROW, balancing_gains, delay, lag, read_split, thrust
+
+    model = load_identified()
+    F = np.zeros(4)
+    for key in read_split()[0]:
+        f = _flight(key)
+        s = slice(*flight_window(f))
+        F += lag(delay(thrust(f.pwm, f.vbat, beta=model.battery_coefficient), int(round(model.delay / ROW))),
+                 model.time_constant)[s].sum(axis=0)
+    assert balancing_gains(F).tolist() == model.motor_gains

@@ -673,7 +673,8 @@ def validate_cmd(ctx: typer.Context,
                  vehicle: str = typer.Option("crazyflie-nb", "--vehicle", help="Vehicle preset flown."),
                  ablations: bool = typer.Option(False, "--ablations", help="Also fly each flight with one cause "
                                                 "changed at a time (battery at its median, integrals at hover, "
-                                                "the open loop's delay): 4x the flights."),
+                                                "four equal motors, the motor gains measured before the window, "
+                                                "the open loop's delay): 6x the flights."),
                  force: bool = _FORCE):
     """The simulator against real flights: open-loop specific force, closed-loop tracking (docs/validation.md).
 

@@ -262,6 +262,13 @@ def _moments(F: np.ndarray, kappa: float = TORQUE_RATIO, arm: float = ARM) -> np
     return np.stack([d * F @ SIGNS[0], d * F @ SIGNS[1], kappa * F @ SIGNS[2]], axis=1)
 
 
+def balancing_gains(F: np.ndarray) -> np.ndarray:
+    """The four motor gains [-] (mean 1) under which motor forces summed over rows ``F`` (4,) [N]
+    give zero roll, pitch and yaw moment (:data:`SIGNS`): three moment equations and the mean."""
+    A = np.vstack([SIGNS * F[None, :], np.full(4, 0.25)])
+    return np.linalg.solve(A, np.array([0.0, 0.0, 0.0, 1.0]))
+
+
 def identify(flights: list[RealFlight], train: list[str]) -> Identified:
     """Fit the vehicle on the ``train`` flights (module docstring).
 
@@ -334,8 +341,7 @@ def identify(flights: list[RealFlight], train: list[str]) -> Identified:
     Fbar = np.zeros(4)
     for f, s in segs:
         Fbar += lag(delay(thrust(f.pwm, f.vbat, beta=beta), d_rows), tau)[s].sum(axis=0)
-    A = np.vstack([SIGNS * Fbar[None, :], np.full(4, 0.25)])
-    k = np.linalg.solve(A, np.array([0.0, 0.0, 0.0, 1.0]))
+    k = balancing_gains(Fbar)
 
     # 4. inertia: the angular acceleration against the moments, both ways (the two regressions
     # bracket it when both sides are noisy); the preset takes the prior (module docstring)
@@ -444,7 +450,7 @@ def write_identified(model: Identified, path: Path) -> None:
     Path(path).write_text(json.dumps(model.model_dump(), indent=1, sort_keys=True) + "\n", encoding="utf-8")
 
 
-__all__ = ["ARM", "battery_series", "kinematic_specific_force", "FIRMWARE_MAP", "FIRMWARE_MASS", "IDENTIFIED_FILE", "Identified", "SPLIT_FILE", "TORQUE_RATIO",
+__all__ = ["ARM", "balancing_gains", "battery_series", "kinematic_specific_force", "FIRMWARE_MAP", "FIRMWARE_MASS", "IDENTIFIED_FILE", "Identified", "SPLIT_FILE", "TORQUE_RATIO",
            "V_REF", "angular_acceleration", "angular_acceleration_model", "body_velocity", "flight_key",
            "flight_window", "identify", "lag", "load_identified", "read_split", "specific_force", "thrust",
            "write_identified"]

@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .identify import (ROW, Identified, _smooth, angular_acceleration, angular_acceleration_model, battery_series,
-                       body_velocity, flight_key, flight_window, kinematic_specific_force, load_identified,
-                       motor_forces, read_split, specific_force)
+from .identify import (ROW, Identified, _smooth, angular_acceleration, angular_acceleration_model, balancing_gains,
+                       battery_series, body_velocity, flight_key, flight_window, kinematic_specific_force,
+                       load_identified, motor_forces, read_split, specific_force)
 from .reader import RealFlight, read_directory
 
 #: Simulation step [s] (the firmware's 1 kHz tick).
@@ -245,11 +245,8 @@ def motor_trim(model: Identified, f: RealFlight, s0: int, i0: int) -> list[float
     to ``i0`` vanish, from the logged PWM through the identified map at equal gains: the
     identification's step 3 (:func:`~.identify.identify`) on one flight's rows. Measured before the
     scored window (``i0`` its first row), it says how that flight's motors share the thrust."""
-    from .identify import SIGNS
-
     F = motor_forces(model.model_copy(update={"motor_gains": [1.0, 1.0, 1.0, 1.0]}), f)[s0:i0].sum(axis=0)
-    A = np.vstack([SIGNS * F[None, :], np.full(4, 0.25)])
-    return [float(v) for v in np.linalg.solve(A, np.array([0.0, 0.0, 0.0, 1.0]))]
+    return [float(v) for v in balancing_gains(F)]
 
 
 def battery_trace(f: RealFlight, s0: int, i1: int) -> tuple[float, ...]:
@@ -707,7 +704,7 @@ def validate(data: str | Path, controller: str = AUTO, vehicle: str = "crazyflie
     closed : bool
         Fly the closed loop too.
     ablations : bool
-        Also fly each flight with one cause changed at a time (:func:`validate_flight`; 4x the flights).
+        Also fly each flight with one cause changed at a time (:func:`validate_flight`; 6x the flights).
 
     Returns
     -------
