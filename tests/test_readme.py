@@ -45,9 +45,13 @@ def test_every_generated_block_is_what_headline_json_and_the_leaderboard_give():
     names = [m.group("name") for m in readme._MARK.finditer(text)]
     assert len(names) == len(set(names)), "a block appears at most once in the README"
     everywhere = {m.group("name") for f in readme.GENERATED for m in readme._MARK.finditer((ROOT / f).read_text())}
-    assert everywhere == set(readme.BLOCKS), "every block the module makes appears in a generated file"
-    src = {"solving": readme.load_solving(ROOT / readme.SOLVING)}
-    assert readme.stale_blocks(text, h, lb, src) == [], "run: python -m fxtquad.reporting.readme"
+    bench = {n for n in everywhere if n.startswith(readme.BENCH_PREFIX)}
+    assert everywhere - bench == set(readme.BLOCKS), "every block the module makes appears in a generated file"
+    _, _, src = readme.sources_at(ROOT)
+    assert {n[len(readme.BENCH_PREFIX):] for n in bench} == set(src["benchmarks"]), \
+        "every benchmark record has its table, and every table its record"
+    for f in readme.GENERATED:
+        assert readme.stale_blocks((ROOT / f).read_text(), h, lb, src) == [], f"{f}: run python -m fxtquad.reporting.readme"
 
 
 def test_the_check_command_fails_on_a_stale_readme(tmp_path):

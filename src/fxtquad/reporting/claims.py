@@ -462,6 +462,117 @@ def leaderboard_claims(data: dict | None) -> list[Claim]:
                   "of their rank interval.", scope, judged=judged, numbers=numbers, paper=False)]
 
 
+# --------------------------------------------------------------------- the benchmarks' targets
+def _judged_value(row: dict, columns: list):
+    return row["values"][columns.index(row["judge"])]
+
+
+def benchmark_claims(name: str, rec: dict | None) -> list[Claim]:
+    """One claim per row of a benchmark record that names a target (:mod:`fxtquad.reporting.benchmarks`): the
+    judged column's value against the bound, "holds" or "does not hold" from the number and nothing else, "not
+    measured" when the value is missing. Timed: the verdict is the record's machine's and load's, which the
+    reason says with the command. A projected value (CPU seconds over cores, a sample scaled to the whole)
+    says so in the scope."""
+    if not rec:
+        return []
+    load = rec.get("load") or []
+    when = (f"`{rec['command']}` on {rec.get('date', 'an unknown date')}, load "
+            f"{'-'.join(num(x, '.1f') for x in load) or num(None)} on {num(rec.get('cores'), '.0f')} cores")
+    out = []
+    for row in rec["rows"]:
+        if row.get("target") is None:
+            continue
+        col, target, sense, unit = row["judge"], row["target"], row["sense"], row.get("unit", "")
+        value = _judged_value(row, rec["columns"])
+        u = f" {unit}" if unit else ""
+        claim = f"{row['what']}: {col} {sense} {num(target, ',g')}{u}"
+        numbers = {"value": value, "target": target, "load": list(load)}
+        scope = "(projected)" if row.get("projected") else ""
+        if not _number(value):
+            out.append(Claim(claim, "not measured", Verdict.NOT_MEASURED, f"The record {name!r} has no value; {when}.",
+                             scope, judged=name, numbers=numbers, paper=False, timed=True))
+            continue
+        ok = value <= target if sense == "<=" else value >= target
+        out.append(Claim(claim, f"{num(value, '.4g')}{u}", Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
+                         f"{num(value, '.4g')}{u} against {sense} {num(target, 'g')}{u}; {when}.", scope,
+                         judged=name, numbers=numbers, paper=False, timed=True))
+    return out
+
+
+def target_text(c: Claim) -> str:
+    """A claim on a target as a table cell: ``"met"`` / ``"not met"`` (bold) / ``"not measured"``, with its scope."""
+    word = {Verdict.HOLDS: "**met**", Verdict.DOES_NOT_HOLD: "**not met**"}.get(c.verdict, c.verdict.value)
+    return f"{word} {c.scope}".strip()
+
+
+# --------------------------------------------------------------------- the shipped tuned sets' targets
+#: Tuning one controller on an objective at the shipped budget, its studies' wall time summed [s].
+TUNING_WALL_TARGET = 600.0
+
+
+def tuning_claims(sets, converged_share: float | None = None) -> list[Claim]:
+    """The shipped tuned sets' targets, from their provenance only (``sets``: objects with ``objective``,
+    ``vehicle``, ``controller`` and ``provenance``, i.e. :func:`fxtquad.control.tuned.tuned_sets`):
+
+    * for each objective, tuning one controller at the shipped budget (its studies, one per vehicle) takes
+      at most :data:`TUNING_WALL_TARGET` [s]: the slowest controller's summed ``wall_time`` (timed);
+    * tuned beats default on the test split for every study (``test_tuned < test_default``), with the
+      studies where it does not named;
+    * every search converged: its best cost fell by less than ``converged_share`` (default: tuning's
+      :data:`fxtquad.tuning.report.LAST_THIRD_SHARE`) over the last third of its trials
+      (``last_third_gain``), with the studies still improving named.
+    """
+    if converged_share is None:
+        from ..tuning.report import LAST_THIRD_SHARE as converged_share
+    sets = list(sets)
+    out = []
+    for obj in dict.fromkeys(t.objective for t in sets):
+        mine = [t for t in sets if t.objective == obj]
+        walls: dict = {}
+        for t in mine:
+            w = t.provenance.get("wall_time")
+            walls[t.controller] = walls.get(t.controller, 0.0) + (float(w) if _number(w) else math.nan)
+        budget = {t.provenance.get("budget") for t in mine}
+        judged = (f"the {len(mine)} shipped `{obj}` sets ({len({t.controller for t in mine})} controllers on "
+                  f"{', '.join(dict.fromkeys(t.vehicle for t in mine))}), budget {', '.join(str(b) for b in budget)}")
+        claim = (f"tuning one controller on `{obj}` at the shipped budget (every vehicle) takes at most "
+                 f"{num(TUNING_WALL_TARGET / 60, 'g')} min")
+        known = {k: v for k, v in walls.items() if _finite(v)}
+        if not known:
+            out.append(Claim(claim, "not timed", Verdict.NOT_MEASURED, "No set records its wall time.",
+                             judged=judged, paper=False, timed=True))
+        else:
+            slow = max(known, key=known.get)
+            ok = known[slow] <= TUNING_WALL_TARGET and len(known) == len(walls)
+            out.append(Claim(claim, f"slowest `{slow}` {num(known[slow], '.0f')} s; median "
+                             f"{num(_median(sorted(known.values())), '.0f')} s", Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
+                             "The studies' wall times summed per controller, as each set's provenance records them "
+                             "(the regeneration's machine and load).", judged=judged,
+                             numbers={"slowest": slow, "slowest_s": known[slow], "target_s": TUNING_WALL_TARGET},
+                             paper=False, timed=True))
+        worse = [t for t in mine if not (t.provenance.get("test_tuned", math.inf) < t.provenance.get("test_default", -math.inf))]
+        claim = f"tuned beats default on the test split for every `{obj}` study"
+        names = "; ".join(f"`{t.controller}@{t.vehicle}` ({num(t.provenance.get('test_default'), '.3g')} default, "
+                          f"{num(t.provenance.get('test_tuned'), '.3g')} tuned)" for t in worse)
+        out.append(Claim(claim, f"{len(mine) - len(worse)} of {len(mine)} studies",
+                         Verdict.HOLDS if not worse else Verdict.DOES_NOT_HOLD,
+                         ("Not better: " + names + ".") if worse else "Every study's tuned test cost is below its default's.",
+                         judged=judged, numbers={"studies": len(mine), "not_better": [f"{t.controller}@{t.vehicle}" for t in worse]},
+                         paper=False))
+        gains = {f"{t.controller}@{t.vehicle}": t.provenance.get("last_third_gain") for t in mine}
+        moving = {k: v for k, v in gains.items() if not (_number(v) and v < converged_share)}
+        claim = (f"every `{obj}` search converged within its budget (its best cost fell by less than "
+                 f"{num(100 * converged_share, 'g')} % over the last third of the trials)")
+        top = sorted(moving, key=lambda k: -(moving[k] if _number(moving[k]) else math.inf))
+        out.append(Claim(claim, f"{len(mine) - len(moving)} of {len(mine)} converged",
+                         Verdict.HOLDS if not moving else Verdict.DOES_NOT_HOLD,
+                         ("Still improving: " + ", ".join(f"`{k}` {num(100 * moving[k], '.3g')} %" for k in top) + "; the "
+                          "sets are the best found at this budget, not converged ones.") if moving
+                         else "Every study flattened before the last third of its budget.",
+                         judged=judged, numbers={"still_improving": len(moving), "share": converged_share}, paper=False))
+    return out
+
+
 def claims_rows(claims) -> list[list[str]]:
     """Claim rows for a Markdown table: the claim, what it judges, what was measured, the verdict (bold, with
     its scope; a timed one says so) and why."""
@@ -474,5 +585,5 @@ def claims_rows(claims) -> list[list[str]]:
     return rows
 
 
-__all__ = ["Claim", "Verdict", "leaderboard_claims", "mpc_claims", "position_rms_after", "real_flight_claims",
+__all__ = ["Claim", "Verdict", "benchmark_claims", "leaderboard_claims", "target_text", "tuning_claims", "mpc_claims", "position_rms_after", "real_flight_claims",
            "real_flight_numbers", "solving_claims", "claims_rows"]

@@ -37,6 +37,7 @@ import sys
 from pathlib import Path
 
 from ..jsonsafe import json_safe, revive
+from . import benchmarks as B
 from . import claims as C
 from .format import MISSING, Table, num
 
@@ -49,7 +50,10 @@ LEADERBOARD_DATA = Path("docs/data/leaderboard.json")
 SOLVING = Path("docs/data/solving.json")
 README = Path("README.md")
 #: Every file with generated blocks, the README first (the docs pages quote the same numbers and verdicts).
-GENERATED = (README, Path("docs/validation.md"), Path("docs/controllers.md"), Path("docs/performance.md"))
+GENERATED = (README, Path("docs/validation.md"), Path("docs/controllers.md"), Path("docs/performance.md"),
+             Path("docs/gym.md"), Path("docs/tuning.md"))
+#: The benchmarks' records (:mod:`fxtquad.reporting.benchmarks`; timed, so not in the headline).
+BENCHMARKS = B.BENCHMARKS
 
 _MARK = re.compile(r"(<!-- generated:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)",
                    re.S)
@@ -420,6 +424,37 @@ def load_solving(path) -> dict | None:
     return revive(json.loads(p.read_text())) if p.is_file() else None
 
 
+def benchmark_block(name: str, records: dict | None) -> str:
+    """A benchmark's table from its record (``docs/data/benchmarks.json``): its rows and columns as measured, a
+    target column whose verdict is computed from the judged number, and the command, date and load under it."""
+    rec = (records or {}).get(name)
+    if not rec:
+        return f"(no record {name!r} in {B.BENCHMARKS}: run its benchmark with --record)"
+    verdicts = iter(C.benchmark_claims(name, rec))
+    rows = []
+    for row in rec["rows"]:
+        target = MISSING
+        if row.get("target") is not None:
+            u = f" {row['unit']}" if row.get("unit") else ""
+            target = f"{row['sense']} {num(row['target'], ',g')}{u}: {C.target_text(next(verdicts))}"
+        rows.append([row["what"], *(num(v, row.get("spec", ".4g")) for v in row["values"]), target])
+    load = rec.get("load") or []
+    tail = (f"Measured with `{rec['command']}` on {rec.get('date')} (load average "
+            f"{' before, '.join(num(x, '.2f') for x in load)}{' after' if len(load) > 1 else ''}, "
+            f"{num(rec.get('cores'), '.0f')} cores).")
+    note = f" {rec['note']}" if rec.get("note") else ""
+    return Table(["what", *rec["columns"], "target"], rows).markdown().rstrip("\n") + "\n\n" + tail + note
+
+
+def tuning_targets_block() -> str:
+    """The shipped tuned sets' targets (wall time per controller, tuned better than default on the test split),
+    computed from the sets' provenance."""
+    from ..control.tuned import tuned_sets
+
+    claims = C.tuning_claims(tuned_sets())
+    return claims_table_block(claims, reason=True) if claims else "(no shipped tuned sets)"
+
+
 #: An alias kept for callers of the earlier name (:func:`fxtquad.reporting.claims.real_flight_numbers`).
 _real_flights_headline = C.real_flight_numbers
 
@@ -441,7 +476,16 @@ BLOCKS = {
     "claims-tuned": lambda h, lb, src: claims_tuned_block(h),
     "real-flights": lambda h, lb, src: real_flights_block(h),
     "real-flights-detail": lambda h, lb, src: real_flights_detail_block(h),
+    "tuning-targets": lambda h, lb, src: tuning_targets_block(),
 }
+#: Blocks named ``bench-NAME``: the benchmark record NAME (:func:`benchmark_block`).
+BENCH_PREFIX = "bench-"
+
+
+def _block(name: str):
+    if name.startswith(BENCH_PREFIX):
+        return lambda h, lb, src: benchmark_block(name[len(BENCH_PREFIX):], src.get("benchmarks"))
+    return BLOCKS[name]
 
 
 def render(readme: str, h: dict, leaderboard="", sources: dict | None = None) -> str:
@@ -457,7 +501,7 @@ def render(readme: str, h: dict, leaderboard="", sources: dict | None = None) ->
     src = sources or {}
 
     def repl(m):
-        return m.group(1) + BLOCKS[m.group("name")](h, leaderboard, src).rstrip("\n") + "\n" + m.group(4)
+        return m.group(1) + _block(m.group("name"))(h, leaderboard, src).rstrip("\n") + "\n" + m.group(4)
 
     return _MARK.sub(repl, readme)
 
@@ -473,7 +517,8 @@ def sources_at(root) -> tuple[dict, tuple, dict]:
     root = Path(root)
     lb = ((root / LEADERBOARD).read_text() if (root / LEADERBOARD).exists() else "",
           load_leaderboard_data(root / LEADERBOARD_DATA))
-    return load_headline(root / HEADLINE), lb, {"solving": load_solving(root / SOLVING)}
+    return load_headline(root / HEADLINE), lb, {"solving": load_solving(root / SOLVING),
+                                                "benchmarks": B.load_records(root / BENCHMARKS)}
 
 
 def main(argv=None) -> int:
