@@ -110,74 +110,20 @@ def _actions(kind, hover, n, shape):
     return list(rng.uniform(-1.0, 1.0, (n, *shape)).astype(np.float32))
 
 
-def _old_advance_us(repeat):
-    """Microseconds per 10-step Stepper.advance: the lean entry, and the kernels as function arguments."""
-    from numba.core.types import WrapperAddressProtocol
-    from numba.experimental.function_type import _get_wrapper_address
-
-    from fxtquad.control.external import ExternalCommand
-    from fxtquad.scenario import load_scenario
-    from fxtquad.simulation import engine
-    from fxtquad.simulation.flight import wire
-    from fxtquad.simulation.stepper import Stepper
-
-    class Address(WrapperAddressProtocol):  # the old path: a kernel's address handed over per call
-        def __init__(self, d, fn_type):
-            self.d, self.sig = d, fn_type.signature
-            self.addr = _get_wrapper_address(d, self.sig)
-
-        def __wrapper_address__(self):
-            return self.addr
-
-        def signature(self):
-            return self.sig
-
-    sc = load_scenario("hover").with_changes(scenario={"duration": 1000.0}, vehicle={"preset": "crazyflie"},
-                                             controller={"rate": 100.0}).resolved()
-    f = wire(sc, ExternalCommand())
-    n = 2000
-    out = {}
-    st = Stepper(f, sc.n_steps, log=False)
-    st.command[0] = f.vehicle.m * f.vehicle.g
-    st.advance(0)
-
-    out["Stepper.advance (lean entry)"] = _call_us(lambda: st.advance(st.k + 10), n, repeat)
-
-    kernels = tuple(Address(d, t) for d, t in zip(f.kernels(True, loop=engine.run_loop), engine.BLOCK_FN_TYPES))
-    loop = engine.run_loop.dispatcher.overloads[engine._LOOP_SIG.args].entry_point
-    x, xa, xc, se, ss = f.x0.copy(), f.actuator.state.copy(), f.xc0.copy(), f.environment.state.copy(), \
-        f.sensor.state.copy()
-    ws = np.zeros(engine.workspace_layout(f.ref_size, int(f.flags[engine.F_MEAS]))["size"])
-    logs = [np.zeros((0, w)) for w in (1, 12, f.ref_size, 4, 0, f.aux_size, len(f.signal_names), 0)]
-    g = st.command.copy()
-    state = {"k": 0}
-
-    def call(mode, k0, kp):
-        loop(*kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, g,
-             f.reference.params, x, xa, xc, se, ss, f.u0, f.bounds, f.flags, f.dt, sc.n_steps, 1, *logs, mode,
-             engine._NONE, engine._NONE, engine._NONE, k0, kp, ws)
-
-    call(engine.MODE_PAUSE, 0, 0)
-
-    def old():
-        k = state["k"]
-        call(engine.MODE_PAUSE | engine.MODE_RESUME, k, k + 10)
-        state["k"] = k + 10
-    out["the same, kernels as function arguments"] = _call_us(old, n, repeat)
-    return out
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--steps", type=int, default=3000, help="env steps per run")
     ap.add_argument("--vector", type=int, default=256, help="vehicles of the vector environment")
+    ap.add_argument("--record", metavar="JSON", help="store the table as the record 'gym' in this file "
+                    "(docs/data/benchmarks.json: the docs' table and its verdicts are generated from it)")
     args = ap.parse_args(argv)
     import gymnasium as gym
 
     import fxtquad.envs as E
 
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; {args.repeat} runs per case")
+    load0 = os.getloadavg()[0]
+    print(f"load average {load0:.2f} on {os.cpu_count()} cores; {args.repeat} runs per case")
     rows = []
     env = E.QuadEnv()
     hover = env.setup.hover_action
@@ -193,7 +139,7 @@ def main(argv=None) -> int:
         v = E.QuadVectorEnv(nv, **config)
         for kind in ("hover action", "random actions"):
             rate, whole = _vector(v, _actions(kind, v.setup.hover_action, m, (nv, 4)), args.repeat)
-            rows.append((f"vector {nv}, {kind}{label}", rate, whole, TARGET_VECTOR))
+            rows.append((f"vector of {nv}, {kind}{label}", rate, whole, TARGET_VECTOR))
     # baseline: Gymnasium's own vectorisation of the single environment
     sync = gym.vector.SyncVectorEnv([lambda: E.QuadEnv()] * 16)
     acts = _actions("random actions", hover, m, (16, 4))
@@ -204,6 +150,17 @@ def main(argv=None) -> int:
     for name, rate, whole, target in rows:
         verdict = "" if target is None else (f">= {target:,}: " + ("met" if rate >= target else "NOT met"))
         print(f"{name:<58} {rate:>12,.0f} {whole:>11,.0f}  {verdict}")
+    if args.record:
+        from fxtquad.reporting.benchmarks import write_record
+
+        write_record(args.record, "gym", command="python benchmarks/bench_gym.py", columns=["env steps/s", "whole runs"],
+                     load=[round(load0, 2), round(os.getloadavg()[0], 2)],
+                     note=("`fxtquad/Hover-v0`, crazyflie, thrust-rates, dt = 1 ms, control at 100 Hz; env steps/s from "
+                           "the median step and reset times, whole runs with preemptions included."),
+                     rows=[{"what": name, "values": [rate, whole], "spec": ",.0f",
+                            **({} if target is None else {"judge": "env steps/s", "target": target, "sense": ">=",
+                                                          "unit": "steps/s"})} for name, rate, whole, target in rows])
+        print(f"recorded in {args.record}")
 
     print("\nper episode start (reset), median [us]:")
     for config, label in (({}, "nominal"), ({"changes": WINDY_SENSORS}, "windy + sensors")):
@@ -211,12 +168,6 @@ def main(argv=None) -> int:
         e.reset(seed=0)
         print(f"  {label:<20} {_call_us(e.reset, 200, args.repeat):8.1f}")
 
-    print("\none pause of a flight flown in segments (10 engine steps), median [us]:")
-    adv = _old_advance_us(args.repeat)
-    for name, us in adv.items():
-        print(f"  {name:<44} {us:8.2f}")
-    lean, old = adv.values()
-    print(f"  ratio {old / lean:.1f}x")
     return 0
 
 
