@@ -88,7 +88,8 @@ def cpu_main(args) -> None:
         entries = [(c, g) for c, g, _ in leaderboard_entries(list(builtin_names()), "both", su.vehicles)]
     else:
         entries = [(args.controller, args.gains)]
-    print(f"load average before: {os.getloadavg()[0]:.2f}")
+    load0 = os.getloadavg()[0]
+    print(f"load average before: {load0:.2f}")
     for c, g in entries:
         r = cpu_row(c, g, args.cpu_sample, args.suite)
         rows.append(r)
@@ -100,6 +101,46 @@ def cpu_main(args) -> None:
         print(f"leaderboard: {len(rows)} rows, {total:.0f} CPU s, {total / 2 / 60:.1f} min on 2 cores "
               f"(target <= 20 min: {'met' if total / 2 <= 1200 else 'NOT met'})")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+    if args.record:
+        record_cpu(args, rows, load0)
+
+
+#: The targets [s on 2 cores]: one controller's full scorecard, the whole leaderboard, and the full suite
+#: of an online-solving law (its own target, beside the scorecard's).
+ROW_TARGET, LEADERBOARD_TARGET, SOLVING_TARGET = 60.0, 1200.0, 600.0
+SOLVING = ("mpc", "nmpc")
+
+
+def record_cpu(args, rows, load0) -> None:
+    """Store the CPU projections as the record ``suite-cost`` (docs/data/benchmarks.json)."""
+    from fxtquad.reporting.benchmarks import write_record
+
+    cols = ["flights sampled", "their CPU [s]", "row CPU [s]", "row on 2 cores [s]"]
+    out = []
+    for r in rows:
+        vals = [r["sampled"], r["cpu"], r["row_cpu"], r["row_wall_2"]]
+        out.append({"what": f"`{r['controller']}` ({r['gains']}), ~{r['row_flights']} flights", "values": vals,
+                    "spec": ".4g", "judge": cols[3], "target": ROW_TARGET, "sense": "<=", "unit": "s",
+                    "projected": True})
+        if r["controller"] in SOLVING:
+            out.append({"what": f"`{r['controller']}` ({r['gains']}): its full suite", "values": vals, "spec": ".4g",
+                        "judge": cols[3], "target": SOLVING_TARGET, "sense": "<=", "unit": "s", "projected": True})
+    if len(rows) > 1:
+        total = sum(r["row_cpu"] for r in rows)
+        out.append({"what": f"**the whole leaderboard, {len(rows)} rows**",
+                    "values": [sum(r["sampled"] for r in rows), sum(r["cpu"] for r in rows), total, total / 2],
+                    "spec": ".4g", "judge": cols[3], "target": LEADERBOARD_TARGET, "sense": "<=", "unit": "s",
+                    "projected": True})
+    parts = [f"--cpu-sample {args.cpu_sample}",
+             "--leaderboard" if args.leaderboard else f"--controller {args.controller}",
+             f"--suite {args.suite}" if args.suite else ""]
+    cmd = "python benchmarks/bench_suite.py " + " ".join(a for a in parts if a)
+    write_record(args.record, "suite-cost", command=cmd, columns=cols, rows=out,
+                 load=[round(load0, 2), round(os.getloadavg()[0], 2)],
+                 note=("Every N-th cell flight of the full suite flown in one process (the runner's batches); a row's "
+                       "CPU projected from them with its stress flights, on 2 cores at CPU / 2 (the flights are "
+                       "independent). Projections, not a timed leaderboard."))
+    print(f"recorded in {args.record}")
 
 
 def main() -> None:
@@ -112,6 +153,8 @@ def main() -> None:
     ap.add_argument("--skip-full", action="store_true", help="Only the quick bench.")
     ap.add_argument("--cpu-sample", type=int, default=0, help="Measure CPU seconds on every N-th cell flight.")
     ap.add_argument("--leaderboard", action="store_true", help="With --cpu-sample: every leaderboard row.")
+    ap.add_argument("--record", metavar="JSON", help="With --cpu-sample: store the projections as the record "
+                    "'suite-cost' in this file (docs/data/benchmarks.json; the docs' table is generated from it)")
     args = ap.parse_args()
     if args.cpu_sample:
         return cpu_main(args)

@@ -34,7 +34,10 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(shipped_data()))
+    ap.add_argument("--record", metavar="JSON", help="store the timings as the record 'validate' in this file "
+                    "(docs/data/benchmarks.json; the docs' table is generated from it)")
     args = ap.parse_args()
+    load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "v")
         w0, c0 = run(args.data, out)
@@ -42,6 +45,19 @@ def main() -> None:
     load = os.getloadavg()
     print(f"first run (may compile): wall {w0:.1f} s, CPU {c0:.1f} s")
     print(f"compiled: wall {w1:.1f} s, CPU {c1:.1f} s (target <= 60 s); load {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
+    if args.record:
+        from fxtquad.reporting.benchmarks import write_record
+
+        shipped = os.path.abspath(args.data) == os.path.abspath(str(shipped_data()))
+        write_record(args.record, "validate", command="python benchmarks/bench_validate_real.py"
+                     + ("" if shipped else f" --data {args.data}"), columns=["wall [s]", "CPU [s]"],
+                     load=[round(load0, 2), round(load[0], 2)],
+                     note="`fxtquad validate` over every flight below the data folder, twice into one output folder.",
+                     rows=[{"what": "first run (compiles the firmware controllers and the engine)", "values": [w0, c0],
+                            "spec": ".1f"},
+                           {"what": "**compiled**", "values": [w1, c1], "spec": ".1f", "judge": "wall [s]",
+                            "target": 60, "sense": "<=", "unit": "s"}])
+        print(f"recorded in {args.record}")
 
 
 if __name__ == "__main__":
