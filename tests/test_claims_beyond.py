@@ -318,3 +318,26 @@ def test_the_leaderboard_page_says_when_the_tuned_sets_predate_their_objective(m
     sets.append(SimpleNamespace(objective=TUNED_OBJECTIVE, provenance={"objective_hash": "f" * 64}))
     text = tools.tuned_origin()
     assert "earlier definition of it" in text and "f" * 12 in text and text.endswith(f"now {now[:12]})")
+
+
+def _wind(**kw):
+    wt = {"condition": "wind-limited", "do": "fxt-ibs-sat-do", "base": "fxt-ibs-sat", "rms_do": 1.0, "rms_base": 2.5,
+          "failures_do": 0, "ratio": 2.5, "required_ratio": 2.0, "beats_every_other": True, "every_other_fails": False,
+          "best_other_rms": 1.2}
+    return wt | kw
+
+
+@pytest.mark.parametrize("edit,verdict,why", [
+    ({}, C.Verdict.HOLDS, "x2.5 >= x2"),
+    ({"ratio": 1.9, "rms_base": 1.9}, C.Verdict.DOES_NOT_HOLD, "fxt-ibs-sat / fxt-ibs-sat-do = 1.9 < 2"),
+    ({"failures_do": 1}, C.Verdict.DOES_NOT_HOLD, "fails 1 seed(s)"),
+    ({"beats_every_other": False, "best_other_rms": 0.9}, C.Verdict.DOES_NOT_HOLD, "best other 0.9 m"),
+])
+def test_the_observer_wind_verdict_is_recomputed_from_its_numbers(edit, verdict, why):
+    (c,) = C.observer_claims(_wind(**edit))
+    assert c.verdict is verdict and why in c.reason and not c.paper
+    assert "wind-limited" in c.judged
+
+
+def test_the_observer_wind_claim_without_a_flight_is_not_testable():
+    assert C.observer_claims(None)[0].verdict is C.Verdict.NOT_TESTABLE

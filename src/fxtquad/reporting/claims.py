@@ -462,6 +462,39 @@ def leaderboard_claims(data: dict | None) -> list[Claim]:
                   "of their rank interval.", scope, judged=judged, numbers=numbers, paper=False)]
 
 
+# --------------------------------------------------------------------- the disturbance observer
+def observer_claims(wt: dict | None) -> list[Claim]:
+    """The observer's wind target, from the reproduction's ``beyond_the_paper.observer.wind_target``
+    (:func:`fxtquad.experiments.observer.wind_target`): the law with the observer flies every seed on the wind
+    condition, lowers its base law's median position RMS after 10 s by the required factor, and is lower than
+    every other law. The verdict is recomputed here from those numbers (not read from the section's ``met``)."""
+    claim = "a disturbance observer at least halves its base law's position error in strong wind and beats every other law"
+    if not wt or wt.get("rms_do") is None:
+        return [Claim(claim, "not flown", Verdict.NOT_TESTABLE, "The reproduction did not fly the wind condition.",
+                      paper=False)]
+    need = float(wt["required_ratio"])
+    judged = (f"{wt['do']} against {wt['base']} and every other law, default gains; the 100-s spiral on "
+              f"`{wt['condition']}`, median over the seeds of the position RMS after 10 s")
+    ratio = wt["ratio"]
+    fails = int(wt["failures_do"])
+    ok = fails == 0 and _number(ratio) and ratio >= need and bool(wt["beats_every_other"])
+    why = []
+    if fails:
+        why.append(f"{wt['do']} fails {fails} seed(s)")
+    if not (_number(ratio) and ratio >= need):
+        why.append(f"{wt['base']} / {wt['do']} = {num(ratio, '.3g')} < {num(need, 'g')}")
+    if not wt["beats_every_other"]:
+        why.append("another law is as low or lower" + (" (every other fails)" if wt.get("every_other_fails") else
+                                                      f" (best other {num(wt.get('best_other_rms'), '.3g')} m)"))
+    return [Claim(claim, f"{wt['do']} {num(wt['rms_do'], '.3g')} m, {wt['base']} {num(wt['rms_base'], '.3g')} m "
+                  f"(x{num(ratio, '.3g')}); {wt['do']} fails {fails} seed(s)",
+                  Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
+                  ("; ".join(why) + ".") if why else f"x{num(ratio, '.3g')} >= x{num(need, 'g')}, every seed flown, "
+                  "lower than every other law.", judged=judged,
+                  numbers={k: wt.get(k) for k in ("rms_do", "rms_base", "ratio", "required_ratio", "failures_do",
+                                                  "best_other_rms")}, paper=False)]
+
+
 # --------------------------------------------------------------------- the benchmarks' targets
 def _judged_value(row: dict, columns: list):
     return row["values"][columns.index(row["judge"])]
@@ -585,5 +618,5 @@ def claims_rows(claims) -> list[list[str]]:
     return rows
 
 
-__all__ = ["Claim", "Verdict", "benchmark_claims", "leaderboard_claims", "target_text", "tuning_claims", "mpc_claims", "position_rms_after", "real_flight_claims",
+__all__ = ["Claim", "Verdict", "benchmark_claims", "leaderboard_claims", "target_text", "tuning_claims", "mpc_claims", "observer_claims", "position_rms_after", "real_flight_claims",
            "real_flight_numbers", "solving_claims", "claims_rows"]

@@ -51,7 +51,7 @@ SOLVING = Path("docs/data/solving.json")
 README = Path("README.md")
 #: Every file with generated blocks, the README first (the docs pages quote the same numbers and verdicts).
 GENERATED = (README, Path("docs/validation.md"), Path("docs/controllers.md"), Path("docs/performance.md"),
-             Path("docs/gym.md"), Path("docs/tuning.md"))
+             Path("docs/gym.md"), Path("docs/tuning.md"), Path("docs/observer.md"))
 #: The benchmarks' records (:mod:`fxtquad.reporting.benchmarks`; timed, so not in the headline).
 BENCHMARKS = B.BENCHMARKS
 
@@ -99,7 +99,17 @@ def headline(results: dict) -> dict:
             "paper_row_for": t2.get("paper_row_for"), "fig13": fig13, "claims": claims, "fixed_time": fixed,
             "real_motors": {"presets": mt.get("presets", []), "ideal": mt.get("ideal"), "rows": motors},
             "tuning": _tuning_headline(results.get("equal_budget_tuning")),
-            "real_flights": C.real_flight_numbers(results.get("against_real_flights"))}
+            "real_flights": C.real_flight_numbers(results.get("against_real_flights")),
+            "observer": _observer_headline((results.get("beyond_the_paper") or {}).get("observer"))}
+
+
+def _observer_headline(ob) -> dict | None:
+    """The observer's wind target as the headline keeps it (its numbers, not its verdict)."""
+    wt = (ob or {}).get("wind_target")
+    if not wt or wt.get("rms_do") is None:
+        return None
+    return {k: wt.get(k) for k in ("condition", "do", "base", "rms_do", "rms_base", "failures_do", "ratio",
+                                   "required_ratio", "beats_every_other", "every_other_fails", "best_other_rms")}
 
 
 def _claim_headline(c: dict) -> dict:
@@ -477,6 +487,7 @@ BLOCKS = {
     "real-flights": lambda h, lb, src: real_flights_block(h),
     "real-flights-detail": lambda h, lb, src: real_flights_detail_block(h),
     "tuning-targets": lambda h, lb, src: tuning_targets_block(),
+    "observer-wind": lambda h, lb, src: claims_table_block(C.observer_claims(h.get("observer")), reason=True),
 }
 #: Blocks named ``bench-NAME``: the benchmark record NAME (:func:`benchmark_block`).
 BENCH_PREFIX = "bench-"
