@@ -24,6 +24,7 @@ the ratio is to the issue's target.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -189,7 +190,11 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=100.0)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--record", metavar="JSON", help="store the throughputs as the record 'campaign' in this file "
+                    "(docs/data/benchmarks.json; the docs' table is generated from it)")
     args = ap.parse_args(argv)
+    load0 = os.getloadavg()[0]
+    rows = {}
     print(f"{args.flights} flights of {args.duration:g} s at dt = 1 ms, fxt-ibs; medians of {args.repeat}")
     print(f"{'case':6} {'path':34} {'seconds':>9} {'completed':>9} {'drone-steps/s':>14} {'/target':>8}")
     for case in ("ideal", "real"):
@@ -197,15 +202,31 @@ def main(argv=None):
             t, rate, ok = bench_campaign(case, args.flights, args.duration, log_every, args.workers, args.repeat)
             print(f"{case:6} {'campaign, log_every=' + str(log_every):34} {t:9.2f} {ok:9d} {rate:14.4g} "
                   f"{rate / TARGETS[case]:8.3f}")
+            rows.setdefault(case, []).append(rate)
         nb = min(args.flights, 20)
         t, rate, ok = bench_batch(case, nb, args.duration, args.repeat)
         print(f"{case:6} {f'batch engine alone, {nb} flights, 1 core':34} {t:9.3f} {ok:9d} {rate:14.4g} "
               f"{rate / TARGETS[case]:8.3f}")
+        rows[case].append(rate)
         t, loop_rate, ok = bench_loop(case, args.duration, args.repeat)
         print(f"{case:6} {'compiled loop alone, 1 core':34} {t:9.3f} {ok:9d} {loop_rate:14.4g} "
               f"{loop_rate / TARGETS[case]:8.3f}")
+        rows[case].append(loop_rate)
         print(f"{case:6} per step, 1 core: batch engine {1e9 / rate:.0f} ns, bare loop {1e9 / loop_rate:.0f} ns "
               f"(online metrics and per-flight set-up: {1e9 / rate - 1e9 / loop_rate:.0f} ns)")
+    if args.record:
+        from fxtquad.reporting.benchmarks import write_record
+
+        what = {"ideal": "ideal spiral, `fxt-ibs`", "real": "+ 10 ms motor lag, 3 m/s wind + moderate Dryden, sensors"}
+        write_record(args.record, "campaign", command=f"python benchmarks/bench_campaign.py --flights {args.flights}"
+                     + (f" --workers {args.workers}" if args.workers else ""),
+                     columns=["campaign, metrics every step [steps/s]", "campaign, log_every = 10 [steps/s]",
+                              "batch engine alone, 1 core [steps/s]", "compiled loop alone, 1 core [steps/s]"],
+                     load=[round(load0, 2), round(os.getloadavg()[0], 2)],
+                     note=f"{args.flights} flights of {args.duration:g} s at dt = 1 ms, medians of {args.repeat}.",
+                     rows=[{"what": what[c], "values": v, "spec": ",.0f", "judge": "campaign, metrics every step [steps/s]",
+                            "target": TARGETS[c], "sense": ">=", "unit": "steps/s"} for c, v in rows.items()])
+        print(f"recorded in {args.record}")
     print("\none ideal fxt-ibs step, block by block (ns per call, compiled, median):")
     for name, ns in breakdown().items():
         print(f"  {name:40} {ns:7.1f}")

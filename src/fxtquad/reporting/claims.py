@@ -500,6 +500,11 @@ def _judged_value(row: dict, columns: list):
     return row["values"][columns.index(row["judge"])]
 
 
+def bound_text(v) -> str:
+    """A target's bound as text: whole numbers with thousands separators (``10,000,000``), others as ``g``."""
+    return num(v, ",.0f") if _finite(v) and float(v).is_integer() else num(v, "g")
+
+
 def benchmark_claims(name: str, rec: dict | None) -> list[Claim]:
     """One claim per row of a benchmark record that names a target (:mod:`fxtquad.reporting.benchmarks`): the
     judged column's value against the bound, "holds" or "does not hold" from the number and nothing else, "not
@@ -518,7 +523,7 @@ def benchmark_claims(name: str, rec: dict | None) -> list[Claim]:
         col, target, sense, unit = row["judge"], row["target"], row["sense"], row.get("unit", "")
         value = _judged_value(row, rec["columns"])
         u = f" {unit}" if unit else ""
-        claim = f"{row['what']}: {col} {sense} {num(target, ',g')}{u}"
+        claim = f"{row['what']}: {col} {sense} {bound_text(target)}{u}"
         numbers = {"value": value, "target": target, "load": list(load)}
         scope = "(projected)" if row.get("projected") else ""
         if not _number(value):
@@ -618,5 +623,5 @@ def claims_rows(claims) -> list[list[str]]:
     return rows
 
 
-__all__ = ["Claim", "Verdict", "benchmark_claims", "leaderboard_claims", "target_text", "tuning_claims", "mpc_claims", "observer_claims", "position_rms_after", "real_flight_claims",
+__all__ = ["Claim", "Verdict", "benchmark_claims", "bound_text", "leaderboard_claims", "target_text", "tuning_claims", "mpc_claims", "observer_claims", "position_rms_after", "real_flight_claims",
            "real_flight_numbers", "solving_claims", "claims_rows"]

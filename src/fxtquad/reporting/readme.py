@@ -51,7 +51,7 @@ SOLVING = Path("docs/data/solving.json")
 README = Path("README.md")
 #: Every file with generated blocks, the README first (the docs pages quote the same numbers and verdicts).
 GENERATED = (README, Path("docs/validation.md"), Path("docs/controllers.md"), Path("docs/performance.md"),
-             Path("docs/gym.md"), Path("docs/tuning.md"), Path("docs/observer.md"))
+             Path("docs/gym.md"), Path("docs/tuning.md"), Path("docs/observer.md"), Path("docs/campaigns.md"))
 #: The benchmarks' records (:mod:`fxtquad.reporting.benchmarks`; timed, so not in the headline).
 BENCHMARKS = B.BENCHMARKS
 
@@ -446,7 +446,7 @@ def benchmark_block(name: str, records: dict | None) -> str:
         target = MISSING
         if row.get("target") is not None:
             u = f" {row['unit']}" if row.get("unit") else ""
-            target = f"{row['sense']} {num(row['target'], ',g')}{u}: {C.target_text(next(verdicts))}"
+            target = f"{row['sense']} {C.bound_text(row['target'])}{u}: {C.target_text(next(verdicts))}"
         rows.append([row["what"], *(num(v, row.get("spec", ".4g")) for v in row["values"]), target])
     load = rec.get("load") or []
     tail = (f"Measured with `{rec['command']}` on {rec.get('date')} (load average "
