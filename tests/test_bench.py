@@ -704,3 +704,31 @@ def test_dask_gives_the_same_scorecard_bytes(mini_bench, mini_file, dask_cluster
     res = run_bench("pid", tmp_path / "dask", suite=str(mini_file), dask=dask_cluster)
     assert res.flown > 0
     assert (tmp_path / "dask" / "scorecard.json").read_bytes() == (mini_bench[0] / "scorecard.json").read_bytes()
+
+
+#: The digests of the presets each shipped suite flies (Suite.vehicles_digest). A preset edited in the
+#: package flies other vehicles under the same suite hash: give the suite a new version instead.
+VEHICLES_DIGESTS = {"fxtquad-1": "fc3b0b39a283779e195071d2b8823a9bc75525cbc0d294eb967654c79ea27615",
+                    "fxtquad-2": "b8e9a47f17dcfa89178cf88e0293fa21aea5ebe8e8eee2408dadca26eb3d5dfa"}
+
+
+@pytest.mark.parametrize("name", sorted(VEHICLES_DIGESTS))
+def test_a_shipped_suite_flies_the_vehicles_it_was_versioned_with(name):
+    from fxtquad.scenario.suite import load_suite
+
+    assert load_suite(name).vehicles_digest == VEHICLES_DIGESTS[name], (
+        f"a preset {name} flies changed: the suite's scorecards would rank other vehicles under one hash; "
+        "give the suite a new version (a new file and name)")
+
+
+def test_the_vehicles_digest_moves_with_a_preset_number(monkeypatch):
+    import dataclasses
+
+    from fxtquad.plant import vehicle
+    from fxtquad.scenario.suite import load_suite
+
+    fresh = lambda: dataclasses.replace(load_suite("fxtquad-2")).vehicles_digest  # noqa: E731 (a new object: no cached digest)
+    before = fresh()
+    p = vehicle.PRESETS["hummingbird"]
+    monkeypatch.setitem(vehicle.PRESETS, "hummingbird", p.model_copy(update={"m": p.m * (1 + 1e-12)}))
+    assert fresh() != before

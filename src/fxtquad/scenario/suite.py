@@ -230,6 +230,20 @@ class Suite:
         blob = json.dumps({"suite": self.data, "files": files}, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()
 
+    @cached_property
+    def vehicles_digest(self) -> str:
+        """SHA-256 of every number of the presets the suite's vehicles name (mass, inertia, motors, delay...).
+
+        :attr:`hash` covers the suite's file, not the presets it names: a preset edited in the package
+        would fly other vehicles under the same suite hash. ``tests/test_bench_suite.py`` pins this digest
+        per shipped suite, so such an edit fails until the suite gets a new version.
+        """
+        from ..plant.vehicle import get_vehicle  # scenario data names blocks; the preset table is the plant's
+
+        presets = {name: v.get("vehicle.preset", "paper") for name, v in sorted(self.vehicles.items())}
+        blob = {name: get_vehicle(p).model_dump(mode="json") for name, p in presets.items()}
+        return hashlib.sha256(json.dumps({"presets": presets, "values": blob}, sort_keys=True).encode()).hexdigest()
+
     # -- the flights ----------------------------------------------------------------------
     def jobs(self, split: str, controller: str, gains=None, quick: bool = False, vehicles=None, tasks=None) -> list:
         """The suite's flights of one split for one controller (the stress tests excluded).
