@@ -53,7 +53,7 @@ BANDWIDTHS = (10.0, 30.0, 100.0, 150.0)
 FORCE = 0.3  # N, along x
 
 
-def per_step(repeats: int = 21) -> None:
+def per_step(repeats: int = 21, record: str | None = None) -> None:
     print("1. per-step cost, compiled engine, 100-s spiral (100 000 steps); flights interleaved, CPU-time medians")
     names = ("fxt-ibs", "fxt-ibs-do", "fxt-ibs-fxo", "fxt-ibs-sat", "fxt-ibs-sat-do", "fxt-ibs-sat-fxo")
     ctrls = {n: make_controller(n) for n in names}
@@ -72,11 +72,31 @@ def per_step(repeats: int = 21) -> None:
         ker = kernel_cost([n])[n]
         res[n] = (eng, ker)
         print(f"{n:<18}{eng:>16.1f}{ker:>16.1f}")
+    rows = [{"what": f"`{n}`", "values": [res[n][1], None, res[n][0], None], "spec": ".0f"} for n in names]
     for do, base in (("fxt-ibs-do", "fxt-ibs"), ("fxt-ibs-sat-do", "fxt-ibs-sat"), ("fxt-ibs-fxo", "fxt-ibs"),
                      ("fxt-ibs-sat-fxo", "fxt-ibs-sat")):
         pair = [a - b for a, b in zip(walls[do], walls[base])]
-        print(f"observer cost {do} - {base}: engine {statistics.median(pair) / steps * 1e9:+.1f} ns/step "
+        share = statistics.median(pair) / steps * 1e9
+        print(f"observer cost {do} - {base}: engine {share:+.1f} ns/step "
               f"(median of paired differences), kernel {res[do][1] - res[base][1]:+.1f} ns/step (target <= 150 ns)")
+        row = rows[names.index(do)]
+        row["values"][1], row["values"][3] = res[do][1] - res[base][1], share
+        row.update(judge=OBSERVER_COST_COLUMNS[3], target=OBSERVER_COST_TARGET, sense="<=", unit="ns")
+    if record:
+        from fxtquad.reporting.benchmarks import write_record
+
+        write_record(record, "observer-cost", command="python benchmarks/bench_observer.py cost", rows=rows,
+                     columns=list(OBSERVER_COST_COLUMNS),
+                     note=(f"The kernel alone (benchmarks/kernel_cost.py, 1000 states of its 100-s spiral) and the "
+                           f"engine (100-s spiral, {repeats} interleaved rounds), CPU-time medians; the share on the "
+                           "base law (fxt-ibs or fxt-ibs-sat) as the median of the paired differences."))
+        print(f"recorded in {record}")
+
+
+#: The per-step cost table's columns, and the target of an observer's share on its base law [ns per step].
+OBSERVER_COST_COLUMNS = ("kernel [ns]", "observer's share, kernel [ns]", "engine [ns/step]",
+                         "observer's share, engine, paired [ns/step]")
+OBSERVER_COST_TARGET = 150.0
 
 
 def _hover(sigma_p, sigma_v, bw, seed=0, name="fxt-ibs-do"):
@@ -285,7 +305,12 @@ if __name__ == "__main__":
     table = (("cost", per_step), ("noise", noise_curve), ("settling", settling), ("steps", steps),
              ("gusts", gusts), ("conditions", conditions), ("hover", hover), ("sines", sines), ("delay", delay),
              ("hummingbird", hummingbird))
-    parts = sys.argv[1:] or [name for name, _ in table]
+    args = sys.argv[1:]
+    record = None
+    if "--record" in args:  # --record JSON: the cost table into docs/data/benchmarks.json
+        i = args.index("--record")
+        record, args = args[i + 1], args[:i] + args[i + 2:]
+    parts = args or [name for name, _ in table]
     for part, fn in table:
         if part in parts:
-            fn()
+            fn(record=record) if fn is per_step else fn()
