@@ -578,6 +578,19 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
         out_of = not (lo <= rb[c] <= hi) or not (lo2 <= ra[c] <= hi2)
         assert out_of == any(m["controller"] == c for m in st["moved"])
     assert "Kendall's tau" in (tmp_path / "stab.md").read_text() and "Kendall's tau" in r.output
+    # only some controllers' rows under the second root: the stability says which, on that subset alone
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "-c", "smc", "--suite", str(mini_file),
+                                 "--gains", "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"),
+                                 "--out", str(tmp_path / "sub.md"), "--stability-seed", "8",
+                                 "--stability-controller", "smc"])
+    assert r.exit_code == 0, r.output
+    sub = json.loads((tmp_path / "sub.json").read_text())
+    assert sub["stability"]["controllers"] == ["smc"] and sub["stability"]["rows"] == 1 and len(sub["rows"]) == 2
+    assert "of `smc` (the others flown under one root only" in (tmp_path / "sub.md").read_text()
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
+                                 "default", "-q", "-j", "1", "--root", str(tmp_path / "lb2"), "--out",
+                                 str(tmp_path / "s.md"), "--stability-seed", "8", "--stability-controller", "smc"])
+    assert r.exit_code == 2 and "--stability-controller: smc has no row" in r.output and not (tmp_path / "lb2").exists()
     r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
                                  "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"), "--out",
                                  str(tmp_path / "s.md"), "--stability-seed", "7"])

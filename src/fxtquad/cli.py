@@ -555,6 +555,10 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
                       stability_gains: Optional[str] = typer.Option(None, "--stability-gains", help="Which rows "
                                                                     "fly under the second seed root: both, "
                                                                     "default or tuned (default: every row)."),
+                      stability_controllers: Optional[list[str]] = typer.Option(
+                          None, "--stability-controller", help="Only these controllers' rows fly under the second "
+                          "seed root (default: every row's); the stability is then measured on them, ranked on "
+                          "their own, and says so."),
                       quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar.")):
     """Bench every built-in controller, with its default gains and its shipped tuned sets, and write the
     ranking (docs/leaderboard.md)."""
@@ -571,7 +575,8 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
         " --quick" if quick else "") + (f" --gains {gains}" if gains != "both" else "") + (
         f" --suite {suite}" if suite != DEFAULT_SUITE else "") + (
         f" --stability-seed {stability_seed}" if stability_seed is not None else "") + (
-        f" --stability-gains {stability_gains}" if stability_gains else "") + (
+        f" --stability-gains {stability_gains}" if stability_gains else "") + "".join(
+        f" --stability-controller {c}" for c in (stability_controllers or [])) + (
         f" --root {root} --out {out} --json {json_out}")
     with _bad_input("--out"), _campaign_progress(quiet) as bar:
         stages: dict = {}
@@ -582,7 +587,8 @@ def bench_leaderboard(root: Path = typer.Option(Path("out/leaderboard"), "--root
         md, times = leaderboard(names, root, out, suite=suite, quick=quick, workers=workers, dask=dask, gains=gains,
                                 progress=None if bar.progress is None else progress, command=cmd,
                                 json_path=json_out, stability_seed=stability_seed,
-                                stability_gains=stability_gains)  # -q: no bars
+                                stability_gains=stability_gains,
+                                stability_controllers=stability_controllers)  # -q: no bars
     for c, t in times:
         typer.echo(f"{c}: {num(t, '.1f')} s")
     typer.echo(f"leaderboard: {md}, {json_out}")

@@ -234,6 +234,9 @@ def stability_text(st: dict) -> str:
                    f"{m['rank_interval'][0][1]}, rank {m['rank'][1]} in {m['rank_interval'][1][0]}-"
                    f"{m['rank_interval'][1][1]}" for m in moved))
     rows = "The same rows" if st.get("gains", "both") == "both" else f"The {st['gains']}-gains rows"
+    if st.get("controllers"):
+        rows += (" of " + ", ".join(f"`{c}`" for c in st["controllers"]) + " (the others flown under one root "
+                 "only; this subset ranked on its own under both)")
     return (f"**Stability.** {rows} flown on the suite under a second seed root ({b} instead of {a}: the "
             "same tasks, vehicles and conditions, other draws, turbulence and noise) rank in an order whose "
             f"Kendall's tau with this one is {num(tau, '.3f')} over {st['rows']} rows (target >= "
@@ -324,7 +327,8 @@ def _bench_rows(entries, root: Path, suite: str, quick: bool, workers, dask, pro
 def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: bool = False,
                 workers: int | None = None, dask: str | None = None, gains: str | None = "both", progress=None,
                 command: str = "fxtquad bench leaderboard", json_path=None,
-                stability_seed: int | None = None, stability_gains: str | None = None) -> tuple[Path, list]:
+                stability_seed: int | None = None, stability_gains: str | None = None,
+                stability_controllers=None) -> tuple[Path, list]:
     """Bench every controller into ``root/<controller>`` and ``root/<controller>@tuned`` (resuming), then
     write the ranking to ``md_path`` and its data to ``json_path`` (default: ``leaderboard.json`` beside
     ``md_path``).
@@ -340,6 +344,10 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
     stability_gains : {"both", "default", "tuned"}, optional
         Which of the rows fly under the second seed root (default: every row); with a subset the
         order compared is that subset's, ranked on its own under both roots.
+    stability_controllers : list of str, optional
+        Only these controllers' rows fly under the second seed root (e.g. every row but the costly
+        online-solving ones); the subset is ranked on its own under both roots, as with
+        ``stability_gains``, and the stability names it (``controllers``).
 
     Returns
     -------
@@ -368,8 +376,14 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
     if sub not in LEADERBOARD_GAINS:
         raise InputError(f"--stability-gains: expected one of {', '.join(LEADERBOARD_GAINS)} (got {sub!r})")
     again = [e for e in entries if sub == "both" or (e[1] or "default") == sub]
+    if stability_controllers:
+        unknown = sorted(set(stability_controllers) - {e[0] for e in entries})
+        if unknown:
+            raise InputError(f"--stability-controller: {', '.join(unknown)} has no row in this leaderboard")
+        again = [e for e in again if e[0] in set(stability_controllers)]
     if stability_seed is not None and not again:
-        raise InputError(f"--stability-gains: {sub} selects none of the rows")
+        raise InputError(f"--stability-gains: {sub} selects none of the rows"
+                         + (" of --stability-controller's" if stability_controllers else ""))
     root = Path(root)
     cards, times = _bench_rows(entries, root, suite, quick, workers, dask, progress)
     data = leaderboard_data(cards, command)
@@ -386,6 +400,8 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
             [c for c, e in zip(cards, entries) if e in again], command)
         data["stability"] = order_stability(base, data_b, seeds=[su.seed, int(stability_seed)])
         data["stability"]["gains"] = sub
+        if stability_controllers:
+            data["stability"]["controllers"] = sorted({e[0] for e in again})
     md = Path(md_path)
     md.parent.mkdir(parents=True, exist_ok=True)
     jp = Path(json_path) if json_path is not None else leaderboard_json_path(md)
