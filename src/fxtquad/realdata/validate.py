@@ -240,12 +240,13 @@ def _gains(model: Identified, motor_gains) -> tuple[float, float, float, float]:
     return tuple(float(k) for k in motor_gains)
 
 
-def motor_trim(model: Identified, f: RealFlight, s0: int, i0: int) -> list[float]:
-    """Each motor's gain [-] (mean 1) that makes the mean roll, pitch and yaw moments of rows ``s0``
-    to ``i0`` vanish, from the logged PWM through the identified map at equal gains: the
-    identification's step 3 (:func:`~.identify.identify`) on one flight's rows. Measured before the
-    scored window (``i0`` its first row), it says how that flight's motors share the thrust."""
-    F = motor_forces(model.model_copy(update={"motor_gains": [1.0, 1.0, 1.0, 1.0]}), f)[s0:i0].sum(axis=0)
+def motor_trim(model: Identified, f: RealFlight, start: int, stop: int) -> list[float]:
+    """Each motor's gain [-] (mean 1) that makes the mean roll, pitch and yaw moments of rows
+    ``start`` to ``stop`` (exclusive) vanish, from the logged PWM through the identified map at
+    equal gains: the identification's step 3 (:func:`~.identify.identify`) on one flight's rows.
+    Measured before the scored window (``stop`` its first row), it says how that flight's motors
+    share the thrust without reading a scored row."""
+    F = motor_forces(model.model_copy(update={"motor_gains": [1.0, 1.0, 1.0, 1.0]}), f)[start:stop].sum(axis=0)
     return [float(v) for v in balancing_gains(F)]
 
 
