@@ -35,6 +35,8 @@ REAL = {"actuators": {"time_constant": 0.01},
         "sensors": {"rate": 200.0, "delay": 0.005, "position_noise": 0.001, "velocity_noise": 0.01,
                     "attitude_noise": 0.002, "rate_noise": 0.01}}
 TARGETS = {"ideal": 10e6, "real": 5e6}
+#: The campaign the targets are set for: 1000 flights of 100 s.
+TARGET_FLIGHTS, TARGET_DURATION = 1000, 100.0
 
 
 def campaign_data(case: str, flights: int, duration: float, log_every: int) -> dict:
@@ -218,14 +220,21 @@ def main(argv=None):
         from fxtquad.reporting.benchmarks import write_record
 
         what = {"ideal": "ideal spiral, `fxt-ibs`", "real": "+ 10 ms motor lag, 3 m/s wind + moderate Dryden, sensors"}
-        write_record(args.record, "campaign", command=f"python benchmarks/bench_campaign.py --flights {args.flights}"
-                     + (f" --workers {args.workers}" if args.workers else ""),
+        at_target = args.flights >= TARGET_FLIGHTS and args.duration == TARGET_DURATION
+        opts = {"--flights": (args.flights, 100), "--duration": (args.duration, 100.0), "--workers": (args.workers, None),
+                "--repeat": (args.repeat, 3)}
+        write_record(args.record, "campaign", command="python benchmarks/bench_campaign.py"
+                     + "".join(f" {k} {v:g}" if isinstance(v, float) else f" {k} {v}"
+                               for k, (v, d) in opts.items() if v != d),
                      columns=["campaign, metrics every step [steps/s]", "campaign, log_every = 10 [steps/s]",
                               "batch engine alone, 1 core [steps/s]", "compiled loop alone, 1 core [steps/s]"],
                      load=[round(load0, 2), round(os.getloadavg()[0], 2)],
-                     note=f"{args.flights} flights of {args.duration:g} s at dt = 1 ms, medians of {args.repeat}.",
-                     rows=[{"what": what[c], "values": v, "spec": ",.0f", "judge": "campaign, metrics every step [steps/s]",
-                            "target": TARGETS[c], "sense": ">=", "unit": "steps/s"} for c, v in rows.items()])
+                     note=f"{args.flights} flights of {args.duration:g} s at dt = 1 ms, medians of {args.repeat}."
+                     + ("" if at_target else f" The targets are set for {TARGET_FLIGHTS} flights of "
+                        f"{TARGET_DURATION:g} s, so this run is not judged."),
+                     rows=[{"what": what[c], "values": v, "spec": ",.0f",
+                            **({"judge": "campaign, metrics every step [steps/s]", "target": TARGETS[c], "sense": ">=",
+                                "unit": "steps/s"} if at_target else {})} for c, v in rows.items()])
         print(f"recorded in {args.record}")
     print("\none ideal fxt-ibs step, block by block (ns per call, compiled, median):")
     for name, ns in breakdown().items():

@@ -87,8 +87,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5, help="runs of the import and --help commands (median)")
     ap.add_argument("--reuse-env", action="store_true", help="no venv, no pip install: this interpreter's fxtquad")
     ap.add_argument("--skip-reproduce", action="store_true", help="only the import, --help and first-flight rows")
+    ap.add_argument("--record", metavar="JSON", help="store the tables as the records 'first-contact' (the small "
+                    "commands) and, with the reproduction, 'first-three-minutes' in this file "
+                    "(docs/data/benchmarks.json; the docs' tables are generated from it)")
     args = ap.parse_args(argv)
-    print(f"load average {os.getloadavg()[0]:.2f} at the start")
+    load0 = os.getloadavg()[0]
+    print(f"load average {load0:.2f} at the start")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -113,7 +117,41 @@ def main(argv=None) -> int:
     for label, wall, cpu, target in rows:
         print(f"| {label} | {wall:.2f} | {cpu:.2f} | {target} |")
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
+    if args.record:
+        record(args, rows, load0)
     return 0
+
+
+#: The targets [s, wall]: the whole first contact, the small commands, the first flight.
+TARGETS = {"120 s": 120.0, "2 s": 2.0, "20 s": 20.0}
+#: The rows of the small commands (the record ``first-contact``); the rest is the reproduction's.
+SMALL = ("import fxtquad", "fxtquad --help", "first `fxtquad run`", "the same again")
+
+
+def record(args, rows, load0) -> None:
+    """Store the rows as the records ``first-contact`` and ``first-three-minutes`` (with the reproduction)."""
+    from fxtquad.reporting.benchmarks import write_record
+
+    def as_row(label, wall, cpu, target):
+        out = {"what": label.strip(), "values": [wall, cpu], "spec": ".1f"}
+        if target:
+            out.update(judge="wall [s]", target=TARGETS[target], sense="<=", unit="s")
+        return out
+
+    small = [as_row(*r) for r in rows if r[0].startswith(SMALL)]
+    big = [as_row(*r) for r in rows if not r[0].startswith(SMALL)]
+    load = [round(load0, 2), round(os.getloadavg()[0], 2)]
+    cmd = "python benchmarks/bench_first_contact.py" + (f" --repeat {args.repeat}" if args.repeat != 5 else "") + (
+        " --reuse-env" if args.reuse_env else "")
+    write_record(args.record, "first-contact", command=cmd + (" --skip-reproduce" if args.skip_reproduce else ""),
+                 columns=["wall [s]", "CPU [s]"], rows=small, load=load,
+                 note="Each command in a fresh process with an empty numba cache, as after `pip install`.")
+    if big:
+        write_record(args.record, "first-three-minutes", command=cmd, columns=["wall [s]", "CPU [s]"], rows=big,
+                     load=load, note=("A fresh venv, `pip install .`, `fxtquad reproduce` with figures from an empty "
+                                      "cache" + (" (--reuse-env: this interpreter, no venv or install)."
+                                                 if args.reuse_env else ".")))
+    print(f"recorded in {args.record}")
 
 
 if __name__ == "__main__":

@@ -22,10 +22,9 @@ included where the actions end episodes. Two rates are printed:
 * ``windy + sensors``: the random blocks on (Dryden turbulence, a noisy delayed sensor), whose
   numbers are drawn again at every reset.
 
-Baselines measured in the same run: Gymnasium's ``SyncVectorEnv`` over single environments
-(what the vector environment replaces), and one ``Stepper.advance`` of 10 steps through the
-loop's entry with its kernels as first-class function arguments (the path before the lean
-entry ``run_loop_at``). Targets: single >= 20,000 env steps/s, vector (256) >= 200,000.
+The baseline measured in the same run: Gymnasium's ``SyncVectorEnv`` over single environments
+(what the vector environment replaces). Targets: single >= 20,000 env steps/s, vector (256)
+>= 200,000 (``--record FILE`` stores the table, judged only at 256 vehicles).
 """
 
 from __future__ import annotations
@@ -39,6 +38,8 @@ import numpy as np
 
 TARGET_SINGLE = 20_000
 TARGET_VECTOR = 200_000
+#: The vector environment's size the vector target is set for.
+TARGET_VECTOR_SIZE = 256
 WINDY_SENSORS = {"wind": {"mean": [1.0, 0.0, 0.0], "turbulence": "dryden", "intensity": "light", "altitude": 10.0},
                  "aero": {"drag": [0.01, 0.01, 0.02]},
                  "sensors": {"rate": 200.0, "delay": 0.005, "position_noise": 0.002, "velocity_noise": 0.01,
@@ -139,7 +140,8 @@ def main(argv=None) -> int:
         v = E.QuadVectorEnv(nv, **config)
         for kind in ("hover action", "random actions"):
             rate, whole = _vector(v, _actions(kind, v.setup.hover_action, m, (nv, 4)), args.repeat)
-            rows.append((f"vector of {nv}, {kind}{label}", rate, whole, TARGET_VECTOR))
+            rows.append((f"vector of {nv}, {kind}{label}", rate, whole,
+                         TARGET_VECTOR if nv == TARGET_VECTOR_SIZE else None))
     # baseline: Gymnasium's own vectorisation of the single environment
     sync = gym.vector.SyncVectorEnv([lambda: E.QuadEnv()] * 16)
     acts = _actions("random actions", hover, m, (16, 4))
@@ -153,7 +155,9 @@ def main(argv=None) -> int:
     if args.record:
         from fxtquad.reporting.benchmarks import write_record
 
-        write_record(args.record, "gym", command="python benchmarks/bench_gym.py", columns=["env steps/s", "whole runs"],
+        opts = {"--repeat": (args.repeat, 7), "--steps": (args.steps, 3000), "--vector": (args.vector, TARGET_VECTOR_SIZE)}
+        command = "python benchmarks/bench_gym.py" + "".join(f" {k} {v}" for k, (v, d) in opts.items() if v != d)
+        write_record(args.record, "gym", command=command, columns=["env steps/s", "whole runs"],
                      load=[round(load0, 2), round(os.getloadavg()[0], 2)],
                      note=("`fxtquad/Hover-v0`, crazyflie, thrust-rates, dt = 1 ms, control at 100 Hz; env steps/s from "
                            "the median step and reset times, whole runs with preemptions included."),

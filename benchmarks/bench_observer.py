@@ -67,9 +67,10 @@ def per_step(repeats: int = 21, record: str | None = None) -> None:
     steps = len(flights[names[0]].t) - 1
     print(f"{'controller':<18}{'engine ns/step':>16}{'kernel ns/step':>16}")
     res = {}
+    kernels = kernel_cost(list(names))  # one call: it interleaves the laws, so their differences are paired
     for n in names:
         eng = statistics.median(walls[n]) / steps * 1e9
-        ker = kernel_cost([n])[n]
+        ker = kernels[n]
         res[n] = (eng, ker)
         print(f"{n:<18}{eng:>16.1f}{ker:>16.1f}")
     rows = [{"what": f"`{n}`", "values": [res[n][1], None, res[n][0], None], "spec": ".0f"} for n in names]
@@ -77,11 +78,14 @@ def per_step(repeats: int = 21, record: str | None = None) -> None:
                      ("fxt-ibs-sat-fxo", "fxt-ibs-sat")):
         pair = [a - b for a, b in zip(walls[do], walls[base])]
         share = statistics.median(pair) / steps * 1e9
-        print(f"observer cost {do} - {base}: engine {share:+.1f} ns/step "
-              f"(median of paired differences), kernel {res[do][1] - res[base][1]:+.1f} ns/step (target <= 150 ns)")
+        smooth = do.endswith("-do")  # the target is the smooth observer's (the ESO); the fixed-time one is shown
+        print(f"observer cost {do} - {base}: engine {share:+.1f} ns/step (median of paired differences), kernel "
+              f"{res[do][1] - res[base][1]:+.1f} ns/step"
+              + (f" (target <= {OBSERVER_COST_TARGET:g} ns)" if smooth else ""))
         row = rows[names.index(do)]
         row["values"][1], row["values"][3] = res[do][1] - res[base][1], share
-        row.update(judge=OBSERVER_COST_COLUMNS[3], target=OBSERVER_COST_TARGET, sense="<=", unit="ns")
+        if smooth:
+            row.update(judge=OBSERVER_COST_COLUMNS[3], target=OBSERVER_COST_TARGET, sense="<=", unit="ns/step")
     if record:
         from fxtquad.reporting.benchmarks import write_record
 
@@ -309,6 +313,8 @@ if __name__ == "__main__":
     record = None
     if "--record" in args:  # --record JSON: the cost table into docs/data/benchmarks.json
         i = args.index("--record")
+        if i + 1 >= len(args):
+            sys.exit("bench_observer.py: --record needs a file (docs/data/benchmarks.json)")
         record, args = args[i + 1], args[:i] + args[i + 2:]
     parts = args or [name for name, _ in table]
     for part, fn in table:

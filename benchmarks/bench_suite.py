@@ -95,11 +95,12 @@ def cpu_main(args) -> None:
         rows.append(r)
         print(f"{c} ({r['gains']}): {r['sampled']} flights in {r['cpu']:.1f} CPU s ({r['wall']:.1f} s wall, load "
               f"{os.getloadavg()[0]:.2f}); row of ~{r['row_flights']} flights: {r['row_cpu']:.0f} CPU s, "
-              f"{r['row_wall_2']:.0f} s on 2 cores (target <= 60 s: {'met' if r['row_wall_2'] <= 60 else 'NOT met'})")
+              f"{r['row_wall_2']:.0f} s on 2 cores (target <= {ROW_TARGET:g} s: "
+              f"{'met' if r['row_wall_2'] <= ROW_TARGET else 'NOT met'})")
     if len(rows) > 1:
         total = sum(r["row_cpu"] for r in rows)
         print(f"leaderboard: {len(rows)} rows, {total:.0f} CPU s, {total / 2 / 60:.1f} min on 2 cores "
-              f"(target <= 20 min: {'met' if total / 2 <= 1200 else 'NOT met'})")
+              f"(target <= {LEADERBOARD_TARGET / 60:g} min: {'met' if total / 2 <= LEADERBOARD_TARGET else 'NOT met'})")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     if args.record:
         record_cpu(args, rows, load0)
@@ -108,6 +109,8 @@ def cpu_main(args) -> None:
 #: The targets [s on 2 cores]: one controller's full scorecard, the whole leaderboard, and the full suite
 #: of an online-solving law (its own target, beside the scorecard's).
 ROW_TARGET, LEADERBOARD_TARGET, SOLVING_TARGET = 60.0, 1200.0, 600.0
+#: The quick subset's target for one controller [s on 2 cores].
+QUICK_TARGET = 20.0
 SOLVING = ("mpc", "nmpc")
 
 
@@ -133,6 +136,7 @@ def record_cpu(args, rows, load0) -> None:
                     "projected": True})
     parts = [f"--cpu-sample {args.cpu_sample}",
              "--leaderboard" if args.leaderboard else f"--controller {args.controller}",
+             f"--gains {args.gains}" if args.gains and not args.leaderboard else "",
              f"--suite {args.suite}" if args.suite else ""]
     cmd = "python benchmarks/bench_suite.py " + " ".join(a for a in parts if a)
     write_record(args.record, "suite-cost", command=cmd, columns=cols, rows=out,
@@ -153,18 +157,23 @@ def main() -> None:
     ap.add_argument("--skip-full", action="store_true", help="Only the quick bench.")
     ap.add_argument("--cpu-sample", type=int, default=0, help="Measure CPU seconds on every N-th cell flight.")
     ap.add_argument("--leaderboard", action="store_true", help="With --cpu-sample: every leaderboard row.")
-    ap.add_argument("--record", metavar="JSON", help="With --cpu-sample: store the projections as the record "
-                    "'suite-cost' in this file (docs/data/benchmarks.json; the docs' table is generated from it)")
+    ap.add_argument("--record", metavar="JSON", help="Store the numbers in this file (docs/data/benchmarks.json; the "
+                    "docs' tables are generated from it): with --cpu-sample the projections as the record "
+                    "'suite-cost', else the timed benches as 'suite-wall'")
     args = ap.parse_args()
+    if args.leaderboard and not args.cpu_sample:
+        ap.error("--leaderboard needs --cpu-sample N")
     if args.cpu_sample:
         return cpu_main(args)
     from fxtquad.bench import load_suite
 
     load_suite()  # imports and the suite's own checks, outside the timings
-    print(f"load average before: {os.getloadavg()[0]:.2f}")
+    load0 = os.getloadavg()[0]
+    print(f"load average before: {load0:.2f}")
     root = Path(tempfile.mkdtemp(prefix="bench-suite-"))
+    recorded = []
     try:
-        for quick, target in ((True, 20.0), (False, 60.0)):
+        for quick, target in ((True, QUICK_TARGET), (False, ROW_TARGET)):
             if not quick and args.skip_full:
                 continue
             name = "quick" if quick else "full"
@@ -182,9 +191,27 @@ def main() -> None:
             same = all(c == cards[0] for c in cards) and card_re == cards[0] and card_1 == cards[0]
             print(f"{name}: rerun {t_re:.1f} s (nothing to fly), 1 worker {t_1:.1f} s; scorecard.json byte-identical "
                   f"across {args.repeat} runs, the rerun and 1 vs {args.workers} workers: {'met' if same else 'NOT met'}")
+            recorded.append({"what": f"`{args.controller}` ({args.gains or 'default'}), {name} suite, {n} flights",
+                             "values": [med, min(times), max(times), t_re, t_1, 1.0 if same else 0.0],
+                             "spec": ".1f", "judge": "median [s]", "target": target, "sense": "<=", "unit": "s"})
     finally:
         shutil.rmtree(root, ignore_errors=True)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+    if args.record:
+        from fxtquad.reporting.benchmarks import write_record
+
+        write_record(args.record, "suite-wall", command="python benchmarks/bench_suite.py" + "".join(
+            f" {k} {v}" for k, v in (("--controller", args.controller), ("--gains", args.gains),
+                                     ("--suite", args.suite), ("--workers", args.workers),
+                                     ("--repeat", args.repeat)) if v is not None) + (
+            " --skip-full" if args.skip_full else ""),
+            columns=["median [s]", "fastest [s]", "slowest [s]", "rerun, nothing to fly [s]", "1 worker [s]",
+                     "scorecard byte-identical (1 = yes)"],
+            rows=recorded, load=[round(load0, 2), round(os.getloadavg()[0], 2)],
+            note=(f"`fxtquad bench run` into fresh directories, {args.repeat} times, `--workers {args.workers}`; "
+                  "then a rerun on the first directory and a run with one worker, whose scorecard.json must equal "
+                  "the first byte for byte."))
+        print(f"recorded in {args.record}")
 
 
 if __name__ == "__main__":

@@ -35,7 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
-TARGET_SECONDS = 600.0
+from fxtquad.reporting.claims import TUNING_WALL_TARGET as TARGET_SECONDS  # one definition, the docs' too
+
 STEP_FORCE = 0.26  # N, x
 STEP_START = 5.0  # s
 BAND = 0.01  # m

@@ -29,6 +29,10 @@ def run(data: str, out: str) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+#: The target: validate over every shipped flight, once compiled [s, wall].
+TARGET_SECONDS = 60.0
+
+
 def main() -> None:
     from fxtquad.realdata import shipped_data
 
@@ -44,7 +48,7 @@ def main() -> None:
         w1, c1 = run(args.data, out)
     load = os.getloadavg()
     print(f"first run (may compile): wall {w0:.1f} s, CPU {c0:.1f} s")
-    print(f"compiled: wall {w1:.1f} s, CPU {c1:.1f} s (target <= 60 s); load {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
+    print(f"compiled: wall {w1:.1f} s, CPU {c1:.1f} s (target <= {TARGET_SECONDS:g} s); load {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     if args.record:
         from fxtquad.reporting.benchmarks import write_record
 
@@ -56,7 +60,7 @@ def main() -> None:
                      rows=[{"what": "first run (compiles the firmware controllers and the engine)", "values": [w0, c0],
                             "spec": ".1f"},
                            {"what": "**compiled**", "values": [w1, c1], "spec": ".1f", "judge": "wall [s]",
-                            "target": 60, "sense": "<=", "unit": "s"}])
+                            "target": TARGET_SECONDS, "sense": "<=", "unit": "s"}])
         print(f"recorded in {args.record}")
 
 

@@ -590,7 +590,12 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
     r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
                                  "default", "-q", "-j", "1", "--root", str(tmp_path / "lb2"), "--out",
                                  str(tmp_path / "s.md"), "--stability-seed", "8", "--stability-controller", "smc"])
-    assert r.exit_code == 2 and "--stability-controller: smc has no row" in r.output and not (tmp_path / "lb2").exists()
+    assert r.exit_code == 2 and "--stability-controller: no row in this leaderboard for smc" in r.output
+    assert not (tmp_path / "lb2").exists()
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
+                                 "default", "-q", "-j", "1", "--root", str(tmp_path / "lb2"), "--out",
+                                 str(tmp_path / "s.md"), "--stability-controller", "pid"])
+    assert r.exit_code == 2 and "needs --stability-seed" in r.output and not (tmp_path / "lb2").exists()
     r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
                                  "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"), "--out",
                                  str(tmp_path / "s.md"), "--stability-seed", "7"])

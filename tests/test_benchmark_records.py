@@ -21,19 +21,23 @@ from fxtquad.reporting import readme
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _rec(value, sense="<=", target=120.0, projected=False):
+def _rec(value, sense="<=", target=120.0, projected=False, judge="wall [s]"):
+    other = 1000.0  # the column not judged: far on the other side of every target
+    values = [value, other] if judge == "wall [s]" else [other, value]
     return {"command": "python benchmarks/x.py", "date": "2026-12-25 12:00 UTC", "load": [1.0, 1.2], "cores": 2,
             "columns": ["wall [s]", "CPU [s]"],
-            "rows": [{"what": "the run", "values": [value, 2 * (value or 0)], "judge": "wall [s]", "target": target,
+            "rows": [{"what": "the run", "values": values, "judge": judge, "target": target,
                       "sense": sense, "unit": "s", "projected": projected},
                      {"what": "no target", "values": [1.0, 1.0]}]}
 
 
+@pytest.mark.parametrize("judge", ["wall [s]", "CPU [s]"])
 @pytest.mark.parametrize("value,sense,verdict", [
     (119.9, "<=", C.Verdict.HOLDS), (120.0, "<=", C.Verdict.HOLDS), (120.1, "<=", C.Verdict.DOES_NOT_HOLD),
-    (120.1, ">=", C.Verdict.HOLDS), (119.9, ">=", C.Verdict.DOES_NOT_HOLD), (None, "<=", C.Verdict.NOT_MEASURED)])
-def test_the_verdict_follows_the_judged_number_and_its_sense(value, sense, verdict):
-    claims = C.benchmark_claims("x", _rec(value, sense))
+    (120.1, ">=", C.Verdict.HOLDS), (120.0, ">=", C.Verdict.HOLDS), (119.9, ">=", C.Verdict.DOES_NOT_HOLD),
+    (None, "<=", C.Verdict.NOT_MEASURED)])
+def test_the_verdict_follows_the_judged_number_and_its_sense(value, sense, verdict, judge):
+    claims = C.benchmark_claims("x", _rec(value, sense, judge=judge))
     assert len(claims) == 1  # the row without a target makes no claim
     c = claims[0]
     assert c.verdict is verdict and c.timed and not c.paper
@@ -44,7 +48,7 @@ def test_a_projected_number_says_so_and_the_table_shows_met_or_not_met():
     rec = _rec(50.0, projected=True)
     assert C.benchmark_claims("x", rec)[0].scope == "(projected)"
     text = readme.benchmark_block("x", {"x": rec})
-    assert "| the run | 50 | 100 | <= 120 s: **met** (projected) |" in text
+    assert "| the run | 50 | 1000 | <= 120 s: **met** (projected) |" in text
     assert "| no target | 1 | 1 | \u2014 |" in text
     assert "`python benchmarks/x.py` on 2026-12-25 12:00 UTC (load average 1.00 before, 1.20 after, 2 cores)" in text
     rec["rows"][0]["values"][0] = 121.0
@@ -61,6 +65,11 @@ def test_a_missing_record_is_said_not_invented():
     (lambda r: r["rows"][0].update(sense="<"), "'sense' must be one of"),
     (lambda r: r["rows"][0].update(judge="nope"), "'judge' must name one of the columns"),
     (lambda r: r.update(columns="wall"), "'columns' must be a list"),
+    (lambda r: r.update(rows=None), "'rows' must be a list"),
+    (lambda r: r.pop("date"), "no 'date'"),
+    (lambda r: r.update(load="high"), "'load' must be a list"),
+    (lambda r: r["rows"][0]["values"].__setitem__(0, float("nan")), "not a finite number or null"),
+    (lambda r: r["rows"][0].update(target="fast"), "'target' must be a finite number"),
 ])
 def test_a_malformed_record_is_refused_in_one_line(edit, msg):
     rec = _rec(1.0)
@@ -80,6 +89,15 @@ def test_write_record_keeps_the_other_records_and_round_trips(tmp_path):
     assert set(got) == {"a", "b"} and got["a"]["command"] == "c a" and got["a"]["load"] == [0.5]
     assert C.benchmark_claims("b", got["b"])[0].verdict is C.Verdict.HOLDS
     assert not list(tmp_path.glob("*.tmp"))
+    rec = B.write_record(p, "c", command="c", columns=["v"], rows=[{"what": "r", "values": [float("nan")]}])
+    assert rec["rows"][0]["values"] == [None]  # a NaN is "not measured", and the file stays plain JSON
+    with pytest.raises(InputError, match="'sense' must be one of"):
+        B.write_record(p, "d", command="c", columns=["v"], rows=[{"what": "r", "values": [1.0], "judge": "v",
+                                                                   "target": 1.0, "sense": "<"}])
+    assert set(B.load_records(p)) == {"a", "b", "c"} and not list(tmp_path.glob("*.tmp"))
+    p.write_text("{not json")
+    with pytest.raises(InputError, match="not a benchmark records file"):
+        B.load_records(p)
 
 
 def test_the_shipped_records_render_the_docs_tables_and_a_moved_number_makes_them_stale():
@@ -104,6 +122,7 @@ def _set(obj, veh, ctl, d, t, wall):
 def test_the_tuning_targets_are_computed_from_the_sets_provenance():
     sets = [_set("o", "v1", "a", 2.0, 1.0, 200.0), _set("o", "v2", "a", 2.0, 1.5, 300.0),
             _set("o", "v1", "b", 1.0, 1.2, 100.0)]
+    assert C.TUNING_WALL_TARGET == 600.0
     for t, g in zip(sets, (0.0, 0.01, 0.3)):
         t.provenance["last_third_gain"] = g
     wall, better, conv = C.tuning_claims(sets, converged_share=0.02)
@@ -111,11 +130,29 @@ def test_the_tuning_targets_are_computed_from_the_sets_provenance():
     assert wall.verdict is C.Verdict.HOLDS and wall.numbers["slowest"] == "a" and wall.numbers["slowest_s"] == 500.0
     assert better.verdict is C.Verdict.DOES_NOT_HOLD and better.measured == "2 of 3 studies"
     assert better.numbers["not_better"] == ["b@v1"]
-    sets[1].provenance["wall_time"] = 401.0  # a's two studies now sum past 10 min
+    sets[1].provenance["wall_time"] = 400.0  # a's two studies sum to exactly 10 min: still holds
+    assert C.tuning_claims(sets)[0].verdict is C.Verdict.HOLDS
+    sets[1].provenance["wall_time"] = 401.0  # now past it
     assert C.tuning_claims(sets)[0].verdict is C.Verdict.DOES_NOT_HOLD
+    sets[0].provenance["last_third_gain"] = 0.02  # exactly the share: not converged
+    assert "`a@v1` 2 %" in C.tuning_claims(sets, converged_share=0.02)[2].reason
     sets[2].provenance["test_tuned"] = 0.9
     sets[2].provenance["last_third_gain"] = 0.019
+    sets[0].provenance["last_third_gain"] = 0.0
     assert [c.verdict for c in C.tuning_claims(sets, converged_share=0.02)[1:]] == [C.Verdict.HOLDS] * 2
+    sets[2].provenance["test_tuned"] = 1.0  # equal to its default: not better
+    assert C.tuning_claims(sets)[1].verdict is C.Verdict.DOES_NOT_HOLD
+
+
+def test_a_set_without_a_number_is_not_measured_never_a_crash_or_a_verdict():
+    sets = [_set("o", "v1", "a", 2.0, 1.0, 200.0), _set("o", "v1", "b", 1.0, 0.5, None)]
+    sets[1].provenance.pop("test_tuned")
+    sets[0].provenance["last_third_gain"], sets[1].provenance["last_third_gain"] = 0.0, None
+    wall, better, conv = C.tuning_claims(sets, converged_share=0.02)
+    assert [c.verdict for c in (wall, better, conv)] == [C.Verdict.NOT_MEASURED] * 3
+    assert "`b`" in wall.reason and "`b@v1`" in better.reason and "`b@v1`" in conv.reason
+    sets[0].provenance["test_tuned"] = 3.0  # a worse study decides, whatever is missing
+    assert C.tuning_claims(sets)[1].verdict is C.Verdict.DOES_NOT_HOLD
 
 
 def test_the_shipped_tuning_targets_block_recounts_the_shipped_sets():
@@ -130,3 +167,11 @@ def test_the_shipped_tuning_targets_block_recounts_the_shipped_sets():
         assert f"{n - k} of {n} studies" in text
     for t in worse:
         assert f"`{t.controller}@{t.vehicle}`" in text
+
+
+@pytest.mark.parametrize("load,said", [([], "load average not recorded"), ([2.5], "load average 2.50,"),
+                                       ([1.0, 1.2], "load average 1.00 before, 1.20 after,"),
+                                       ([1.0, 1.1, 1.2], "load average 1.00, 1.10, 1.20,")])
+def test_the_table_says_the_load_as_recorded(load, said):
+    rec = _rec(1.0) | {"load": load}
+    assert said in readme.benchmark_block("x", {"x": rec})

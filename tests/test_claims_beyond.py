@@ -322,22 +322,26 @@ def test_the_leaderboard_page_says_when_the_tuned_sets_predate_their_objective(m
 
 def _wind(**kw):
     wt = {"condition": "wind-limited", "do": "fxt-ibs-sat-do", "base": "fxt-ibs-sat", "rms_do": 1.0, "rms_base": 2.5,
-          "failures_do": 0, "ratio": 2.5, "required_ratio": 2.0, "beats_every_other": True, "every_other_fails": False,
-          "best_other_rms": 1.2}
+          "failures_do": 0, "required_ratio": 2.0,
+          "others": {"fxt-ibs-sat": 2.5, "pid": 1.2, "fxt-ibs": float("nan")}}  # a NaN median counts as beaten
     return wt | kw
 
 
 @pytest.mark.parametrize("edit,verdict,why", [
     ({}, C.Verdict.HOLDS, "x2.5 >= x2"),
-    ({"ratio": 1.9, "rms_base": 1.9}, C.Verdict.DOES_NOT_HOLD, "fxt-ibs-sat / fxt-ibs-sat-do = 1.9 < 2"),
-    ({"failures_do": 1}, C.Verdict.DOES_NOT_HOLD, "fails 1 seed(s)"),
-    ({"beats_every_other": False, "best_other_rms": 0.9}, C.Verdict.DOES_NOT_HOLD, "best other 0.9 m"),
+    ({"rms_base": 2.0, "others": {"fxt-ibs-sat": 2.0}}, C.Verdict.HOLDS, "x2 >= x2"),  # the bound itself holds
+    ({"rms_base": 1.9}, C.Verdict.DOES_NOT_HOLD, "fxt-ibs-sat / fxt-ibs-sat-do = 1.9 < 2"),
+    ({"failures_do": 1}, C.Verdict.DOES_NOT_HOLD, "fails 1 seed(s)."),  # and no other law is named lower
+    ({"others": {"fxt-ibs-sat": 2.5, "pid": 1.0}}, C.Verdict.DOES_NOT_HOLD, "as low or lower: pid 1 m"),
+    ({"others": {"fxt-ibs-sat": 2.5, "pid": 0.9, "smc": 0.5}}, C.Verdict.DOES_NOT_HOLD, "smc 0.5 m, pid 0.9 m"),
 ])
 def test_the_observer_wind_verdict_is_recomputed_from_its_numbers(edit, verdict, why):
     (c,) = C.observer_claims(_wind(**edit))
     assert c.verdict is verdict and why in c.reason and not c.paper
     assert "wind-limited" in c.judged
+    assert c.numbers["ratio"] == c.numbers["rms_base"] / c.numbers["rms_do"]  # from the medians, not read
 
 
 def test_the_observer_wind_claim_without_a_flight_is_not_testable():
     assert C.observer_claims(None)[0].verdict is C.Verdict.NOT_TESTABLE
+    assert C.observer_claims(_wind(rms_do=float("nan")))[0].verdict is C.Verdict.NOT_TESTABLE

@@ -376,14 +376,16 @@ def leaderboard(controllers, root, md_path, *, suite: str | None = None, quick: 
     if sub not in LEADERBOARD_GAINS:
         raise InputError(f"--stability-gains: expected one of {', '.join(LEADERBOARD_GAINS)} (got {sub!r})")
     again = [e for e in entries if sub == "both" or (e[1] or "default") == sub]
+    if stability_controllers and stability_seed is None:
+        raise InputError("--stability-controller: needs --stability-seed (the second seed root it flies under)")
     if stability_controllers:
         unknown = sorted(set(stability_controllers) - {e[0] for e in entries})
         if unknown:
-            raise InputError(f"--stability-controller: {', '.join(unknown)} has no row in this leaderboard")
+            raise InputError(f"--stability-controller: no row in this leaderboard for {', '.join(unknown)}")
         again = [e for e in again if e[0] in set(stability_controllers)]
     if stability_seed is not None and not again:
         raise InputError(f"--stability-gains: {sub} selects none of the rows"
-                         + (" of --stability-controller's" if stability_controllers else ""))
+                         + (" of the --stability-controller controllers" if stability_controllers else ""))
     root = Path(root)
     cards, times = _bench_rows(entries, root, suite, quick, workers, dask, progress)
     data = leaderboard_data(cards, command)

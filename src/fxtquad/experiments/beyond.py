@@ -36,6 +36,7 @@ import numpy as np
 from ..metrics import FAIL_DISTANCE
 from ..metrics.core import TRANSIENT
 from ..reporting import figures as F
+from ..reporting.claims import Verdict, observer_claims
 from ..reporting.document import Heading, Markdown, slug
 from ..reporting.format import MISSING, Table, num
 from ..scenario import load_scenario
@@ -260,7 +261,8 @@ def observer_content(res: dict, results: dict) -> list:
             f, n = fails.get(name, (0, 0))
             return f"{name} {num(rms)} m" + (f" (fails {f} of {n} seeds)" if f else "")
 
-        verdict = "**met**" if wt["met"] else f"**not met** ({wt['why_not']})"
+        (claim,) = observer_claims(wt)  # the one verdict the docs show too, recomputed from the medians
+        verdict = "**met**" if claim.verdict is Verdict.HOLDS else f"**not met** ({claim.reason.rstrip('.')})"
         others = {n: v for n, v in wt.get("others", {}).items() if n != wt["base"]}
         flying = {n: v for n, v in others.items() if fails.get(n, (0, 0))[0] == 0}
         if wt.get("every_other_fails"):

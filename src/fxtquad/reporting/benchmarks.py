@@ -16,13 +16,17 @@ Record layout (JSON)::
      "note": "free text shown under the table", "columns": ["env steps/s", "whole runs"],
      "rows": [{"what": "single, hover action", "values": [126000, 121000],
                "judge": "env steps/s", "target": 20000, "sense": ">=", "unit": "steps/s",
-               "projected": false}]}
+               "projected": false, "spec": ",.0f"}]}
+
+``values`` are finite numbers or null (not measured); ``spec`` is the format the table shows them in
+(:func:`fxtquad.reporting.format.num`, default ``.4g``).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -35,23 +39,36 @@ BENCHMARKS = Path("docs/data/benchmarks.json")
 SENSES = ("<=", ">=")
 
 
+def _value_ok(v) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
+
+
 def check_record(name: str, rec: dict) -> dict:
     """``rec`` if it is a well-formed record for ``name``; otherwise :class:`~fxtquad.errors.InputError` in one line."""
     if not isinstance(rec, dict):
         raise InputError(f"benchmark record {name!r}: not an object")
-    for key in ("command", "columns", "rows"):
+    for key in ("command", "date", "load", "cores", "columns", "rows"):
         if key not in rec:
             raise InputError(f"benchmark record {name!r}: no {key!r}")
     cols = rec["columns"]
     if not isinstance(cols, list) or not all(isinstance(c, str) for c in cols):
         raise InputError(f"benchmark record {name!r}: 'columns' must be a list of names")
+    if not isinstance(rec["rows"], list):
+        raise InputError(f"benchmark record {name!r}: 'rows' must be a list")
+    if not isinstance(rec["load"], list) or not all(_value_ok(x) and x is not None for x in rec["load"]):
+        raise InputError(f"benchmark record {name!r}: 'load' must be a list of load averages")
     for i, row in enumerate(rec["rows"]):
         where = f"benchmark record {name!r}, row {i}"
         if not isinstance(row, dict) or "what" not in row or "values" not in row:
             raise InputError(f"{where}: needs 'what' and 'values'")
-        if len(row["values"]) != len(cols):
-            raise InputError(f"{where}: {len(row['values'])} values for {len(cols)} columns")
+        if not isinstance(row["values"], list) or len(row["values"]) != len(cols):
+            raise InputError(f"{where}: {len(row['values']) if isinstance(row['values'], list) else 'no list of'} "
+                             f"values for {len(cols)} columns")
+        if not all(_value_ok(v) for v in row["values"]):
+            raise InputError(f"{where}: a value is not a finite number or null (not measured)")
         if row.get("target") is not None:
+            if not _value_ok(row["target"]):
+                raise InputError(f"{where}: 'target' must be a finite number")
             if row.get("sense") not in SENSES:
                 raise InputError(f"{where}: 'sense' must be one of {', '.join(SENSES)}")
             if row.get("judge") not in cols:
@@ -64,7 +81,12 @@ def load_records(path) -> dict:
     p = Path(path)
     if not p.is_file():
         return {}
-    data = json.loads(p.read_text(encoding="utf-8"))
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputError(f"{p}: not a benchmark records file ({err})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{p}: not a benchmark records file (an object of records expected)")
     return {name: check_record(name, rec) for name, rec in data.items()}
 
 
@@ -88,7 +110,8 @@ def write_record(path, name: str, *, command: str, columns: list[str], rows: lis
     columns : list of str
         The table's value columns (the first column, ``what``, is implied).
     rows : list of dict
-        ``what``, ``values`` (one per column; None where nothing was measured) and optionally ``judge``,
+        ``what``, ``values`` (one per column; None where nothing was measured; a NaN is stored as None) and
+        optionally ``judge``,
         ``target``, ``sense``, ``unit`` [the target's unit, e.g. ``"s"``], ``projected``.
     note : str
         A sentence shown under the table (what the rows mean, what the load did).
@@ -99,19 +122,24 @@ def write_record(path, name: str, *, command: str, columns: list[str], rows: lis
     date : str, optional
         When (UTC, ``YYYY-MM-DD HH:MM``); default: now.
     """
+    nan = lambda v: None if isinstance(v, float) and math.isnan(v) else v  # noqa: E731 (not measured)
     rec = check_record(name, {
         "command": command, "date": date or _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "load": list(load) if load is not None else load_average(), "cores": int(cores or os.cpu_count() or 1),
-        "note": note, "columns": list(columns), "rows": [dict(r) for r in rows]})
+        "note": note, "columns": list(columns),
+        "rows": [dict(r, values=[nan(v) for v in r["values"]]) for r in rows]})
     p = Path(path)
     records = load_records(p)
     records[name] = rec
     p.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(dict(sorted(records.items())), indent=1, allow_nan=False) + "\n"  # checked: no NaN
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=p.name, suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        json.dump(dict(sorted(records.items())), f, indent=1, allow_nan=False)
-        f.write("\n")
-    os.replace(tmp, p)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, p)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
     return rec
 
 

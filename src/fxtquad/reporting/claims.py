@@ -467,32 +467,36 @@ def observer_claims(wt: dict | None) -> list[Claim]:
     """The observer's wind target, from the reproduction's ``beyond_the_paper.observer.wind_target``
     (:func:`fxtquad.experiments.observer.wind_target`): the law with the observer flies every seed on the wind
     condition, lowers its base law's median position RMS after 10 s by the required factor, and is lower than
-    every other law. The verdict is recomputed here from those numbers (not read from the section's ``met``)."""
+    every other law. The verdict is recomputed here from the medians (``rms_do``, ``rms_base``, ``others``: every
+    other law's median, NaN for one without a number, which counts as beaten) and the failures, not read from
+    the section's ``met``, ``ratio`` or ``beats_every_other``."""
     claim = "a disturbance observer at least halves its base law's position error in strong wind and beats every other law"
-    if not wt or wt.get("rms_do") is None:
+    if not wt or not _number(wt.get("rms_do")):
         return [Claim(claim, "not flown", Verdict.NOT_TESTABLE, "The reproduction did not fly the wind condition.",
                       paper=False)]
     need = float(wt["required_ratio"])
     judged = (f"{wt['do']} against {wt['base']} and every other law, default gains; the 100-s spiral on "
               f"`{wt['condition']}`, median over the seeds of the position RMS after 10 s")
-    ratio = wt["ratio"]
+    do, base = float(wt["rms_do"]), wt["rms_base"]
+    ratio = base / do if _number(base) and do > 0 else (math.inf if _number(base) else math.nan)
     fails = int(wt["failures_do"])
-    ok = fails == 0 and _number(ratio) and ratio >= need and bool(wt["beats_every_other"])
+    others = {n: v for n, v in (wt.get("others") or {}).items() if n != wt["do"]}
+    lower = sorted((n for n, v in others.items() if _number(v) and v <= do), key=lambda n: others[n])
+    ok = fails == 0 and _number(ratio) and ratio >= need and not lower
     why = []
     if fails:
         why.append(f"{wt['do']} fails {fails} seed(s)")
     if not (_number(ratio) and ratio >= need):
         why.append(f"{wt['base']} / {wt['do']} = {num(ratio, '.3g')} < {num(need, 'g')}")
-    if not wt["beats_every_other"]:
-        why.append("another law is as low or lower" + (" (every other fails)" if wt.get("every_other_fails") else
-                                                      f" (best other {num(wt.get('best_other_rms'), '.3g')} m)"))
-    return [Claim(claim, f"{wt['do']} {num(wt['rms_do'], '.3g')} m, {wt['base']} {num(wt['rms_base'], '.3g')} m "
+    if lower:
+        why.append("as low or lower: " + ", ".join(f"{n} {num(others[n], '.3g')} m" for n in lower))
+    return [Claim(claim, f"{wt['do']} {num(do, '.3g')} m, {wt['base']} {num(base, '.3g')} m "
                   f"(x{num(ratio, '.3g')}); {wt['do']} fails {fails} seed(s)",
                   Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
                   ("; ".join(why) + ".") if why else f"x{num(ratio, '.3g')} >= x{num(need, 'g')}, every seed flown, "
-                  "lower than every other law.", judged=judged,
-                  numbers={k: wt.get(k) for k in ("rms_do", "rms_base", "ratio", "required_ratio", "failures_do",
-                                                  "best_other_rms")}, paper=False)]
+                  f"lower than the {len(others)} other laws.", judged=judged,
+                  numbers={"rms_do": do, "rms_base": base, "ratio": ratio, "required_ratio": need,
+                           "failures_do": fails, "as_low_or_lower": lower}, paper=False)]
 
 
 # --------------------------------------------------------------------- the benchmarks' targets
@@ -532,7 +536,7 @@ def benchmark_claims(name: str, rec: dict | None) -> list[Claim]:
             continue
         ok = value <= target if sense == "<=" else value >= target
         out.append(Claim(claim, f"{num(value, '.4g')}{u}", Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
-                         f"{num(value, '.4g')}{u} against {sense} {num(target, 'g')}{u}; {when}.", scope,
+                         f"{num(value, '.4g')}{u} against {sense} {bound_text(target)}{u}; {when}.", scope,
                          judged=name, numbers=numbers, paper=False, timed=True))
     return out
 
@@ -566,49 +570,74 @@ def tuning_claims(sets, converged_share: float | None = None) -> list[Claim]:
     out = []
     for obj in dict.fromkeys(t.objective for t in sets):
         mine = [t for t in sets if t.objective == obj]
-        walls: dict = {}
-        for t in mine:
-            w = t.provenance.get("wall_time")
-            walls[t.controller] = walls.get(t.controller, 0.0) + (float(w) if _number(w) else math.nan)
-        budget = {t.provenance.get("budget") for t in mine}
+        budget = sorted({str(t.provenance.get("budget")) for t in mine})
         judged = (f"the {len(mine)} shipped `{obj}` sets ({len({t.controller for t in mine})} controllers on "
-                  f"{', '.join(dict.fromkeys(t.vehicle for t in mine))}), budget {', '.join(str(b) for b in budget)}")
-        claim = (f"tuning one controller on `{obj}` at the shipped budget (every vehicle) takes at most "
-                 f"{num(TUNING_WALL_TARGET / 60, 'g')} min")
-        known = {k: v for k, v in walls.items() if _finite(v)}
-        if not known:
-            out.append(Claim(claim, "not timed", Verdict.NOT_MEASURED, "No set records its wall time.",
-                             judged=judged, paper=False, timed=True))
-        else:
-            slow = max(known, key=known.get)
-            ok = known[slow] <= TUNING_WALL_TARGET and len(known) == len(walls)
-            out.append(Claim(claim, f"slowest `{slow}` {num(known[slow], '.0f')} s; median "
-                             f"{num(_median(sorted(known.values())), '.0f')} s", Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
-                             "The studies' wall times summed per controller, as each set's provenance records them "
-                             "(the regeneration's machine and load).", judged=judged,
-                             numbers={"slowest": slow, "slowest_s": known[slow], "target_s": TUNING_WALL_TARGET},
-                             paper=False, timed=True))
-        worse = [t for t in mine if not (t.provenance.get("test_tuned", math.inf) < t.provenance.get("test_default", -math.inf))]
-        claim = f"tuned beats default on the test split for every `{obj}` study"
-        names = "; ".join(f"`{t.controller}@{t.vehicle}` ({num(t.provenance.get('test_default'), '.3g')} default, "
-                          f"{num(t.provenance.get('test_tuned'), '.3g')} tuned)" for t in worse)
-        out.append(Claim(claim, f"{len(mine) - len(worse)} of {len(mine)} studies",
-                         Verdict.HOLDS if not worse else Verdict.DOES_NOT_HOLD,
-                         ("Not better: " + names + ".") if worse else "Every study's tuned test cost is below its default's.",
-                         judged=judged, numbers={"studies": len(mine), "not_better": [f"{t.controller}@{t.vehicle}" for t in worse]},
-                         paper=False))
-        gains = {f"{t.controller}@{t.vehicle}": t.provenance.get("last_third_gain") for t in mine}
-        moving = {k: v for k, v in gains.items() if not (_number(v) and v < converged_share)}
-        claim = (f"every `{obj}` search converged within its budget (its best cost fell by less than "
-                 f"{num(100 * converged_share, 'g')} % over the last third of the trials)")
-        top = sorted(moving, key=lambda k: -(moving[k] if _number(moving[k]) else math.inf))
-        out.append(Claim(claim, f"{len(mine) - len(moving)} of {len(mine)} converged",
-                         Verdict.HOLDS if not moving else Verdict.DOES_NOT_HOLD,
-                         ("Still improving: " + ", ".join(f"`{k}` {num(100 * moving[k], '.3g')} %" for k in top) + "; the "
-                          "sets are the best found at this budget, not converged ones.") if moving
-                         else "Every study flattened before the last third of its budget.",
-                         judged=judged, numbers={"still_improving": len(moving), "share": converged_share}, paper=False))
+                  f"{', '.join(dict.fromkeys(t.vehicle for t in mine))}), budget {', '.join(budget)}")
+        out += [_tuning_wall_claim(obj, mine, judged), _tuning_better_claim(obj, mine, judged),
+                _tuning_converged_claim(obj, mine, judged, converged_share)]
     return out
+
+
+def _study(t) -> str:
+    return f"{t.controller}@{t.vehicle}"
+
+
+def _unmeasured(what: str, names: list) -> str:
+    return f" Not measured ({what} missing): {', '.join(f'`{n}`' for n in names)}." if names else ""
+
+
+def _tuning_wall_claim(obj, mine, judged) -> Claim:
+    claim = (f"tuning one controller on `{obj}` at the shipped budget (every vehicle, one core per study) takes at "
+             f"most {num(TUNING_WALL_TARGET / 60, 'g')} min")
+    walls: dict = {}
+    for t in mine:
+        w = t.provenance.get("wall_time")
+        walls[t.controller] = walls.get(t.controller, 0.0) + (float(w) if _number(w) else math.nan)
+    known = {k: v for k, v in walls.items() if _finite(v)}
+    untimed = sorted(set(walls) - set(known))
+    if not known or untimed:
+        return Claim(claim, f"{len(known)} of {len(walls)} controllers timed", Verdict.NOT_MEASURED,
+                     "A controller's verdict needs every one of its studies timed." + _unmeasured("wall_time", untimed),
+                     judged=judged, numbers={"untimed": untimed}, paper=False, timed=True)
+    slow = max(known, key=known.get)
+    return Claim(claim, f"slowest `{slow}` {num(known[slow], '.0f')} s; median "
+                 f"{num(_median(sorted(known.values())), '.0f')} s",
+                 Verdict.HOLDS if known[slow] <= TUNING_WALL_TARGET else Verdict.DOES_NOT_HOLD,
+                 f"The studies' wall times summed per controller, as each set's provenance records them (the "
+                 f"regeneration's machine and load), against {num(TUNING_WALL_TARGET, 'g')} s.", judged=judged,
+                 numbers={"slowest": slow, "slowest_s": known[slow], "target_s": TUNING_WALL_TARGET},
+                 paper=False, timed=True)
+
+
+def _tuning_better_claim(obj, mine, judged) -> Claim:
+    claim = f"tuned beats default on the test split for every `{obj}` study"
+    costs = {_study(t): (t.provenance.get("test_default"), t.provenance.get("test_tuned")) for t in mine}
+    missing = sorted(k for k, (d, t) in costs.items() if not (_number(d) and _number(t)))
+    worse = [k for k, (d, t) in costs.items() if k not in missing and not t < d]
+    names = "; ".join(f"`{k}` ({num(costs[k][0], '.3g')} default, {num(costs[k][1], '.3g')} tuned)" for k in worse)
+    verdict = (Verdict.DOES_NOT_HOLD if worse else Verdict.NOT_MEASURED if missing else Verdict.HOLDS)
+    reason = (("Not better: " + names + ".") if worse else "Every study's tuned test cost is below its default's."
+              if not missing else "No study is worse, but not every study has both costs.")
+    return Claim(claim, f"{len(costs) - len(worse) - len(missing)} of {len(costs)} studies",
+                 verdict, reason + _unmeasured("test costs", missing), judged=judged,
+                 numbers={"studies": len(costs), "not_better": worse, "not_measured": missing}, paper=False)
+
+
+def _tuning_converged_claim(obj, mine, judged, share) -> Claim:
+    claim = (f"every `{obj}` search converged within its budget (its best cost fell by less than "
+             f"{num(100 * share, 'g')} % over the last third of the trials)")
+    gains = {_study(t): t.provenance.get("last_third_gain") for t in mine}
+    missing = sorted(k for k, v in gains.items() if not _number(v))
+    moving = {k: v for k, v in gains.items() if k not in missing and not v < share}
+    top = sorted(moving, key=lambda k: -moving[k])
+    verdict = (Verdict.DOES_NOT_HOLD if moving else Verdict.NOT_MEASURED if missing else Verdict.HOLDS)
+    reason = (("Still improving: " + ", ".join(f"`{k}` {num(100 * moving[k], '.3g')} %" for k in top) + "; the sets are "
+               "the best found at this budget, not converged ones.") if moving else
+              "Every study flattened before the last third of its budget." if not missing else
+              "No study is still improving, but not every study records its convergence.")
+    return Claim(claim, f"{len(gains) - len(moving) - len(missing)} of {len(gains)} converged", verdict,
+                 reason + _unmeasured("last_third_gain", missing), judged=judged,
+                 numbers={"still_improving": len(moving), "share": share, "not_measured": missing}, paper=False)
 
 
 def claims_rows(claims) -> list[list[str]]:

@@ -108,8 +108,8 @@ def _observer_headline(ob) -> dict | None:
     wt = (ob or {}).get("wind_target")
     if not wt or wt.get("rms_do") is None:
         return None
-    return {k: wt.get(k) for k in ("condition", "do", "base", "rms_do", "rms_base", "failures_do", "ratio",
-                                   "required_ratio", "beats_every_other", "every_other_fails", "best_other_rms")}
+    return {k: wt.get(k) for k in ("condition", "do", "base", "rms_do", "rms_base", "failures_do", "required_ratio",
+                                   "others")}
 
 
 def _claim_headline(c: dict) -> dict:
@@ -448,9 +448,10 @@ def benchmark_block(name: str, records: dict | None) -> str:
             u = f" {row['unit']}" if row.get("unit") else ""
             target = f"{row['sense']} {C.bound_text(row['target'])}{u}: {C.target_text(next(verdicts))}"
         rows.append([row["what"], *(num(v, row.get("spec", ".4g")) for v in row["values"]), target])
-    load = rec.get("load") or []
-    tail = (f"Measured with `{rec['command']}` on {rec.get('date')} (load average "
-            f"{' before, '.join(num(x, '.2f') for x in load)}{' after' if len(load) > 1 else ''}, "
+    load = [num(x, ".2f") for x in rec.get("load") or []]
+    said = {0: "not recorded", 1: load[0] if load else "", 2: " before, ".join(load) + " after"}.get(
+        len(load), ", ".join(load))
+    tail = (f"Measured with `{rec['command']}` on {rec['date']} (load average {said}, "
             f"{num(rec.get('cores'), '.0f')} cores).")
     note = f" {rec['note']}" if rec.get("note") else ""
     return Table(["what", *rec["columns"], "target"], rows).markdown().rstrip("\n") + "\n\n" + tail + note

@@ -235,7 +235,7 @@ class Suite:
         """SHA-256 of every number of the presets the suite's vehicles name (mass, inertia, motors, delay...).
 
         :attr:`hash` covers the suite's file, not the presets it names: a preset edited in the package
-        would fly other vehicles under the same suite hash. ``tests/test_bench_suite.py`` pins this digest
+        would fly other vehicles under the same suite hash. ``tests/test_bench.py`` pins this digest
         per shipped suite, so such an edit fails until the suite gets a new version.
         """
         from ..plant.vehicle import get_vehicle  # scenario data names blocks; the preset table is the plant's
