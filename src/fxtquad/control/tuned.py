@@ -48,6 +48,9 @@ def shipped_budget(objective: str) -> int:
 
 #: Seed of the shipped sets.
 SHIPPED_SEED = 0
+#: A study counts as converged when its best cost fell by less than this share over the last third
+#: of its budget (the shipped sets' ``last_third_gain``; tuning's report and the docs judge by it).
+LAST_THIRD_SHARE = 0.02
 #: What ``gains = ...`` accepts instead of a table: ``tuned`` or ``tuned:<objective>``.
 TUNED_PATTERN = r"^tuned(:[A-Za-z0-9._-]+)?$"
 _TUNED = re.compile(TUNED_PATTERN)
@@ -189,5 +192,5 @@ def check_fits(ref: str, controller: str, sc) -> None:
                          f"{had}); fly default gains, or gains = \"tuned:{t.objective}\" to fly this set anyway")
 
 
-__all__ = ["GAINS_DIR", "SHIPPED_BUDGET", "SHIPPED_BUDGETS", "shipped_budget", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "check_fits",
+__all__ = ["GAINS_DIR", "LAST_THIRD_SHARE", "SHIPPED_BUDGET", "SHIPPED_BUDGETS", "shipped_budget", "SHIPPED_SEED", "TUNED_PATTERN", "TunedSet", "check_fits",
            "flight_conditions", "gains_root", "is_tuned_ref", "resolve", "set_conditions", "tuned_set", "tuned_sets"]

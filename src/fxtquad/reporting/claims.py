@@ -561,11 +561,11 @@ def tuning_claims(sets, converged_share: float | None = None) -> list[Claim]:
     * tuned beats default on the test split for every study (``test_tuned < test_default``), with the
       studies where it does not named;
     * every search converged: its best cost fell by less than ``converged_share`` (default: tuning's
-      :data:`fxtquad.tuning.report.LAST_THIRD_SHARE`) over the last third of its trials
+      :data:`fxtquad.control.tuned.LAST_THIRD_SHARE`) over the last third of its trials
       (``last_third_gain``), with the studies still improving named.
     """
     if converged_share is None:
-        from ..tuning.report import LAST_THIRD_SHARE as converged_share
+        from ..control.tuned import LAST_THIRD_SHARE as converged_share
     sets = list(sets)
     out = []
     for obj in dict.fromkeys(t.objective for t in sets):

@@ -21,14 +21,12 @@ import re
 from pathlib import Path
 
 from .. import __version__
+from ..control.tuned import LAST_THIRD_SHARE  # defined beside the shipped sets it judges; re-exported here
 from ..jsonsafe import json_safe
 from ..reporting.format import num
 
 #: A study has flattened at the first trial whose best-so-far cost is within this share of the final best.
 FLAT_SHARE = 0.01
-#: A study counts as converged when its best cost fell by less than this share over the last third
-#: of its budget.
-LAST_THIRD_SHARE = 0.02
 
 
 def _write(path: Path, text: str) -> None:
