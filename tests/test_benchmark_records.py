@@ -175,3 +175,51 @@ def test_the_shipped_tuning_targets_block_recounts_the_shipped_sets():
 def test_the_table_says_the_load_as_recorded(load, said):
     rec = _rec(1.0) | {"load": load}
     assert said in readme.benchmark_block("x", {"x": rec})
+
+
+def _script(name):
+    import importlib.util
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+
+
+def test_bench_first_contact_records_its_two_tables_with_their_targets(tmp_path):
+    mod = _script("bench_first_contact")
+    rows = [("python -m venv + pip install .", 30.0, 31.0, ""), ("fxtquad reproduce (empty cache)", 100.0, 150.0, ""),
+            ("**pip install . && fxtquad reproduce**", 130.0, 181.0, "120 s"), ("  section table2", 50.0, 45.0, ""),
+            ("import fxtquad", 0.6, 0.7, "2 s"), ("fxtquad --help", 2.5, 0.8, "2 s"),
+            ("first `fxtquad run` spiral fxt-ibs (empty cache)", 12.0, 17.0, "20 s"),
+            ("the same again (cache filled)", 2.0, 2.0, "")]
+    args = SimpleNamespace(record=str(tmp_path / "b.json"), repeat=5, reuse_env=False, skip_reproduce=False)
+    mod.record(args, rows, 1.0)
+    recs = B.load_records(tmp_path / "b.json")
+    small = {c.claim.split(":")[0]: c.verdict for c in C.benchmark_claims("first-contact", recs["first-contact"])}
+    assert small == {"import fxtquad": C.Verdict.HOLDS, "fxtquad --help": C.Verdict.DOES_NOT_HOLD,
+                     "first `fxtquad run` spiral fxt-ibs (empty cache)": C.Verdict.HOLDS}
+    (big,) = C.benchmark_claims("first-three-minutes", recs["first-three-minutes"])
+    assert big.verdict is C.Verdict.DOES_NOT_HOLD and big.numbers["value"] == 130.0
+    assert [r["what"] for r in recs["first-three-minutes"]["rows"]][-1] == "section table2"
+
+
+def test_bench_suite_records_every_row_and_the_whole_leaderboard_projected(tmp_path):
+    mod = _script("bench_suite")
+    rows = [{"controller": "pid", "gains": "default", "sampled": 10, "cpu": 1.0, "row_flights": 5000,
+             "row_cpu": 100.0, "row_wall_2": 50.0},
+            {"controller": "mpc", "gains": "default", "sampled": 10, "cpu": 20.0, "row_flights": 5000,
+             "row_cpu": 1100.0, "row_wall_2": 550.0}]
+    args = SimpleNamespace(record=str(tmp_path / "b.json"), cpu_sample=50, leaderboard=True, controller="x",
+                           gains=None, suite=None)
+    mod.record_cpu(args, rows, 1.0)
+    rec = B.load_records(tmp_path / "b.json")["suite-cost"]
+    got = [(c.numbers["target"], c.numbers["value"], c.verdict, c.scope) for c in C.benchmark_claims("suite-cost", rec)]
+    assert got == [(60.0, 50.0, C.Verdict.HOLDS, "(projected)"), (60.0, 550.0, C.Verdict.DOES_NOT_HOLD, "(projected)"),
+                   (600.0, 550.0, C.Verdict.HOLDS, "(projected)"), (1200.0, 600.0, C.Verdict.HOLDS, "(projected)")]
+    assert rec["command"] == "python benchmarks/bench_suite.py --cpu-sample 50 --leaderboard"
