@@ -35,3 +35,39 @@ def test_an_error_in_a_worker_reaches_the_caller():
     with pytest.raises(ValueError, match="item 3 is bad"):
         fork_map(fail, range(6), workers=2)
     assert fork_map(lambda k: k, [], workers=2) == []
+
+
+def test_a_worker_terminated_before_it_started_leaves_instead_of_waiting_forever():
+    # A worker is forked inside deferred_interrupts (Ctrl-C and SIGTERM held back); a pool terminated before
+    # a slow worker ran its initializer had its SIGTERM swallowed by the inherited handler, and the worker
+    # then waited forever on the task queue's lock, and the pool's join with it (a hung test run).
+    import signal
+
+    from fxtquad import lifeline
+
+    pid = os.fork()
+    if pid == 0:  # the worker: its copy of the held signals says it was terminated while starting
+        try:
+            lifeline._CAUGHT.append(signal.SIGTERM)
+            lifeline.child_init(os.getppid())
+        finally:
+            os._exit(0)  # reached only if child_init did not leave
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 128 + signal.SIGTERM
+
+
+def test_a_block_that_held_a_signal_back_is_what_a_forked_worker_sees():
+    import signal
+
+    from fxtquad import lifeline
+
+    lifeline._CAUGHT.append(signal.SIGINT)  # left by an earlier block
+    before = signal.signal(signal.SIGTERM, signal.SIG_IGN)  # the SIGTERM the block re-raises at its end is ignored
+    try:
+        with lifeline.deferred_interrupts():
+            assert lifeline._CAUGHT == []  # a fresh block starts empty
+            signal.getsignal(signal.SIGTERM)(signal.SIGTERM, None)  # the handler in force holds SIGTERM back
+            assert lifeline._CAUGHT == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, before)
+        lifeline._CAUGHT.clear()

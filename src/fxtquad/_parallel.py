@@ -88,15 +88,17 @@ def fork_map(fn, items, workers: int | None = None, on_result=None) -> list:
         # before its initializer ignores it: fork them with Ctrl-C deferred (the parent acts after)
         with deferred_interrupts():
             pool = multiprocessing.get_context("fork").Pool(n, initializer=child_init, initargs=(os.getpid(),))
-        with pool:
-            for res in pool.imap(_call, range(len(items)), chunksize=1):
-                out.append(res)
-                if on_result is not None:
-                    on_result(res)
+        for res in pool.imap(_call, range(len(items)), chunksize=1):
+            out.append(res)
+            if on_result is not None:
+                on_result(res)
+        pool.close()  # every result is in: the workers leave on their own (no signal, no lock left held)
+        pool.join()
+        pool = None
     finally:
         _JOB = None
         if pool is not None:
-            pool.terminate()  # also when the deferred Ctrl-C arrived as the pool was made
+            pool.terminate()  # an error, a Ctrl-C, or the deferred Ctrl-C that arrived as the pool was made
     return out
 
 

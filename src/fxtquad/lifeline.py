@@ -79,6 +79,10 @@ ORPHAN_STATUS = 3
 _PR_SET_PDEATHSIG = 1
 _ENV_OWNER = "FXTQUAD_LIFELINE_OWNER"  # set only while the forkserver is being started
 _QUIET = (signal.SIGINT, signal.SIGTERM)
+#: The signals the innermost :func:`deferred_interrupts` block has held back. A worker forked inside the
+#: block inherits the holding handler until :func:`child_init` restores SIGTERM's default: a SIGTERM that
+#: arrives in between (a pool terminated before a slow worker started) is held here, in the worker's copy.
+_CAUGHT: list = []
 
 
 class Terminated(KeyboardInterrupt):
@@ -131,7 +135,13 @@ def deferred_interrupts():
         yield
         return
     got = []
-    old = {sig: signal.signal(sig, lambda signum, _frame: got.append(signum)) for sig in _QUIET}
+    _CAUGHT.clear()  # a process forked inside this block inherits the handler and this list (child_init reads it)
+
+    def hold(signum, _frame):
+        got.append(signum)
+        _CAUGHT.append(signum)
+
+    old = {sig: signal.signal(sig, hold) for sig in _QUIET}
     try:
         yield
     finally:
@@ -275,6 +285,8 @@ def child_init(owner_pid: int, poll: float = POLL_SECONDS) -> None:
     except OSError:
         pass
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the pool's terminate() must work (the forkserver ignores it)
+    if signal.SIGTERM in _CAUGHT:  # terminated while still starting, its SIGTERM held by the inherited handler:
+        os._exit(128 + signal.SIGTERM)  # left alive, it would wait forever on a queue its killed peer held
     parent = os.getppid()
     _die_with_parent()
     if not _alive(owner_pid) or os.getppid() != parent:  # the owner died before we got here
