@@ -54,7 +54,13 @@ def _cases():
         (_scenario("spiral", scenario={"duration": 12.0}, plant={"model": "rigid-body"}), "se3"),
         (step, "fxt-ibs-do"),  # the disturbance-observer laws (issue 13): 22 more controller states
         (_scenario("spiral", scenario={"duration": 15.0}, vehicle={"preset": "paper-limited"}), "fxt-ibs-sat-do"),
+        (_scenario("spiral", scenario={"duration": 8.0}, vehicle={"preset": "hummingbird"}, **EVENTS), "fxt-ibs-sat"),
     ]
+
+
+#: A delay line (the actuator's discrete state) and scheduled changes between step times (a fault, a payload).
+EVENTS = {"actuators": {"delay": 0.006}, "faults": {"motors": [2], "efficiency": 0.7, "start": 3.0004},
+          "payload": {"mass": 0.05, "offset": [0.0, 0.02, 0.0], "start": 5.0002}}
 
 
 CASES = _cases()

@@ -15,12 +15,13 @@ import numpy as np
 import pytest
 
 from fxtquad import simulate
-from fxtquad.actuators.motors import (Actuators, Faults, actuator_block, delay_fault_kernel, ideal_kernel,
+from fxtquad.actuators.motors import (Actuators, Faults, actuator_block, delay_line, fault_kernel, ideal_kernel,
                                       motor_forces_of, motor_kernel)
 from fxtquad.errors import InputError
 from fxtquad.plant.quadrotor import quadrotor_rhs
 from fxtquad.plant.rigid_body import rigid_body_rhs
 from fxtquad.scenario.config import parse_scenario
+from fxtquad.simulation import engine
 from fxtquad.simulation.flight import wire
 from fxtquad.simulation.simulate import prepare
 
@@ -42,18 +43,15 @@ def test_fault_scales_each_faulty_motor_force_by_exactly_the_efficiency(tau):
     u0 = np.array([4.9, 0.0, 0.0, 0.0])
     healthy = actuator_block(act, l, u0, dt)
     faulty = actuator_block(act, l, u0, dt, faults)
-    assert faulty.kernel is delay_fault_kernel and healthy.kernel is motor_kernel
-    for k in range(120):  # the first call of successive steps
+    assert faulty.kernel is fault_kernel and healthy.kernel is motor_kernel and faulty.update is None
+    for k in range(120):  # the parameters of successive steps (the fault is an event of the block)
         t = k * dt
         cmd = rng.normal(size=4) * [2.0, 0.1, 0.1, 0.05] + [4.9, 0, 0, 0]
         xa = np.clip(motor_forces_of(cmd, l) + rng.normal(size=4) * 0.1, 0, 3) if tau else np.zeros(0)
         out = {}
         for name, b in (("healthy", healthy), ("faulty", faulty)):
             uin, dxa, sig = np.zeros(13), np.zeros(b.state.size), np.zeros(len(b.signals))
-            p = b.params
-            if name == "faulty" and tau:  # the block is called 4 times per step: this is the first of step k
-                p[-b.scratch] = 4.0 * k  # its call counter (the scratch starts with it)
-            b.kernel(t, xa.copy(), cmd, p, uin, dxa, sig)
+            b.kernel(t, xa.copy(), cmd, b.params_at(k, dt), uin, dxa, sig)
             out[name] = (sig, dxa)
         sh, sf = out["healthy"][0], out["faulty"][0]
         eff = np.array([1.0, 0.6, 1.0, 0.6]) if t >= 0.05 else np.ones(4)
@@ -89,7 +87,6 @@ def test_delayed_command_reaches_the_motors_exactly_delay_over_dt_steps_later(pr
 
 
 def test_delay_in_segments_is_bit_for_bit_one_flight():
-    from fxtquad.simulation import engine
     from fxtquad.simulation.stepper import Stepper
 
     sc = _scenario(actuators={"delay": 0.012}).resolved()
@@ -102,6 +99,32 @@ def test_delay_in_segments_is_bit_for_bit_one_flight():
     seg = st.result()
     for a, b, c in zip(one[4:], again[4:], seg[4:]):
         assert np.array_equal(a, b) and np.array_equal(a, c)
+
+
+def test_a_delay_line_advances_once_per_step_when_the_plant_measurements_call_the_actuator_too():
+    """indi reads the specific force: the engine evaluates the plant (and the actuator) once more per step."""
+    d = 5
+    sc = _scenario(vehicle={"preset": "crazyflie"}, actuators={"delay": d * 1e-3})
+    res = simulate(sc, "indi")
+    u, fcmd, l = res.inputs, res.motor_commands, res.vehicle.l
+    for k in range(len(res.t)):
+        assert np.array_equal(fcmd[k], motor_forces_of(u[k - d] if k >= d else u[0], l)), k
+
+
+def test_the_engine_never_writes_the_flights_parameters_and_a_second_run_is_the_first():
+    sc = _scenario(actuators={"delay": 0.003}, faults={"motors": [3], "efficiency": 0.5, "start": 0.2},
+                   payload={"mass": 0.05, "start": 0.4}).resolved()
+    _, _, flight, _ = prepare(sc, "fxt-ibs-sat")
+    before = [a.copy() for a in engine.flight_arrays(flight)]
+    sched = engine.event_schedule(flight)
+    # the payload's switch (plant), then the fault's efficiency (actuator), at their first steps
+    assert sched[:, engine.EV_STEP].tolist() == [200.0, 400.0]
+    assert sched[:, engine.EV_TARGET].tolist() == [engine.E_ACTUATOR, engine.E_PLANT]
+    one, two = engine.run(flight, sc.n_steps, 1), engine.run(flight, sc.n_steps, 1)
+    for a, b in zip(before, engine.flight_arrays(flight)):
+        assert np.array_equal(a, b)
+    for a, b in zip(one[4:-1], two[4:-1]):
+        assert np.array_equal(a, b)
 
 
 # --- payload -------------------------------------------------------------------------------------
@@ -129,12 +152,29 @@ def test_a_payload_before_its_start_changes_nothing():
     assert np.array_equal(a.states, b.states) and np.array_equal(a.inputs, b.inputs)
 
 
+@pytest.mark.parametrize("plant", ["paper-eq6", "rigid-body"])
+def test_a_payload_switches_at_the_boundary_of_its_first_step(plant):
+    """Between two step times the start does not matter: 1.00031 s is the step at 1.001 s, bit for bit;
+    the plant's parameters are the unloaded ones over the whole step before (RK4 stages included)."""
+    def fly(start):
+        return simulate(_scenario(plant={"model": plant}, payload={"mass": 0.05, "offset": [0.02, 0.0, 0.0],
+                                                                    "start": start}), "fxt-ibs-sat")
+
+    odd, aligned, unloaded = fly(1.00031), fly(1.001), fly(5.0)
+    assert np.array_equal(odd.states, aligned.states) and np.array_equal(odd.inputs, aligned.inputs)
+    k = 1001  # the first step with the payload: every step before it is the unloaded flight's
+    assert np.array_equal(odd.states[:k + 1], unloaded.states[:k + 1])
+    assert not np.array_equal(odd.states[k + 1], unloaded.states[k + 1])
+    assert np.array_equal(odd.signals["payload_mass"], np.where(np.arange(len(odd.t)) >= k, 0.05, 0.0))
+
+
 # --- off: nothing changes ------------------------------------------------------------------------
 def test_conditions_that_are_off_use_the_kernels_without_them():
     for preset, kern in (("paper", ideal_kernel), ("hummingbird", motor_kernel)):
         sc = parse_scenario({"vehicle": {"preset": preset}, "reference": {"kind": "hover"}}).resolved()
         f = wire(sc, prepare(sc, "pid")[1])
-        assert f.actuator.kernel is kern and f.actuator.scratch == 0 and f.plant.kernel is quadrotor_rhs
+        assert f.actuator.kernel is kern and f.actuator.update is None and f.actuator.events == ()
+        assert f.plant.kernel is quadrotor_rhs and f.plant.events == () and engine.event_schedule(f).shape == (0, 4)
     sc = parse_scenario({"plant": {"model": "rigid-body"}, "reference": {"kind": "hover"}}).resolved()
     assert wire(sc, prepare(sc, "pid")[1]).plant.kernel is rigid_body_rhs
 

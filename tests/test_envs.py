@@ -41,7 +41,7 @@ WINDY_SENSORS = {"wind": {"mean": [1.0, 0.0, 0.0], "turbulence": "dryden", "inte
 #: An input delay and a rotor fault: the actuator's parameters hold the first command (its delay line).
 DELAY_FAULT = {"actuators": {"delay": 0.01}, "faults": {"motors": [2], "efficiency": 0.8, "start": 0.5}}
 ZERO_SPREAD = {"position": [0.0] * 3, "velocity": [0.0] * 3, "attitude": [0.0] * 3, "rates": [0.0] * 3}
-ARRAY_NAMES = ("PP", "PA", "PE", "PS", "PC", "PR", "X0", "XA0", "XC0", "SE0", "SS0", "U0", "BOUNDS")
+ARRAY_NAMES = ("PP", "PA", "PE", "PS", "PC", "PR", "X0", "XA0", "XC0", "SE0", "SS0", "SA0", "U0", "BOUNDS", "SCHED")
 
 
 def _no_warnings(fn, *args, **kwargs):
@@ -191,7 +191,7 @@ def test_episodes_follow_the_campaign_seed_rules():
 def test_an_episode_is_the_flight_wire_builds_for_its_scenario(action, changes):
     env = E.QuadEnv(action=action, changes=changes)
     s, fl = env.setup, env._fleet
-    first = {"XA0", "U0"} | ({"PA"} if "faults" in changes else set())  # set by the first command (next test)
+    first = {"XA0", "U0", "SA0"}  # set by the first command (next test): the lag state, a delay line
     for root, k in ((3, 0), (3, 5), (2**40 + 1, 2)):
         fl.start([0], [(root, k)])
         ref = _arrays(wire(s.episode_scenario(root, k), s.controller))

@@ -33,6 +33,10 @@ def _fly_in_segments(flight, n, every, segment):
     ("spiral", "smc", {"controller": {"rate": 250.0}}),  # a controller slower than the plant
     ("windy-spiral", "indi", {"plant": {"model": "rigid-body"}}),  # the specific force, through the sensor
     ("spiral", "indi", {"vehicle": {"preset": "crazyflie"}, "controller": {"rate": 500.0}}),  # true, lagged
+    # a delay line (the actuator's discrete state) and scheduled changes between step times
+    ("spiral", "indi", {"vehicle": {"preset": "crazyflie"}, "actuators": {"delay": 0.004},
+                        "faults": {"motors": [1], "efficiency": 0.8, "start": 1.0005},
+                        "payload": {"mass": 0.005, "start": 2.0003}}),
 ])
 @pytest.mark.parametrize("segment", [1, 7])
 def test_segments_are_bit_identical_to_one_call(case, segment):

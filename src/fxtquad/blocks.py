@@ -11,7 +11,8 @@ package, which imports this module (and nothing above it):
 block          package                                    state
 =============  =========================================  ================================
 plant          :mod:`fxtquad.plant`                       continuous (RK4)
-actuator       :mod:`fxtquad.actuators`                   continuous (RK4), motor lag
+actuator       :mod:`fxtquad.actuators`                   continuous (RK4), motor lag; and
+                                                          discrete, once per step (a delay line)
 environment    :mod:`fxtquad.environment`                 discrete, once per step
 sensor         :mod:`fxtquad.sensors`                     discrete, once per step
 controller     :mod:`fxtquad.control`                     declared, at the controller rate
@@ -25,7 +26,8 @@ Kernel signatures (compiled on first use, :mod:`fxtquad._jit`)::
     projection   proj(x, p)                           :data:`PROJECT_SIG`
     measurement  meas(x, dx, p, m)                    :data:`MEASURE_SIG`
     actuator     act(t, xa, cmd, p, uin, dxa, sig)    :data:`ACTUATOR_SIG`
-    discrete     blk(k, t, y, p, s, out)              :data:`DISCRETE_SIG` (environment, sensor)
+    discrete     blk(k, t, y, p, s, out)              :data:`DISCRETE_SIG` (environment, sensor,
+                                                      an actuator's once-per-step update)
     controller   ctrl(t, x, xc, r, g, u, dxc, aux)    :data:`CONTROLLER_SIG`
     reference    ref(t, p, r)                         :data:`REFERENCE_SIG`
 
@@ -33,10 +35,18 @@ Each slot has a :class:`Registry` of named builders, and the wiring
 (:func:`fxtquad.simulation.flight.wire`) looks blocks up there: a new wind model, sensor,
 plant or reference is a kernel plus a registered builder; neither the engine nor the
 wiring changes.
+
+Parameters are read-only for the kernels. What changes during a flight is either a state the
+engine holds (continuous, integrated; or discrete, updated once per step) or a scheduled
+change: a block's :attr:`Block.events` say, in seconds, which of its parameters take which
+value from when (a rotor fault, a payload attached or released), and the engine applies them
+at the boundary of the first step at or after that time (:func:`first_step`), on its own
+working copy of the parameters.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,10 +77,17 @@ class Block:
         Names of the logged outputs, in the order the kernel writes them.
     state_names : tuple of str
         Names of the state entries (for divergence messages).
-    scratch : int
-        Entries at the end of ``params`` that the kernel itself writes: a discrete state the
-        engine does not hold for this kind of block (an actuator's delay line), which the
-        kernel resets at t = 0. 0 for every block whose parameters are read-only.
+    events : tuple of (float, int, float)
+        Scheduled changes of ``params``: ``(time [s], index, value)``, ``params[index] = value``
+        from the first step at or after ``time`` on (:func:`first_step`), applied by the engine
+        at that step's boundary, in this order among events of the same step. Empty for most blocks.
+    update : Kernel or None
+        An actuator's discrete update (signature ``DISCRETE_SIG``), called by the engine once per
+        step, after the controller: ``update(k, t, u, params, discrete, cmd)`` turns the command
+        ``u`` into the command ``cmd`` the actuator kernel receives over the step (a delay line),
+        advancing the discrete state. None: the actuator receives ``u`` itself.
+    discrete : (q,) ndarray
+        The initial discrete state of ``update`` (empty without one), held by the engine.
     """
 
     name: str
@@ -79,7 +96,25 @@ class Block:
     state: np.ndarray
     signals: tuple = ()
     state_names: tuple = field(default=())
-    scratch: int = 0
+    events: tuple = ()
+    update: object = None
+    discrete: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def params_at(self, k: int, dt: float) -> np.ndarray:
+        """A copy of ``params`` as the engine holds them during step ``k`` of ``dt`` [s] (:attr:`events` applied)."""
+        p = np.array(self.params, dtype=float)
+        for time, index, value in self.events:
+            if first_step(time, dt) <= k:
+                p[int(index)] = value
+        return p
+
+
+def first_step(time: float, dt: float) -> int:
+    """The first step k whose time ``k * dt`` (as the engine computes it) is >= ``time`` [s] (0 for time <= 0)."""
+    k = max(0, math.floor(time / dt) - 1)
+    while k * dt < time:
+        k += 1
+    return k
 
 
 @dataclass(frozen=True)
@@ -416,7 +451,7 @@ class Registry:
 
 __all__ = [
     "OPTIONS", "kernel", "ACTUATOR_FN", "ACTUATOR_SIG", "Block", "CONTROLLER_FN", "CONTROLLER_SIG", "DISCRETE_FN", "DISCRETE_SIG",
-    "Entry", "Kernel", "builder_of", "MEASURE_FN", "MEASURE_SIG", "OUTPUT_FN", "OUTPUT_SIG", "PLANT_FN", "PLANT_SIG", "PROJECT_FN", "PROJECT_SIG", "PlantBlock",
+    "Entry", "Kernel", "builder_of", "first_step", "MEASURE_FN", "MEASURE_SIG", "OUTPUT_FN", "OUTPUT_SIG", "PLANT_FN", "PLANT_SIG", "PROJECT_FN", "PROJECT_SIG", "PlantBlock",
     "REFERENCE_FN", "REFERENCE_SIG", "Registry", "jit_actuator", "jit_controller", "jit_discrete", "jit_helper",
     "jit_measure", "jit_output", "jit_plant", "jit_project", "jit_reference", "null_block", "null_discrete",
     "null_measure", "null_project",

@@ -18,7 +18,7 @@ block is :func:`ideal_kernel`: the plant receives ``u`` itself, bit for bit, and
 forces are only logged.
 
 Input delay and rotor faults (``[actuators] delay``, ``[faults]``; off by default, and then
-the kernels above run unchanged) are :func:`delay_fault_kernel`::
+the kernels above run unchanged)::
 
     u_d(k) = u(k - d)                       d = delay / dt steps; u(0) before step d
     f_cmd  = eq5^-1(u_d)  ...  as above, then
@@ -27,12 +27,13 @@ the kernels above run unchanged) are :func:`delay_fault_kernel`::
 
 so a delayed command reaches the motors exactly ``d`` steps later, and after ``start`` the
 force of a faulty motor is exactly ``efficiency`` times what it would have been (logged as
-``eff_1..eff_4``). Both are held over a step, RK4 stages included. The delay line is the
-block's discrete state; the engine has none for an actuator, so it lives in the block's
-declared scratch (:attr:`~fxtquad.blocks.Block.scratch`: the tail of its parameter vector,
-which only this kernel writes), advanced at the first call of each step (the engine calls
-an actuator once per step, and three more times per step, at the RK4 stages, when it has
-a lag state) and reset at t = 0.
+``eff_1..eff_4``, :func:`fault_kernel`). Both are held over a step, RK4 stages included, and
+neither lives in the kernels: the delay line is the block's discrete state
+(:attr:`~fxtquad.blocks.Block.discrete`, a ring of ``d + 1`` commands that starts full of
+u(0)), which the engine holds and advances once per step with :func:`delay_line`
+(:attr:`~fxtquad.blocks.Block.update`); a fault is a scheduled change of the efficiencies in
+the parameters (:attr:`~fxtquad.blocks.Block.events`), which the engine applies at the
+boundary of its first step.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import clip as _clip
-from ..blocks import Block, jit_actuator, jit_helper
+from ..blocks import Block, jit_actuator, jit_discrete, jit_helper
 from ..params import segments
 
 #: Length of a command and of the applied inputs (eq. 5 inputs; :mod:`fxtquad.layout`).
@@ -139,10 +140,10 @@ class Faults(BaseModel):
 
 #: Actuator parameter layout (every kernel reads the arm first).
 A = segments("ActuatorLayout", [("l", 1), ("force_min", 1), ("force_max", 1), ("time_constant", 1)])
-#: :func:`delay_fault_kernel`'s parameters after :data:`A`'s, then its scratch: the call counter,
-#: the command held over the step, and the delay line of ``delay + 1`` commands.
-D = segments("DelayFaultLayout", [("base", A.size), ("calls", 1), ("delay", 1), ("fault_step", 1),
-                                  ("eff", 4), ("faulty", 1), ("u0", 4), ("count", 1), ("held", 4)])
+#: The parameters of motors with a delay or faults: :data:`A`'s, then the delay in steps (what
+#: :func:`delay_line` reads) and each motor's efficiency (what :func:`fault_kernel` reads; 1 until
+#: the fault's event sets it).
+D = segments("DelayFaultLayout", [("base", A.size), ("delay", 1), ("eff", 4)])
 
 
 def actuator_params(actuators: Actuators, arm: float) -> np.ndarray:
@@ -228,60 +229,56 @@ def motor_kernel(t, xa, cmd, p, uin, dxa, sig):
 
 
 @jit_actuator
-def delay_fault_kernel(t, xa, cmd, p, uin, dxa, sig):
-    """Delayed command, clipped and lagged motors, faulty motors (module docstring).
+def fault_kernel(t, xa, cmd, p, uin, dxa, sig):
+    """Clipped, lagged motors whose forces are scaled by their efficiencies ``p[D.eff:]`` (module docstring).
 
-    sig = ``[f1_cmd..f4_cmd, f1..f4]`` and, with a fault, ``eff_1..eff_4``. Writes its
-    scratch (``p[D.count:]``): the call counter, the held command and the delay line.
+    sig = ``[f1_cmd..f4_cmd, f1..f4, eff_1..eff_4]``. The efficiencies are 1 until the fault's
+    event (:attr:`~fxtquad.blocks.Block.events`) sets them: ``1.0 * f`` is ``f``, bit for bit.
     """
-    calls = int(p[D.calls])
-    d = int(p[D.delay])
-    ring = D.size
-    if t == 0.0:  # a flight starts (or is flown again): the line holds u(0)
-        p[D.count] = 0.0
-        for j in range(d + 1):
-            for i in range(4):
-                p[ring + 4 * j + i] = p[D.u0 + i]
-    c = int(p[D.count])
-    k = c // calls
-    if c - k * calls == 0:  # the first call of step k: advance the line
-        w = ring + 4 * (k - (k // (d + 1)) * (d + 1))
-        for i in range(4):
-            p[w + i] = cmd[i]
-        j = k - d
-        r = ring + 4 * (j - (j // (d + 1)) * (d + 1))  # j % (d + 1); j < 0 reads u(0) still in the line
-        for i in range(4):
-            p[D.held + i] = p[r + i]
-    p[D.count] = c + 1.0
     l = p[A.l]
     lo = p[A.force_min]
     hi = p[A.force_max]
     tau = p[A.time_constant]
-    f0, f1, f2, f3 = motor_forces4(p[D.held], p[D.held + 1], p[D.held + 2], p[D.held + 3], l)
+    f0, f1, f2, f3 = motor_forces4(cmd[0], cmd[1], cmd[2], cmd[3], l)
     sig[0] = f0
     sig[1] = f1
     sig[2] = f2
     sig[3] = f3
     s0, s1, s2, s3 = _clip_lag(f0, f1, f2, f3, lo, hi, tau, xa, dxa)
-    if p[D.faulty] > 0.0:
-        on = k >= p[D.fault_step]
-        e0 = p[D.eff] if on else 1.0
-        e1 = p[D.eff + 1] if on else 1.0
-        e2 = p[D.eff + 2] if on else 1.0
-        e3 = p[D.eff + 3] if on else 1.0
-        s0 = e0 * s0
-        s1 = e1 * s1
-        s2 = e2 * s2
-        s3 = e3 * s3
-        sig[8] = e0
-        sig[9] = e1
-        sig[10] = e2
-        sig[11] = e3
+    e0 = p[D.eff]
+    e1 = p[D.eff + 1]
+    e2 = p[D.eff + 2]
+    e3 = p[D.eff + 3]
+    s0 = e0 * s0
+    s1 = e1 * s1
+    s2 = e2 * s2
+    s3 = e3 * s3
+    sig[8] = e0
+    sig[9] = e1
+    sig[10] = e2
+    sig[11] = e3
     sig[4] = s0
     sig[5] = s1
     sig[6] = s2
     sig[7] = s3
     uin[0], uin[1], uin[2], uin[3] = mix4(s0, s1, s2, s3, l)
+
+
+@jit_discrete
+def delay_line(k, t, u, p, s, cmd):
+    """The input delay: ``cmd = u(k - d)`` (``u(0)`` before step d), ``d = p[D.delay]`` steps.
+
+    ``s`` is the ring of the last ``d + 1`` commands (the block's discrete state, full of u(0) at
+    the start); the engine calls this once per step, after the controller, with its command ``u``.
+    """
+    n = int(p[D.delay]) + 1
+    w = 4 * (k - (k // n) * n)  # k % n
+    for i in range(4):
+        s[w + i] = u[i]
+    j = k - n + 1
+    r = 4 * (j - (j // n) * n)  # j % n; j < 0 reads u(0), still in the ring
+    for i in range(4):
+        cmd[i] = s[r + i]
 
 
 def mixer(forces, l):
@@ -325,14 +322,6 @@ COMMAND_NAMES = ("f1_cmd", "f2_cmd", "f3_cmd", "f4_cmd")
 EFFICIENCY_NAMES = ("eff_1", "eff_2", "eff_3", "eff_4")
 
 
-def fault_step(start: float, dt: float) -> int:
-    """The first step k whose time ``k * dt`` (as the engine computes it) is >= ``start`` [s]."""
-    k = max(0, math.floor(start / dt) - 1)
-    while k * dt < start:
-        k += 1
-    return k
-
-
 def actuator_block(actuators: Actuators, arm: float, u0, dt: float = 1e-3, faults: Faults | None = None):
     """The wired actuator block for a flight.
 
@@ -345,9 +334,9 @@ def actuator_block(actuators: Actuators, arm: float, u0, dt: float = 1e-3, fault
         The controller's first command; lagged motors start at its clipped forces (no
         start-up transient from the motors themselves), a delay line starts full of it.
     dt : float
-        Step [s] (the delay in steps, the fault's first step).
+        Step [s] (the delay in steps).
     faults : Faults, optional
-        Motors that lose effectiveness.
+        Motors that lose effectiveness (from ``faults.start``: the block's events).
 
     Returns
     -------
@@ -369,13 +358,13 @@ def actuator_block(actuators: Actuators, arm: float, u0, dt: float = 1e-3, fault
     if actuators.delay == 0.0 and faults is None:
         return Block("motors", motor_kernel, p, state, COMMAND_NAMES + FORCE_NAMES, state_names=names)
     d = actuators.delay_steps(dt)
-    ext = np.zeros(D.size + 4 * (d + 1))
+    ext = np.zeros(D.size)
     ext[:A.size] = p
-    ext[D.calls] = 4.0 if state.size else 1.0  # calls per step (engine: once, or once per RK4 stage)
     ext[D.delay] = d
-    ext[D.fault_step] = fault_step(faults.start, dt) if faults is not None else math.inf
-    ext[D.eff:D.eff + 4] = faults.efficiencies() if faults is not None else 1.0
-    ext[D.faulty] = 1.0 if faults is not None else 0.0
-    ext[D.u0:D.u0 + 4] = np.asarray(u0, dtype=float)
-    signals = COMMAND_NAMES + FORCE_NAMES + (EFFICIENCY_NAMES if faults is not None else ())
-    return Block("motors", delay_fault_kernel, ext, state, signals, state_names=names, scratch=ext.size - D.count)
+    ext[D.eff:D.eff + 4] = 1.0
+    kern, signals, events = motor_kernel, COMMAND_NAMES + FORCE_NAMES, ()
+    if faults is not None:
+        kern, signals = fault_kernel, signals + EFFICIENCY_NAMES
+        events = tuple((faults.start, D.eff + i, float(e)) for i, e in enumerate(faults.efficiencies()) if e != 1.0)
+    line = {} if d == 0 else {"update": delay_line, "discrete": np.tile(np.asarray(u0, dtype=float), d + 1)}
+    return Block("motors", kern, ext, state, signals, state_names=names, events=events, **line)

@@ -303,11 +303,11 @@ class Setup:
         command, and the environment and sensor blocks when the scenario has them (they draw their
         random numbers from the episode's seed); the rows are then those of
         ``assemble(..., initial_state(root, K), flight_seed(root, K))`` (tested), except the
-        motor-lag state, the first command and the actuator's parameters where they hold it (an
-        input delay line, faults), which the first command sets (:meth:`Fleet.run`).
+        motor-lag state, the first command and the actuator's discrete state (an input delay
+        line), which the first command sets (:meth:`Fleet.run`).
         Returns the initial eq. 7 state (12,).
         """
-        PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, U0, BOUNDS = rows
+        PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, SA0, U0, BOUNDS, SCHED = rows
         sc, f = self.scenario, self.template
         y0 = self.initial_state(root, k)
         X0[b] = y0 if f.plant.state_is_output else plant_block(
@@ -330,7 +330,7 @@ class Setup:
 
 
 def _run(fns, what, raw, act, command, ep, every, n_steps, k,
-         PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, U0, BOUNDS, flags, dt,
+         PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, SA0, U0, BOUNDS, SCHED, flags, dt,
          T, X, R, U, XC, A, S, XP, none, OUT, MODES, K0, KP, WS,
          truth_in_ws, t_at, meas_in_ws, m_at, r_at, obs, rew, term, trunc):
     """One call of a :class:`Fleet`: commands, one batch call, then observations (:meth:`Fleet.run`)."""
@@ -346,7 +346,7 @@ def _run(fns, what, raw, act, command, ep, every, n_steps, k,
             KP[b] = 0
         else:
             MODES[b] = -1
-    run_batch_at(fns, PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, U0, BOUNDS, flags, dt, n_steps, n_steps,
+    run_batch_at(fns, PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, SA0, U0, BOUNDS, SCHED, flags, dt, n_steps, n_steps,
                  T, X, R, U, XC, A, S, XP, none, none, none, OUT, MODES, K0, KP, WS)
     for b in range(what.shape[0]):
         if what[b] != SKIP:
@@ -361,7 +361,8 @@ def _run(fns, what, raw, act, command, ep, every, n_steps, k,
 _i8 = types.int64
 run_kernel = kernel(_run, types.void(
     _i1, _i1, _f2, _f2, types.boolean, _f1, _i8, _i8, _i1,
-    _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _i1, types.float64,
+    _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, types.float64[:, :, ::1], _i1,
+    types.float64,
     _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _f2, _i1, _i1, _i1, _f2,
     types.boolean, _i8, types.boolean, _i8, _i8, types.float32[:, ::1], _f1, _b1, _b1), **OPTIONS)
 
@@ -406,9 +407,10 @@ class Fleet:
         self._run = _entry(run_kernel)
         self._command = _entry(command_kernel)
         self._first = _entry(first_kernel)
-        self._rows = [np.ascontiguousarray(np.tile(np.asarray(a, dtype=float), (self.n, 1))) for a in flight_arrays(f)]
+        self._rows = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (self.n,) + np.shape(a)))
+                      for a in flight_arrays(f)]
         (self.PP, self.PA, self.PE, self.PS, self.PC, self.PR, self.X0, self.XA0, self.XC0, self.SE0, self.SS0,
-         self.U0, self.BOUNDS) = self._rows
+         self.SA0, self.U0, self.BOUNDS, self.SCHED) = self._rows
         widths = log_widths(f)
         lay = engine.workspace_layout(f.ref_size, int(f.flags[engine.F_MEAS]))
         self.k = np.zeros(self.n, dtype=np.int64)
@@ -436,7 +438,7 @@ class Fleet:
             np.zeros(self.n, dtype=np.int64), np.zeros(self.n, dtype=np.int64), np.zeros(self.n, dtype=np.int64),
             self.WS, truth_in_ws, t_at, meas_in_ws, m_at, self._r_at, self.obs, self.reward, self.terminated,
             self.truncated)
-        # the actuator's state (a lag) or parameters (a delay line, faults) start from the first command
+        # the actuator's states (a lag, a delay line) start from the first command
         act = setup.vehicle.actuators
         self._plain_lag = (act.delay == 0.0 and setup.scenario.faults is None
                            and setup.scenario.actuators.model in (None, DEFAULT_ACTUATOR))
@@ -482,7 +484,7 @@ class Fleet:
             for j, b in enumerate(rows):
                 block = actuator_block_of(s.scenario.actuators.model, act, s.vehicle.l, u[j], s.scenario.scenario.dt,
                                           s.scenario.faults)
-                self.PA[b], self.XA0[b] = block.params, block.state
+                self.PA[b], self.XA0[b], self.SA0[b] = block.params, block.state, block.discrete
         self.U0[rows] = u
         self._fresh[rows] = False
 

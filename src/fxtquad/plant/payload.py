@@ -1,8 +1,10 @@
 """A payload: a point mass attached to (or, with a negative mass, released from) the vehicle.
 
 ``[payload] mass`` [kg] at ``offset`` [m, body frame, from the vehicle's centre of mass] from
-``start`` [s] on. The plant's parameters switch at ``start`` (both plants, eq. 6 and the rigid
-body, have a payload variant of their right-hand side, :func:`payload_params` packs it)::
+``start`` [s] on. The plant's parameters switch at the boundary of the first step at or after
+``start`` (a scheduled change the engine applies: the plant block's event sets the switch
+``L.on``; both plants, eq. 6 and the rigid body, have a payload variant of their right-hand
+side, :func:`payload_params` packs it)::
 
     m'   = m + mass
     J'   = J + mass * (ry^2 + rz^2, rx^2 + rz^2, rx^2 + ry^2)     (principal axes kept)
@@ -24,8 +26,9 @@ from ..params import segments
 from ..validation import Vec3Length, bounded_float
 
 #: The payload part of a payload plant's parameters, after the plant's own (before) and its
-#: payload-carrying copy (after): offset r (3) [m], weight mass * g [N], start [s].
-L = segments("PayloadLayout", [("r", 3), ("weight", 1), ("start", 1)])
+#: payload-carrying copy (after): offset r (3) [m], weight mass * g [N], start [s], and the
+#: switch ``on`` (0 before the payload's step, 1 from it: set by the block's event).
+L = segments("PayloadLayout", [("r", 3), ("weight", 1), ("start", 1), ("on", 1)])
 SIGNAL = "payload_mass"
 
 
@@ -60,16 +63,17 @@ class Payload(BaseModel):
             raise ValueError(f"mass: {self.mass} kg at {self.offset} m leaves a non-positive inertia {list(j)}")
 
     def mass_at(self, t) -> np.ndarray:
-        """The payload's mass at times ``t`` [s]: 0 before ``start``, ``mass`` from then on."""
+        """The payload's mass at step times ``t`` [s]: 0 before ``start``, ``mass`` from then on."""
         t = np.asarray(t, dtype=float)
         return np.where(t >= self.start, self.mass, 0.0)
 
 
-def payload_params(p: np.ndarray, index, payload: Payload, g: float) -> np.ndarray:
-    """A plant's parameters ``p`` before and after the payload, then :data:`L`'s entries.
+def payload_params(p: np.ndarray, index, payload: Payload, g: float) -> tuple:
+    """A plant's parameters ``p`` before and after the payload, then :data:`L`'s entries; and the switch's event.
 
     ``index`` names where the plant keeps ``m``, ``Jx``, ``Jy``, ``Jz`` in ``p``
-    (attributes of that name).
+    (attributes of that name). Returns ``(params, events)``: ``events`` for the plant block
+    (:attr:`fxtquad.blocks.Block.events`), ``L.on`` set to 1 from ``start``.
     """
     after = np.array(p, dtype=float)
     after[index.m] += payload.mass
@@ -81,4 +85,4 @@ def payload_params(p: np.ndarray, index, payload: Payload, g: float) -> np.ndarr
     tail[L.r:L.r + 3] = payload.offset
     tail[L.weight] = payload.mass * g
     tail[L.start] = payload.start
-    return np.concatenate([p, after, tail])
+    return np.concatenate([p, after, tail]), ((payload.start, 2 * len(p) + L.on, 1.0),)

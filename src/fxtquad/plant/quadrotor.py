@@ -216,7 +216,7 @@ def quadrotor_payload_rhs(t, x, u, p, dx):
     p = [eq. 6 parameters before (PLANT_PARAMS), after, payload.L entries].
     """
     tail = 2 * _NP
-    if t < p[tail + PL.start]:
+    if p[tail + PL.on] == 0.0:  # before the payload's step (its event sets the switch)
         quadrotor_rhs(t, x, u, p[:_NP], dx)
         return
     q = p[_NP:tail]
@@ -259,11 +259,11 @@ def eq6_plant(vehicle, y0, drag=(0.0, 0.0, 0.0), environment: bool = False, dt: 
         A point mass from its start on (:mod:`.payload`); without one the kernel is eq. 6 alone.
     """
     p = plant_params(vehicle, drag, environment)
-    kern, signals = quadrotor_rhs, ()
+    kern, signals, events = quadrotor_rhs, (), ()
     if payload is not None:
-        p = payload_params(p, P, payload, vehicle.g)
+        p, events = payload_params(p, P, payload, vehicle.g)
         kern, signals = quadrotor_payload_rhs, ((PAYLOAD_SIGNAL, payload.mass_at),)
     return PlantBlock("eq6", kern, p, np.array(y0, dtype=float),
                       state_names=STATE_NAMES, output=eq6_output, state_is_output=True, groups=STATE_GROUPS,
                       project=null_project, needs_project=False, measure=eq6_specific_force,
-                      measurements=SPECIFIC_FORCE, time_signals=signals)
+                      measurements=SPECIFIC_FORCE, time_signals=signals, events=events)

@@ -315,7 +315,7 @@ def rigid_body_payload_rhs(t, x, uin, p, dx):
     p = [rigid-body parameters before (PARAM_SIZE), after, payload.L entries].
     """
     tail = 2 * PARAM_SIZE
-    if t < p[tail + PL.start]:
+    if p[tail + PL.on] == 0.0:  # before the payload's step (its event sets the switch)
         rigid_body_rhs(t, x, uin, p[:PARAM_SIZE], dx)
         return
     q = p[PARAM_SIZE:tail]
@@ -456,15 +456,15 @@ def rigid_body_plant(vehicle: Vehicle, y0, drag=(0.0, 0.0, 0.0), environment: bo
     c = [float(v) for v in drag]
     params = plant_params(vehicle, environment=bool(environment), cx=c[0], cy=c[1], cz=c[2],
                           pitch_horizon=PITCH_HORIZON_STEPS * float(dt))
-    kern, signals = rigid_body_rhs, ()
+    kern, signals, events = rigid_body_rhs, (), ()
     if payload is not None:
-        params = payload_params(params, PARAM_INDEX, payload, vehicle.g)
+        params, events = payload_params(params, PARAM_INDEX, payload, vehicle.g)
         kern, signals = rigid_body_payload_rhs, ((PAYLOAD_SIGNAL, payload.mass_at),)
     return PlantBlock("rigid-body", kern, params, state_from_eq7(y0), state_names=STATE_NAMES,
                       output=rigid_body_output, state_is_output=False, groups=STATE_GROUPS,
                       project=rigid_body_normalise, needs_project=True, columns=EXTRA_COLUMNS,
                       singular=SINGULAR_MESSAGE, measure=rigid_body_specific_force,
-                      measurements=_eq7.SPECIFIC_FORCE, time_signals=signals)
+                      measurements=_eq7.SPECIFIC_FORCE, time_signals=signals, events=events)
 
 
 # --- Python helpers ----------------------------------------------------------------------

@@ -31,25 +31,26 @@ from ..metrics.online import ACC_SIZE, finish, metric_params, needs_exact, new_a
 from . import engine
 from .engine import (_ACTUATOR_AT, _CONTROLLER_AT, _DISCRETE_AT, _MEASURE_AT, _OUTPUT_AT, _PLANT_AT, _PROJECT_AT,
                      _REFERENCE_AT, CMD_SIZE, MODE_LAST, MODE_LOG, MODE_METRICS, N_KERNELS, Y_SIZE, run_loop,
-                     flight_arrays, log_widths, work_size)
+                     flight_arrays, log_widths, targeted_size, work_size)
 from .result import Status
 
 _vec = types.float64[::1]
 _ivec = types.int64[::1]
 _mat = types.float64[:, ::1]
+_cube = types.float64[:, :, ::1]
 #: Columns of the compiled batch's outcome matrix: status, steps, fail index, fail value,
 #: then the last logged command u (4) and eq. 7 state y (12).
 _OUT_U = 4
 _OUT_Y = _OUT_U + CMD_SIZE
 OUT_SIZE = _OUT_Y + Y_SIZE
 _BATCH_SIG = types.void(
-    PLANT_FN, OUTPUT_FN, PROJECT_FN, MEASURE_FN, ACTUATOR_FN, DISCRETE_FN, DISCRETE_FN, CONTROLLER_FN, REFERENCE_FN,
-    _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _ivec, types.float64, types.int64,
-    types.int64, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _ivec, _ivec, _ivec, _mat)
+    PLANT_FN, OUTPUT_FN, PROJECT_FN, MEASURE_FN, ACTUATOR_FN, DISCRETE_FN, DISCRETE_FN, DISCRETE_FN, CONTROLLER_FN,
+    REFERENCE_FN, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _cube, _ivec,
+    types.float64, types.int64, types.int64, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, _ivec, _ivec, _ivec, _mat)
 
 
-def _batch(plant, output, project, measure, actuator, environment, sensor, ctrl, ref,
-           PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, U0, BOUNDS, flags, dt, n_steps, log_every,
+def _batch(plant, output, project, measure, actuator, update, environment, sensor, ctrl, ref,
+           PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, SA0, U0, BOUNDS, SCHED, flags, dt, n_steps, log_every,
            T, X, R, U, XC, A, S, XP, MP, EV, ACC, OUT, MODES, K0, KP, WS):
     """Fly flight b of the stacked rows for b = 0 .. B-1; metrics into ``ACC[b]``, outcome into ``OUT[b]``.
 
@@ -58,16 +59,19 @@ def _batch(plant, output, project, measure, actuator, environment, sensor, ctrl,
     from step ``K0[b]``, pausing at step ``KP[b]`` with workspace ``WS[b]`` where its mode
     says so (:data:`~.engine.MODE_PAUSE`); a negative mode skips the flight.
     """
-    # one working vector for every flight (they have the same shapes)
-    work = np.empty(work_size(X0.shape[1], XA0.shape[1], XC0.shape[1], SE0.shape[1], SS0.shape[1], R.shape[1],
-                              A.shape[1], S.shape[1], flags))
+    # one working vector for every flight (they have the same shapes; the largest copies their events need)
+    n_evp = 0
+    for b in range(X0.shape[0]):
+        n_evp = max(n_evp, targeted_size(SCHED[b], PP[b], PA[b], PE[b], PS[b]))
+    work = np.empty(work_size(X0.shape[1], XA0.shape[1], XC0.shape[1], SE0.shape[1], SS0.shape[1], SA0.shape[1],
+                              R.shape[1], A.shape[1], S.shape[1], n_evp, flags))
     for b in range(X0.shape[0]):
         if MODES[b] < 0:
             continue
         status, k, fail_index, fail_value, rows = run_loop(
-            plant, output, project, measure, actuator, environment, sensor, ctrl, ref,
-            PP[b], PA[b], PE[b], PS[b], PC[b], PR[b], X0[b], XA0[b], XC0[b], SE0[b], SS0[b], U0[b], BOUNDS[b], flags, dt,
-            n_steps, log_every, T, X, R, U, XC, A, S, XP, MODES[b], MP[b], EV[b], ACC[b], K0[b], KP[b], WS[b], work)
+            plant, output, project, measure, actuator, update, environment, sensor, ctrl, ref,
+            PP[b], PA[b], PE[b], PS[b], PC[b], PR[b], X0[b], XA0[b], XC0[b], SE0[b], SS0[b], SA0[b], U0[b], BOUNDS[b],
+            SCHED[b], flags, dt, n_steps, log_every, T, X, R, U, XC, A, S, XP, MODES[b], MP[b], EV[b], ACC[b], K0[b], KP[b], WS[b], work)
         OUT[b, 0] = status
         OUT[b, 1] = k
         OUT[b, 2] = fail_index
@@ -81,14 +85,14 @@ def _batch(plant, output, project, measure, actuator, environment, sensor, ctrl,
 run_batch = kernel(_batch, _BATCH_SIG, **OPTIONS)
 
 
-def _batch_at(fns, PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, U0, BOUNDS, flags, dt, n_steps, log_every,
-              T, X, R, U, XC, A, S, XP, MP, EV, ACC, OUT, MODES, K0, KP, WS):
+def _batch_at(fns, PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, SA0, U0, BOUNDS, SCHED, flags, dt, n_steps,
+              log_every, T, X, R, U, XC, A, S, XP, MP, EV, ACC, OUT, MODES, K0, KP, WS):
     """:func:`_batch` with its kernels given as :func:`~.engine.kernel_addresses` ``fns``."""
     run_batch(_PLANT_AT(fns[0], fns[1]), _OUTPUT_AT(fns[2], fns[3]), _PROJECT_AT(fns[4], fns[5]),
               _MEASURE_AT(fns[6], fns[7]), _ACTUATOR_AT(fns[8], fns[9]), _DISCRETE_AT(fns[10], fns[11]),
-              _DISCRETE_AT(fns[12], fns[13]), _CONTROLLER_AT(fns[14], fns[15]), _REFERENCE_AT(fns[16], fns[17]),
-              PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, U0, BOUNDS, flags, dt, n_steps, log_every,
-              T, X, R, U, XC, A, S, XP, MP, EV, ACC, OUT, MODES, K0, KP, WS)
+              _DISCRETE_AT(fns[12], fns[13]), _DISCRETE_AT(fns[14], fns[15]), _CONTROLLER_AT(fns[16], fns[17]),
+              _REFERENCE_AT(fns[18], fns[19]), PP, PA, PE, PS, PC, PR, X0, XA0, XC0, SE0, SS0, SA0, U0, BOUNDS, SCHED,
+              flags, dt, n_steps, log_every, T, X, R, U, XC, A, S, XP, MP, EV, ACC, OUT, MODES, K0, KP, WS)
 
 
 #: :data:`run_batch` with the kernels as one address vector, for callers that fly short segments

@@ -14,16 +14,25 @@ Step k (t_k = k dt; ``*_k`` held over the step)::
     y_k         += [measure(x_k, plant(t_k, x_k, uin_k-))]   only if the flight has measurements
     ym_k         = sensor(k, t_k, y_k)                 what the controller sees (or y_k)
     u, dxc       = controller(t_k, ym_k, xc, r_k)      every ``ctrl_every`` steps, else held
-    uin, dxa     = actuator(t_k, xa_k, u)              plant input [applied u, env_k]
-    (x, xa)_k+1  = RK4 of (plant, actuator) over [t_k, t_k + dt], u and env_k held
+    c_k          = update(k, t_k, u, sa)               the actuator's discrete state sa (a delay line;
+                                                       c_k = u without one), once per step
+    uin, dxa     = actuator(t_k, xa_k, c_k)            plant input [applied c_k, env_k]
+    (x, xa)_k+1  = RK4 of (plant, actuator) over [t_k, t_k + dt], c_k and env_k held
     x_k+1        = project(x_k+1)                      only for plants that need it (a quaternion)
     xc           += ctrl_every * dt * dxc              after the last step of a control period
+
+Scheduled changes (a rotor fault, a payload attached or released) are one event schedule by
+step index (:func:`event_schedule`, from the blocks' :attr:`~fxtquad.blocks.Block.events`):
+rows ``(step, target, index, value)``, sorted by step, applied at the boundary of their step
+(before its reference) as ``params[index] = value`` on the engine's working copy of the target
+block's parameters (:data:`E_PLANT` ...). The loop never writes its callers' parameters; a call
+that starts at step ``k0`` (a resumed one included) applies every row of a step <= ``k0`` first.
 
 Plant measurements (``flags[F_MEAS]`` entries, 0 for most flights): outputs that depend on
 the state derivative, such as an accelerometer's specific force. When a flight has them
 the plant's right-hand side is evaluated once more per step, at ``x_k`` with the input
 the actuator applies just before the new command (``uin_k-``: the held command, through
-the actuator's state; the first step holds ``u0``), and the plant's measurement map appends
+the actuator's states; the first step holds ``u0``), and the plant's measurement map appends
 its outputs to y_k: the sensor and the controller then see ``Y_SIZE + flags[F_MEAS]``
 entries, and they are logged as signals after the environment's.
 
@@ -39,7 +48,7 @@ A flight can also be flown in segments (:data:`MODE_PAUSE`, :data:`MODE_RESUME`;
 :class:`~.stepper.Stepper` does for a learning environment or a controller written in
 Python): the loop returns :data:`STATUS_PAUSED` at a chosen control step, after the
 environment and the sensor have been advanced for it and before the controller is called,
-with its states written back and what it had computed for that step (reference, output,
+with its states (the actuator's discrete state included) written back and what it had computed for that step (reference, output,
 environment, measurement) in a workspace vector; resumed, it continues from the controller
 call of that step. The arithmetic of every step is the same as in one call.
 """
@@ -57,7 +66,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ..blocks import (ACTUATOR_FN, CONTROLLER_FN, DISCRETE_FN, MEASURE_FN, OPTIONS, OUTPUT_FN, PLANT_FN,
-                      PROJECT_FN, REFERENCE_FN, jit_helper, kernel)
+                      PROJECT_FN, REFERENCE_FN, first_step, jit_helper, kernel)
 from ..layout import ENV_SIZE, INPUT_SIZE, STATE_SIZE
 from ..lifeline import exit_refused
 from ..metrics.online import accumulate
@@ -87,9 +96,14 @@ MODE_PAUSE = 8
 #: left: with the controller call of step ``k0``.
 MODE_RESUME = 16
 
-#: Entries of the ``flags`` vector (``F_MEAS``: how many plant measurements follow y).
-F_OUTPUT, F_ENV, F_SENSOR, F_CTRL_EVERY, F_PROJECT, F_MEAS = range(6)
-N_FLAGS = 6
+#: Entries of the ``flags`` vector (``F_MEAS``: how many plant measurements follow y;
+#: ``F_UPDATE``: the actuator has a discrete update).
+F_OUTPUT, F_ENV, F_SENSOR, F_CTRL_EVERY, F_PROJECT, F_MEAS, F_UPDATE = range(7)
+N_FLAGS = 7
+#: Columns of an event schedule's rows, and its targets: whose parameters a row writes.
+EV_STEP, EV_TARGET, EV_INDEX, EV_VALUE = range(4)
+EV_WIDTH = 4
+E_PLANT, E_ACTUATOR, E_ENVIRONMENT, E_SENSOR = range(4)
 #: Size of the eq. 7 state the controller sees, of the controller's command, and of
 #: the environment's output (wind 3, force 3, torque 3).
 Y_SIZE = STATE_SIZE
@@ -99,9 +113,9 @@ _vec = types.float64[::1]
 _ivec = types.int64[::1]
 _mat = types.float64[:, ::1]
 _LOOP_SIG = types.Tuple((types.int64, types.int64, types.int64, types.float64, types.int64))(
-    PLANT_FN, OUTPUT_FN, PROJECT_FN, MEASURE_FN, ACTUATOR_FN, DISCRETE_FN, DISCRETE_FN, CONTROLLER_FN, REFERENCE_FN,
-    _vec, _vec, _vec, _vec, _vec, _vec,
-    _vec, _vec, _vec, _vec, _vec, _vec, _vec, _ivec, types.float64, types.int64, types.int64,
+    PLANT_FN, OUTPUT_FN, PROJECT_FN, MEASURE_FN, ACTUATOR_FN, DISCRETE_FN, DISCRETE_FN, DISCRETE_FN, CONTROLLER_FN,
+    REFERENCE_FN, _vec, _vec, _vec, _vec, _vec, _vec,
+    _vec, _vec, _vec, _vec, _vec, _vec, _vec, _vec, _mat, _ivec, types.float64, types.int64, types.int64,
     _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, types.int64, _vec, _vec, _vec, types.int64, types.int64, _vec, _vec)
 
 #: Largest continuous state (plant + actuator) the loop accepts.
@@ -115,8 +129,8 @@ _ORDER = np.arange(MAX_STATE_SIZE, dtype=np.int64)
 #: Workspace entries before the step's vectors: the log row and the next step to log.
 W_ROW, W_NEXT_LOG = 0, 1
 #: Number of kernel arguments of the loop (plant, output, projection, measurement, actuator,
-#: environment, sensor, controller, reference).
-N_KERNELS = 9
+#: actuator update, environment, sensor, controller, reference).
+N_KERNELS = 10
 
 
 def workspace_layout(ref_size: int, n_meas: int = 0) -> dict:
@@ -135,8 +149,8 @@ def workspace_layout(ref_size: int, n_meas: int = 0) -> dict:
 
 
 # --- the loop's data movement, compiled apart (the loop's own compilation is the longest of a first flight)
-def _copy_states(x, xa, xc, se, ss, x_to, xa_to, xc_to, se_to, ss_to):
-    """Copy the five state vectors into the five ``*_to`` vectors (same lengths)."""
+def _copy_states(x, xa, xc, se, ss, sa, x_to, xa_to, xc_to, se_to, ss_to, sa_to):
+    """Copy the six state vectors into the six ``*_to`` vectors (same lengths)."""
     for i in range(x.shape[0]):
         x_to[i] = x[i]
     for i in range(xa.shape[0]):
@@ -147,6 +161,8 @@ def _copy_states(x, xa, xc, se, ss, x_to, xa_to, xc_to, se_to, ss_to):
         se_to[i] = se[i]
     for i in range(ss.shape[0]):
         ss_to[i] = ss[i]
+    for i in range(sa.shape[0]):
+        sa_to[i] = sa[i]
 
 
 def _pause_into(ws, r, y, ym, env):
@@ -180,6 +196,31 @@ def _resume_from(ws, r, yb, ye, ym, mv, env, uin):
         uin[CMD_SIZE + i] = env[i]
 
 
+def _apply_events(sched, e, k, pp, pa, pe, ps):
+    """Apply the rows of the event schedule ``sched`` from row ``e`` on whose step is <= ``k``; the next row."""
+    n = sched.shape[0]
+    while e < n and sched[e, EV_STEP] <= k:
+        target = int(sched[e, EV_TARGET])
+        i = int(sched[e, EV_INDEX])
+        v = sched[e, EV_VALUE]
+        if target == E_PLANT:
+            pp[i] = v
+        elif target == E_ACTUATOR:
+            pa[i] = v
+        elif target == E_ENVIRONMENT:
+            pe[i] = v
+        else:
+            ps[i] = v
+        e += 1
+    return e
+
+
+def _copy_into(a, b):
+    """``b[:] = a`` (same lengths)."""
+    for i in range(a.shape[0]):
+        b[i] = a[i]
+
+
 def _check_start(x, xc, bounds, na):
     """``(status, fail_index, fail_value)`` at t = 0: a state that starts outside its box has diverged."""
     nx = x.shape[0]
@@ -192,7 +233,9 @@ def _check_start(x, xc, bounds, na):
     return 0, -1, math.nan
 
 
-copy_states = kernel(_copy_states, types.void(*[_vec] * 10), _nrt=False, **OPTIONS)
+copy_states = kernel(_copy_states, types.void(*[_vec] * 12), _nrt=False, **OPTIONS)
+apply_events = kernel(_apply_events, types.int64(_mat, types.int64, types.int64, *[_vec] * 4), _nrt=False, **OPTIONS)
+copy_into = kernel(_copy_into, types.void(_vec, _vec), _nrt=False, **OPTIONS)
 pause_into = kernel(_pause_into, types.void(*[_vec] * 5), _nrt=False, **OPTIONS)
 check_start = kernel(_check_start, types.Tuple((types.int64, types.int64, types.float64))(_vec, _vec, _vec, types.int64),
                      _nrt=False, **OPTIONS)
@@ -200,19 +243,45 @@ resume_from = kernel(_resume_from, types.void(*[_vec] * 8), _nrt=False, **OPTION
 
 
 @jit_helper
-def work_size(nx, na, nc, n_se, n_ss, ref_size, n_aux, n_sig, flags):
-    """Length of the loop's working vector ``work`` for these state, reference, aux and signal sizes and ``flags``."""
+def event_targets(sched):
+    """Bit ``1 << target`` set for each target block an event schedule writes (:data:`E_PLANT` ...)."""
+    mask = 0
+    for e in range(sched.shape[0]):
+        mask |= 1 << int(sched[e, EV_TARGET])
+    return mask
+
+
+@jit_helper
+def targeted_size(sched, pp, pa, pe, ps):
+    """Total length of the parameter vectors an event schedule writes (the loop's working copies of them)."""
+    mask = event_targets(sched)
+    n = 0
+    if mask & (1 << E_PLANT):
+        n += pp.shape[0]
+    if mask & (1 << E_ACTUATOR):
+        n += pa.shape[0]
+    if mask & (1 << E_ENVIRONMENT):
+        n += pe.shape[0]
+    if mask & (1 << E_SENSOR):
+        n += ps.shape[0]
+    return n
+
+
+@jit_helper
+def work_size(nx, na, nc, n_se, n_ss, n_sa, ref_size, n_aux, n_sig, n_evp, flags):
+    """Length of the loop's working vector ``work`` for these state, reference, aux and signal sizes, the
+    size of the parameters the events write (:func:`targeted_size`) and ``flags``."""
     n_meas = flags[F_MEAS]
     ny = Y_SIZE + n_meas
     n_asig = n_sig - (ENV_SIZE if flags[F_ENV] != 0 else 0) - n_meas - (ny if flags[F_SENSOR] != 0 else 0)
     n_dx = (nx + na) if n_meas > 0 else 0
-    return (6 * nx + 6 * na + 2 * nc + n_se + n_ss + ref_size + 2 * CMD_SIZE + n_aux + 2 * ENV_SIZE + Y_SIZE
-            + 2 * ny + 2 * n_asig + n_meas + n_dx)
+    return (6 * nx + 6 * na + 2 * nc + n_se + n_ss + n_sa + ref_size + 3 * CMD_SIZE + n_aux + 2 * ENV_SIZE + Y_SIZE
+            + 2 * ny + 2 * n_asig + n_meas + n_dx + n_evp)
 
 
-def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, ref,
+def _loop(plant, output, project, measure, actuator, update, environment, sensor, ctrl, ref,
           pp, pa, pe, ps, pc, pr,
-          x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
+          x0, xa0, xc0, se0, ss0, sa0, u0, bounds, sched, flags, dt, n_steps, log_every,
           T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work):
     """Fly the steps, logging into the given arrays (rows of ``n_steps // log_every + 2``).
 
@@ -227,7 +296,9 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     the plant state itself (zero columns when it is y). ``S`` logs the signals: the
     actuator's, then the environment's (if any), then the plant's measurements (if any),
     then the sensor's (if any). ``u0`` is the command held before the first step (read
-    only for the measurements).
+    only for the measurements). ``sa0`` is the actuator's initial discrete state (advanced by
+    ``update`` once per step when ``flags[F_UPDATE]``), ``sched`` the event schedule
+    (:func:`event_schedule`; ``(0, EV_WIDTH)`` without events).
 
     ``k0`` is the first step (0 unless resuming), ``k_pause`` the step to pause at and
     ``ws`` the pause workspace (:func:`workspace_layout`; unused, may be empty, unless the
@@ -264,9 +335,13 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     n_ss = ss0.shape[0]
     n_dxm = nx if has_meas else 0
     n_dxam = na if has_meas else 0
+    has_update = flags[F_UPDATE] != 0
+    n_sa = sa0.shape[0]
+    n_ev = sched.shape[0]
     # every working vector of the call is a slice of the caller's one vector: a paused flight flies
     # short segments, and two dozen small allocations per call cost more than a few of its steps
-    n_work = work_size(nx, na, nc, n_se, n_ss, ref_size, n_aux, n_sig, flags)
+    n_work = work_size(nx, na, nc, n_se, n_ss, n_sa, ref_size, n_aux, n_sig, targeted_size(sched, pp, pa, pe, ps),
+                       flags)
     if nx + na > MAX_STATE_SIZE or work.shape[0] < n_work:
         raise ValueError("continuous state larger than engine.MAX_STATE_SIZE, or work shorter than engine.work_size")
     buf = work
@@ -283,11 +358,40 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     o += n_se
     ss = buf[o:o + n_ss]
     o += n_ss
-    copy_states(x0, xa0, xc0, se0, ss0, x, xa, xc, se, ss)
+    sa = buf[o:o + n_sa]
+    o += n_sa
+    copy_states(x0, xa0, xc0, se0, ss0, sa0, x, xa, xc, se, ss, sa)
+    # the parameters the events write: working copies (the caller's are never written)
+    targets = event_targets(sched)
+    if targets & (1 << E_PLANT):
+        w = buf[o:o + pp.shape[0]]
+        o += pp.shape[0]
+        copy_into(pp, w)
+        pp = w
+    if targets & (1 << E_ACTUATOR):
+        w = buf[o:o + pa.shape[0]]
+        o += pa.shape[0]
+        copy_into(pa, w)
+        pa = w
+    if targets & (1 << E_ENVIRONMENT):
+        w = buf[o:o + pe.shape[0]]
+        o += pe.shape[0]
+        copy_into(pe, w)
+        pe = w
+    if targets & (1 << E_SENSOR):
+        w = buf[o:o + ps.shape[0]]
+        o += ps.shape[0]
+        copy_into(ps, w)
+        ps = w
     r = buf[o:o + ref_size]
     o += ref_size
     u = buf[o:o + CMD_SIZE]
     o += CMD_SIZE
+    ud = buf[o:o + CMD_SIZE]  # the actuator's command over the step: u through its discrete update
+    o += CMD_SIZE
+    cmd = u
+    if has_update:
+        cmd = ud
     dxc = buf[o:o + nc]
     o += nc
     aux = buf[o:o + n_aux]
@@ -315,6 +419,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     if has_meas:
         for i in range(CMD_SIZE):
             u[i] = u0[i]
+            ud[i] = u0[i]  # a delay line starts full of u0
     k1 = buf[o:o + nx]
     o += nx
     k2 = buf[o:o + nx]
@@ -335,6 +440,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     o += na
     xas = buf[o:o + na]
     xc_bound = bounds[nx + na]
+    e = apply_events(sched, 0, k0, pp, pa, pe, ps)  # every change of a step up to k0 (resumed: again, on new copies)
     status, fail_index, fail_value = check_start(x, xc, bounds, na)
     row = 0
     k = k0
@@ -350,6 +456,8 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     finite_u = True
     while True:
         t = k * dt
+        if e < n_ev and sched[e, EV_STEP] <= k:  # the step's scheduled changes, at its boundary
+            e = apply_events(sched, e, k, pp, pa, pe, ps)
         y = x
         if has_output:
             y = yb
@@ -374,7 +482,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
                     uin[CMD_SIZE + i] = env[i]
             if has_meas:
                 # the derivative at t_k under the input applied just before the new command
-                actuator(t, xa, u, pa, uin, dxam, sig_t)
+                actuator(t, xa, cmd, pa, uin, dxam, sig_t)
                 plant(t, x, uin, pp, dxm)
                 measure(x, dxm, pp, mv)
                 for i in range(Y_SIZE):
@@ -394,7 +502,9 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
             for i in range(CMD_SIZE):
                 if not math.isfinite(u[i]):
                     finite_u = False
-        actuator(t, xa, u, pa, uin, a1, sig)
+        if has_update:  # once per step: the actuator's discrete state (a delay line) takes the command
+            update(k, t, u, pa, sa, ud)
+        actuator(t, xa, cmd, pa, uin, a1, sig)
         if k == next_log or k == n_steps or not finite_u or status != 0:
             if k == next_log:
                 next_log += log_every
@@ -445,7 +555,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + half * a1[i]
-            actuator(t + half, xas, u, pa, uin, a2, sig_t)
+            actuator(t + half, xas, cmd, pa, uin, a2, sig_t)
         plant(t + half, xs, uin, pp, k2)
         for j in range(nx):
             i = _ORDER[j]
@@ -453,7 +563,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + half * a2[i]
-            actuator(t + half, xas, u, pa, uin, a3, sig_t)
+            actuator(t + half, xas, cmd, pa, uin, a3, sig_t)
         plant(t + half, xs, uin, pp, k3)
         for j in range(nx):
             i = _ORDER[j]
@@ -461,7 +571,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + dt * a3[i]
-            actuator(t + dt, xas, u, pa, uin, a4, sig_t)
+            actuator(t + dt, xas, cmd, pa, uin, a4, sig_t)
         plant(t + dt, xs, uin, pp, k4)
         k += 1
         # update, with the divergence check fused in: plant state first (the rest of x
@@ -496,7 +606,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if status != 0:
             break
     if pause:  # the states go back to the caller, to resume from (or to read at the end)
-        copy_states(x, xa, xc, se, ss, x0, xa0, xc0, se0, ss0)
+        copy_states(x, xa, xc, se, ss, sa, x0, xa0, xc0, se0, ss0, sa0)
     return status, k, fail_index, fail_value, row
 
 
@@ -566,14 +676,15 @@ def kernel_addresses(dispatchers) -> np.ndarray:
     return out
 
 
-def _loop_at(fns, pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
-             T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work):
+def _loop_at(fns, pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, sa0, u0, bounds, sched, flags, dt, n_steps,
+             log_every, T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work):
     """:func:`_loop` with its kernels given as :func:`kernel_addresses` ``fns``."""
     return run_loop(_PLANT_AT(fns[0], fns[1]), _OUTPUT_AT(fns[2], fns[3]), _PROJECT_AT(fns[4], fns[5]),
                     _MEASURE_AT(fns[6], fns[7]), _ACTUATOR_AT(fns[8], fns[9]), _DISCRETE_AT(fns[10], fns[11]),
-                    _DISCRETE_AT(fns[12], fns[13]), _CONTROLLER_AT(fns[14], fns[15]), _REFERENCE_AT(fns[16], fns[17]),
-                    pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
-                    T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work)
+                    _DISCRETE_AT(fns[12], fns[13]), _DISCRETE_AT(fns[14], fns[15]), _CONTROLLER_AT(fns[16], fns[17]),
+                    _REFERENCE_AT(fns[18], fns[19]), pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, sa0, u0, bounds,
+                    sched, flags, dt, n_steps, log_every, T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws,
+                    work)
 
 
 #: :data:`run_loop` with the kernels as one address vector (``_LOOP_SIG`` otherwise).
@@ -619,8 +730,10 @@ class LoopArgs(NamedTuple):
     xc0: np.ndarray
     se0: np.ndarray
     ss0: np.ndarray
+    sa0: np.ndarray
     u0: np.ndarray
     bounds: np.ndarray
+    sched: np.ndarray
     flags: np.ndarray
     dt: float
     n_steps: int
@@ -645,11 +758,40 @@ class LoopArgs(NamedTuple):
 
 def flight_arrays(flight) -> tuple:
     """A flight's own arrays, in the loop's order: the six blocks' parameters (plant, actuator,
-    environment, sensor, controller, reference), the five initial states (plant, actuator, controller,
-    environment, sensor), the first command and the bounds."""
+    environment, sensor, controller, reference), the six initial states (plant, actuator, controller,
+    environment, sensor, the actuator's discrete state), the first command, the bounds and the event
+    schedule (:func:`event_schedule`)."""
     f = flight
     return (f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
-            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds)
+            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state,
+            f.actuator.discrete, f.u0, f.bounds, event_schedule(f))
+
+
+def event_schedule(flight) -> np.ndarray:
+    """The flight's scheduled changes by step index: the events of its plant, actuator, environment and sensor.
+
+    Returns
+    -------
+    (n, EV_WIDTH) ndarray
+        Rows ``(step, target, index, value)``, sorted by step (a block's own order kept within a
+        step, plant first): from step ``step`` on (:func:`~fxtquad.blocks.first_step` of the
+        event's time), ``params[index] = value`` for the target block (:data:`E_PLANT` ...).
+
+    Raises
+    ------
+    ValueError
+        An event that names an index outside its block's parameters.
+    """
+    f = flight
+    rows = []
+    for target, block in ((E_PLANT, f.plant), (E_ACTUATOR, f.actuator), (E_ENVIRONMENT, f.environment),
+                          (E_SENSOR, f.sensor)):
+        for time, index, value in block.events:
+            if not 0 <= int(index) < block.params.shape[0]:
+                raise ValueError(f"{block.name}: an event writes parameter {index} of {block.params.shape[0]}")
+            rows.append((float(first_step(time, f.dt)), float(target), float(index), float(value)))
+    rows.sort(key=lambda row: row[EV_STEP])
+    return np.array(rows, dtype=float).reshape(-1, EV_WIDTH)
 
 
 def log_widths(flight) -> tuple:
@@ -704,9 +846,12 @@ def allocate_log(n_steps: int, log_every: int, widths):
 def work_vector(flight) -> np.ndarray:
     """A working vector for the loop flying ``flight`` (:func:`work_size` entries)."""
     f = flight
+    blocks = (f.plant, f.actuator, f.environment, f.sensor)  # E_PLANT ... order: targeted_size, in Python
+    n_evp = sum(blocks[t].params.shape[0] for t in {int(t) for t in event_schedule(f)[:, EV_TARGET]})
     return np.empty(work_size.py_func(f.x0.shape[0], f.actuator.state.shape[0], f.xc0.shape[0],
-                                      f.environment.state.shape[0], f.sensor.state.shape[0], f.ref_size, f.aux_size,
-                                      len(f.signal_names), f.flags))
+                                      f.environment.state.shape[0], f.sensor.state.shape[0],
+                                      f.actuator.discrete.shape[0], f.ref_size, f.aux_size, len(f.signal_names),
+                                      n_evp, f.flags))
 
 
 def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=None) -> LoopOutput:

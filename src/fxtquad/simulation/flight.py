@@ -24,7 +24,7 @@ from ..plant.registry import plant_block
 from ..reference.base import REF_SIZE
 from ..sensors import SENSORS
 from . import engine
-from ..blocks import Block, PlantBlock, null_block
+from ..blocks import Block, PlantBlock, null_block, null_discrete
 from .pycall import GuardedLaw, PythonCall, law_message, python_call_kernel
 from .random import streams
 
@@ -111,9 +111,11 @@ class Flight:
                 + tuple(f"controller.{s}" for s in self.controller.state_names))
 
     def block_kernels(self) -> tuple:
-        """``(plant, output, project, measure, actuator, environment, sensor, controller, reference)``, as wired."""
+        """``(plant, output, project, measure, actuator, actuator update, environment, sensor, controller,
+        reference)``, as wired (the null update for an actuator without one)."""
+        update = self.actuator.update if self.actuator.update is not None else null_discrete
         return (self.plant.kernel, self.plant.output, self.plant.project, self.measure_kernel, self.actuator.kernel,
-                self.environment.kernel, self.sensor.kernel, self.controller_kernel, self.reference.kernel)
+                update, self.environment.kernel, self.sensor.kernel, self.controller_kernel, self.reference.kernel)
 
     @property
     def measure_kernel(self):
@@ -222,6 +224,7 @@ def assemble(sc, ctrl: Controller, vehicle, model, ref, x0, seed: int, python: b
     flags[engine.F_SENSOR] = 1 if sc.sensors is not None else 0
     flags[engine.F_CTRL_EVERY] = sc.controller_every()
     flags[engine.F_MEAS] = n_meas
+    flags[engine.F_UPDATE] = 1 if actuator.update is not None else 0
     call = None
     if python:
         call = GuardedLaw(ctrl, model)
@@ -275,7 +278,8 @@ def _sensor(sc, dt, n, x0, rng, plant, actuator, u0, n_meas) -> Block:
 def _applied(actuator: Block, u) -> np.ndarray:
     """The eq. 5 inputs the actuator applies from its initial state under the command ``u`` (4,)."""
     uin = np.zeros(PLANT_INPUT_SIZE)
-    actuator.kernel(0.0, actuator.state.copy(), np.ascontiguousarray(u, dtype=float), actuator.params, uin,
+    # at step 0 a delay line gives u itself (it starts full of the first command); the step's events applied
+    actuator.kernel(0.0, actuator.state.copy(), np.ascontiguousarray(u, dtype=float), actuator.params_at(0, 1.0), uin,
                     np.zeros(actuator.state.size), np.zeros(len(actuator.signals)))
     return uin[:4]
 
@@ -285,9 +289,10 @@ def _measurement(plant: PlantBlock, applied) -> np.ndarray:
     uin = np.zeros(PLANT_INPUT_SIZE)
     uin[:4] = applied
     dx = np.zeros(plant.state.size)
-    plant.kernel(0.0, plant.state.copy(), uin, plant.params, dx)
+    p = plant.params_at(0, 1.0)  # at t = 0: the changes scheduled at time 0 (a payload carried from the start)
+    plant.kernel(0.0, plant.state.copy(), uin, p, dx)
     m = np.zeros(len(plant.measurements))
-    plant.measure(plant.state.copy(), dx, plant.params, m)
+    plant.measure(plant.state.copy(), dx, p, m)
     return m
 
 

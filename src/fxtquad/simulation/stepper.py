@@ -59,8 +59,8 @@ class Stepper:
         self.xc = f.xc0.copy()
         self.se = f.environment.state.copy()
         self.ss = f.sensor.state.copy()
+        self.sa = f.actuator.discrete.copy()  # the actuator's discrete state (a delay line)
         self.controller_params = f.controller_params.copy()
-        self.actuator_params = f.actuator.params.copy()  # a block's scratch (a delay line) is written
         self._layout = engine.workspace_layout(f.ref_size, int(f.flags[engine.F_MEAS]))
         self.ws = np.zeros(self._layout["size"])
         widths = engine.log_widths(f)
@@ -69,9 +69,9 @@ class Stepper:
         # the loop's arguments, with this flight's own copies of what a segment writes
         self._args = engine.loop_args(
             f, self.n_steps, self.log_every, self._logs, metrics, mode=MODE_LOG if log else 0, ws=self.ws,
-            arrays=(f.plant.params, self.actuator_params, f.environment.params, f.sensor.params,
-                    self.controller_params, f.reference.params, self.x, self.xa, self.xc, self.se, self.ss, f.u0,
-                    f.bounds))
+            arrays=(f.plant.params, f.actuator.params, f.environment.params, f.sensor.params,
+                    self.controller_params, f.reference.params, self.x, self.xa, self.xc, self.se, self.ss, self.sa,
+                    f.u0, f.bounds, engine.event_schedule(f)))
         self._mode = self._args.mode
         # the kernels' addresses are looked up once, here (engine.kernel_addresses), and the lean
         # entry is called through its compiled entry point: no per-call type dispatch of its arguments
