@@ -407,8 +407,7 @@ class Fleet:
         self._run = _entry(run_kernel)
         self._command = _entry(command_kernel)
         self._first = _entry(first_kernel)
-        self._rows = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (self.n,) + np.shape(a)))
-                      for a in flight_arrays(f)]
+        self._rows = [np.repeat(np.asarray(a, dtype=float)[None], self.n, axis=0) for a in flight_arrays(f)]
         (self.PP, self.PA, self.PE, self.PS, self.PC, self.PR, self.X0, self.XA0, self.XC0, self.SE0, self.SS0,
          self.SA0, self.U0, self.BOUNDS, self.SCHED) = self._rows
         widths = log_widths(f)
