@@ -80,7 +80,8 @@ class Block:
     events : tuple of (float, int, float)
         Scheduled changes of ``params``: ``(time [s], index, value)``, ``params[index] = value``
         from the first step at or after ``time`` on (:func:`first_step`), applied by the engine
-        at that step's boundary, in this order among events of the same step. Empty for most blocks.
+        at that step's boundary, in this order among events of the same step. A plant's or an actuator's
+        only (an environment or a sensor changes in time through its own once-per-step kernel); empty for most.
     update : Kernel or None
         An actuator's discrete update (signature ``DISCRETE_SIG``), called by the engine once per
         step, after the controller: ``update(k, t, u, params, discrete, cmd)`` turns the command

@@ -31,7 +31,7 @@ from ..metrics.online import ACC_SIZE, finish, metric_params, needs_exact, new_a
 from . import engine
 from .engine import (_ACTUATOR_AT, _CONTROLLER_AT, _DISCRETE_AT, _MEASURE_AT, _OUTPUT_AT, _PLANT_AT, _PROJECT_AT,
                      _REFERENCE_AT, CMD_SIZE, MODE_LAST, MODE_LOG, MODE_METRICS, N_KERNELS, Y_SIZE, run_loop,
-                     flight_arrays, log_widths, targeted_size, work_size)
+                     event_targets, flight_arrays, log_widths, targeted_size, work_size)
 from .result import Status
 
 _vec = types.float64[::1]
@@ -62,7 +62,7 @@ def _batch(plant, output, project, measure, actuator, update, environment, senso
     # one working vector for every flight (they have the same shapes; the largest copies their events need)
     n_evp = 0
     for b in range(X0.shape[0]):
-        n_evp = max(n_evp, targeted_size(SCHED[b], PP[b], PA[b], PE[b], PS[b]))
+        n_evp = max(n_evp, targeted_size(event_targets(SCHED[b]), PP[b], PA[b]))
     work = np.empty(work_size(X0.shape[1], XA0.shape[1], XC0.shape[1], SE0.shape[1], SS0.shape[1], SA0.shape[1],
                               R.shape[1], A.shape[1], S.shape[1], n_evp, flags))
     for b in range(X0.shape[0]):

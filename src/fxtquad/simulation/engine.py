@@ -25,7 +25,7 @@ Scheduled changes (a rotor fault, a payload attached or released) are one event 
 step index (:func:`event_schedule`, from the blocks' :attr:`~fxtquad.blocks.Block.events`):
 rows ``(step, target, index, value)``, sorted by step, applied at the boundary of their step
 (before its reference) as ``params[index] = value`` on the engine's working copy of the target
-block's parameters (:data:`E_PLANT` ...). The loop never writes its callers' parameters; a call
+block's parameters (:data:`E_PLANT`, :data:`E_ACTUATOR`). The loop never writes its callers' parameters; a call
 that starts at step ``k0`` (a resumed one included) applies every row of a step <= ``k0`` first.
 
 Plant measurements (``flags[F_MEAS]`` entries, 0 for most flights): outputs that depend on
@@ -63,7 +63,9 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
+from numba.core.extending import _Intrinsic
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 from ..blocks import (ACTUATOR_FN, CONTROLLER_FN, DISCRETE_FN, MEASURE_FN, OPTIONS, OUTPUT_FN, PLANT_FN,
                       PROJECT_FN, REFERENCE_FN, first_step, jit_helper, kernel)
@@ -100,10 +102,12 @@ MODE_RESUME = 16
 #: ``F_UPDATE``: the actuator has a discrete update).
 F_OUTPUT, F_ENV, F_SENSOR, F_CTRL_EVERY, F_PROJECT, F_MEAS, F_UPDATE = range(7)
 N_FLAGS = 7
-#: Columns of an event schedule's rows, and its targets: whose parameters a row writes.
+#: Columns of an event schedule's rows, and its targets: whose parameters a row writes (the plant's
+#: or the actuator's; the environment's and the sensor's own changes in time, gusts or a force
+#: step, are functions of t_k their discrete kernels evaluate once per step).
 EV_STEP, EV_TARGET, EV_INDEX, EV_VALUE = range(4)
 EV_WIDTH = 4
-E_PLANT, E_ACTUATOR, E_ENVIRONMENT, E_SENSOR = range(4)
+E_PLANT, E_ACTUATOR = range(2)
 #: Size of the eq. 7 state the controller sees, of the controller's command, and of
 #: the environment's output (wind 3, force 3, torque 3).
 Y_SIZE = STATE_SIZE
@@ -146,6 +150,101 @@ def workspace_layout(ref_size: int, n_meas: int = 0) -> dict:
         start += width
     out["size"] = start
     return out
+
+
+# --- calling a block: its compiled body, directly --------------------------------------------
+def _call_codegen(context, builder, sig, args):
+    """Call the first-class function ``args[0]`` through its compiled body (numba's calling convention)."""
+    fn_type = sig.args[0]
+    fsig = fn_type.signature
+    fn = cgutils.create_struct_proxy(fn_type)(context, builder, value=args[0])
+    given = cgutils.unpack_tuple(builder, args[1])  # the star arguments, cast to the kernel's own types
+    values = [context.cast(builder, v, ty, to) for v, ty, to in zip(given, sig.args[1], fsig.args, strict=True)]
+    ptr = builder.bitcast(fn.jit_addr, context.call_conv.get_function_type(fsig.return_type, fsig.args).as_pointer())
+    status, res = context.call_conv.call_function(builder, ptr, fsig.return_type, fsig.args, values)
+    with cgutils.if_unlikely(builder, status.is_error):
+        context.call_conv.return_status_propagate(builder, status)
+    return res
+
+
+def _call_typer(typingctx, fn, *args):
+    """``call(fn, *args)``: typed as ``fn``'s own signature (the arguments cast to it)."""
+    if not isinstance(fn, types.FunctionType) or len(args) != len(fn.signature.args):
+        return None
+    return fn.signature.return_type(fn, types.StarArgTuple(args)), _call_codegen
+
+
+class _Call(_Intrinsic):
+    """``call(fn, *args)``: ``fn(*args)``, in Python too (the uncompiled loop).
+
+    Compiled, a block kernel passed as a first-class function is called through its compiled
+    body only. Numba's own call of a first-class function also compiles, at every call site, a
+    call through the kernel's C wrapper and a look-up of its address in Python with the GIL
+    held, for a function value without a compiled body: 18 call sites in the loop, a fifth of
+    its code, and never taken (every block is a compiled kernel; :func:`has_body`). The
+    call itself, its arguments and what it computes are the same.
+    """
+
+    def __call__(self, fn, *args):
+        return fn(*args)
+
+
+call = _Call("call", _call_typer)
+call._register()
+
+
+def _jit_ok_codegen(context, builder, sig, args):
+    fn = cgutils.create_struct_proxy(sig.args[0])(context, builder, value=args[0])
+    return builder.not_(cgutils.is_null(builder, fn.jit_addr))
+
+
+def _has_body_typer(typingctx, fn):
+    if not isinstance(fn, types.FunctionType):
+        return None
+    return types.boolean(fn), _jit_ok_codegen
+
+
+class _HasBody(_Intrinsic):
+    """``has_body(fn)``: whether the first-class function ``fn`` has a compiled body (what :data:`call`
+    calls); True in Python."""
+
+    def __call__(self, fn):
+        return True
+
+
+has_body = _HasBody("has_body", _has_body_typer)
+has_body._register()
+
+
+def _view_codegen(context, builder, sig, args):
+    """The array ``buf[start:start + n]``, built directly: no slice clamping (the caller checked the bounds)."""
+    aryty = sig.args[0]
+    buf = context.make_array(aryty)(context, builder, value=args[0])
+    out = context.make_array(sig.return_type)(context, builder)
+    itemsize = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(aryty.dtype)))
+    populate_array(out, data=builder.gep(buf.data, [args[1]]), shape=[args[2]], strides=[itemsize],
+                   itemsize=itemsize, meminfo=buf.meminfo, parent=None)
+    return out._getvalue()
+
+
+def _view_typer(typingctx, buf, start, n):
+    if not (isinstance(buf, types.Array) and buf.ndim == 1 and buf.layout == "C"):
+        return None
+    return buf(buf, types.intp, types.intp), _view_codegen
+
+
+class _View(_Intrinsic):
+    """``view(buf, start, n)``: ``buf[start:start + n]`` of a 1-d contiguous array, for ``0 <= start``,
+    ``start + n <= len(buf)`` (in Python too). Compiled without the bounds clamping of a slice: the
+    loop cuts some thirty vectors out of its work vector once per call, and each slice's clamping
+    was code to compile, not time to run."""
+
+    def __call__(self, buf, start, n):
+        return buf[start:start + n]
+
+
+view = _View("view", _view_typer)
+view._register()
 
 
 # --- the loop's data movement, compiled apart (the loop's own compilation is the longest of a first flight)
@@ -196,23 +295,25 @@ def _resume_from(ws, r, yb, ye, ym, mv, env, uin):
         uin[CMD_SIZE + i] = env[i]
 
 
-def _apply_events(sched, e, k, pp, pa, pe, ps):
+def _apply_events(sched, e, k, pp, pa):
     """Apply the rows of the event schedule ``sched`` from row ``e`` on whose step is <= ``k``; the next row."""
     n = sched.shape[0]
     while e < n and sched[e, EV_STEP] <= k:
-        target = int(sched[e, EV_TARGET])
         i = int(sched[e, EV_INDEX])
-        v = sched[e, EV_VALUE]
-        if target == E_PLANT:
-            pp[i] = v
-        elif target == E_ACTUATOR:
-            pa[i] = v
-        elif target == E_ENVIRONMENT:
-            pe[i] = v
+        if int(sched[e, EV_TARGET]) == E_PLANT:
+            pp[i] = sched[e, EV_VALUE]
         else:
-            ps[i] = v
+            pa[i] = sched[e, EV_VALUE]
         e += 1
     return e
+
+
+def _event_targets(sched):
+    """Bit ``1 << target`` set for each target an event schedule writes (:data:`E_PLANT`, :data:`E_ACTUATOR`)."""
+    mask = 0
+    for e in range(sched.shape[0]):
+        mask |= 1 << int(sched[e, EV_TARGET])
+    return mask
 
 
 def _copy_into(a, b):
@@ -234,7 +335,8 @@ def _check_start(x, xc, bounds, na):
 
 
 copy_states = kernel(_copy_states, types.void(*[_vec] * 12), _nrt=False, **OPTIONS)
-apply_events = kernel(_apply_events, types.int64(_mat, types.int64, types.int64, *[_vec] * 4), _nrt=False, **OPTIONS)
+apply_events = kernel(_apply_events, types.int64(_mat, types.int64, types.int64, _vec, _vec), _nrt=False, **OPTIONS)
+event_targets = kernel(_event_targets, types.int64(_mat), _nrt=False, **OPTIONS)
 copy_into = kernel(_copy_into, types.void(_vec, _vec), _nrt=False, **OPTIONS)
 pause_into = kernel(_pause_into, types.void(*[_vec] * 5), _nrt=False, **OPTIONS)
 check_start = kernel(_check_start, types.Tuple((types.int64, types.int64, types.float64))(_vec, _vec, _vec, types.int64),
@@ -243,28 +345,10 @@ resume_from = kernel(_resume_from, types.void(*[_vec] * 8), _nrt=False, **OPTION
 
 
 @jit_helper
-def event_targets(sched):
-    """Bit ``1 << target`` set for each target block an event schedule writes (:data:`E_PLANT` ...)."""
-    mask = 0
-    for e in range(sched.shape[0]):
-        mask |= 1 << int(sched[e, EV_TARGET])
-    return mask
-
-
-@jit_helper
-def targeted_size(sched, pp, pa, pe, ps):
-    """Total length of the parameter vectors an event schedule writes (the loop's working copies of them)."""
-    mask = event_targets(sched)
-    n = 0
-    if mask & (1 << E_PLANT):
-        n += pp.shape[0]
-    if mask & (1 << E_ACTUATOR):
-        n += pa.shape[0]
-    if mask & (1 << E_ENVIRONMENT):
-        n += pe.shape[0]
-    if mask & (1 << E_SENSOR):
-        n += ps.shape[0]
-    return n
+def targeted_size(targets, pp, pa):
+    """Total length of the parameter vectors an event schedule writes (its :func:`event_targets` ``targets``):
+    the loop's working copies of them."""
+    return (pp.shape[0] if targets & (1 << E_PLANT) else 0) + (pa.shape[0] if targets & (1 << E_ACTUATOR) else 0)
 
 
 @jit_helper
@@ -340,107 +424,100 @@ def _loop(plant, output, project, measure, actuator, update, environment, sensor
     n_ev = sched.shape[0]
     # every working vector of the call is a slice of the caller's one vector: a paused flight flies
     # short segments, and two dozen small allocations per call cost more than a few of its steps
-    n_work = work_size(nx, na, nc, n_se, n_ss, n_sa, ref_size, n_aux, n_sig, targeted_size(sched, pp, pa, pe, ps),
-                       flags)
-    if nx + na > MAX_STATE_SIZE or work.shape[0] < n_work:
-        raise ValueError("continuous state larger than engine.MAX_STATE_SIZE, or work shorter than engine.work_size")
+    targets = event_targets(sched)
+    n_work = work_size(nx, na, nc, n_se, n_ss, n_sa, ref_size, n_aux, n_sig, targeted_size(targets, pp, pa), flags)
+    if nx + na > MAX_STATE_SIZE or work.shape[0] < n_work or n_asig < 0:
+        raise ValueError("continuous state larger than engine.MAX_STATE_SIZE, work shorter than engine.work_size, "
+                         "or fewer signals than the flags say")
+    if not (has_body(plant) and has_body(output) and has_body(project) and has_body(measure) and has_body(actuator)
+            and has_body(update) and has_body(environment) and has_body(sensor) and has_body(ctrl) and has_body(ref)):
+        raise ValueError("a block kernel without a compiled body (a numba-compiled kernel of its signature)")
     buf = work
     for i in range(n_work):
         buf[i] = 0.0
     o = 0
-    x = buf[o:o + nx]
+    x = view(buf, o, nx)
     o += nx
-    xa = buf[o:o + na]
+    xa = view(buf, o, na)
     o += na
-    xc = buf[o:o + nc]
+    xc = view(buf, o, nc)
     o += nc
-    se = buf[o:o + n_se]
+    se = view(buf, o, n_se)
     o += n_se
-    ss = buf[o:o + n_ss]
+    ss = view(buf, o, n_ss)
     o += n_ss
-    sa = buf[o:o + n_sa]
+    sa = view(buf, o, n_sa)
     o += n_sa
     copy_states(x0, xa0, xc0, se0, ss0, sa0, x, xa, xc, se, ss, sa)
     # the parameters the events write: working copies (the caller's are never written)
-    targets = event_targets(sched)
     if targets & (1 << E_PLANT):
-        w = buf[o:o + pp.shape[0]]
+        w = view(buf, o, pp.shape[0])
         o += pp.shape[0]
         copy_into(pp, w)
         pp = w
     if targets & (1 << E_ACTUATOR):
-        w = buf[o:o + pa.shape[0]]
+        w = view(buf, o, pa.shape[0])
         o += pa.shape[0]
         copy_into(pa, w)
         pa = w
-    if targets & (1 << E_ENVIRONMENT):
-        w = buf[o:o + pe.shape[0]]
-        o += pe.shape[0]
-        copy_into(pe, w)
-        pe = w
-    if targets & (1 << E_SENSOR):
-        w = buf[o:o + ps.shape[0]]
-        o += ps.shape[0]
-        copy_into(ps, w)
-        ps = w
-    r = buf[o:o + ref_size]
+    r = view(buf, o, ref_size)
     o += ref_size
-    u = buf[o:o + CMD_SIZE]
+    u = view(buf, o, CMD_SIZE)
     o += CMD_SIZE
-    ud = buf[o:o + CMD_SIZE]  # the actuator's command over the step: u through its discrete update
+    ud = view(buf, o, CMD_SIZE)  # the actuator's command over the step: u through its discrete update
     o += CMD_SIZE
     cmd = u
     if has_update:
         cmd = ud
-    dxc = buf[o:o + nc]
+    dxc = view(buf, o, nc)
     o += nc
-    aux = buf[o:o + n_aux]
+    aux = view(buf, o, n_aux)
     o += n_aux
-    uin = buf[o:o + CMD_SIZE + ENV_SIZE]
+    uin = view(buf, o, CMD_SIZE + ENV_SIZE)
     o += CMD_SIZE + ENV_SIZE
-    env = buf[o:o + ENV_SIZE]
+    env = view(buf, o, ENV_SIZE)
     o += ENV_SIZE
-    yb = buf[o:o + Y_SIZE]
+    yb = view(buf, o, Y_SIZE)
     o += Y_SIZE
-    ym = buf[o:o + ny]
+    ym = view(buf, o, ny)
     o += ny
-    sig = buf[o:o + n_asig]
+    sig = view(buf, o, n_asig)
     o += n_asig
-    sig_t = buf[o:o + n_asig]
+    sig_t = view(buf, o, n_asig)
     o += n_asig
-    ye = buf[o:o + ny]  # y and the plant's measurements
+    ye = view(buf, o, ny)  # y and the plant's measurements
     o += ny
-    mv = buf[o:o + n_meas]
+    mv = view(buf, o, n_meas)
     o += n_meas
-    dxm = buf[o:o + n_dxm]
+    dxm = view(buf, o, n_dxm)
     o += n_dxm
-    dxam = buf[o:o + n_dxam]
+    dxam = view(buf, o, n_dxam)
     o += n_dxam
     if has_meas:
         for i in range(CMD_SIZE):
             u[i] = u0[i]
             ud[i] = u0[i]  # a delay line starts full of u0
-    k1 = buf[o:o + nx]
+    k1 = view(buf, o, nx)
     o += nx
-    k2 = buf[o:o + nx]
+    k2 = view(buf, o, nx)
     o += nx
-    k3 = buf[o:o + nx]
+    k3 = view(buf, o, nx)
     o += nx
-    k4 = buf[o:o + nx]
+    k4 = view(buf, o, nx)
     o += nx
-    xs = buf[o:o + nx]
+    xs = view(buf, o, nx)
     o += nx
-    a1 = buf[o:o + na]
+    a1 = view(buf, o, na)
     o += na
-    a2 = buf[o:o + na]
+    a2 = view(buf, o, na)
     o += na
-    a3 = buf[o:o + na]
+    a3 = view(buf, o, na)
     o += na
-    a4 = buf[o:o + na]
+    a4 = view(buf, o, na)
     o += na
-    xas = buf[o:o + na]
+    xas = view(buf, o, na)
     xc_bound = bounds[nx + na]
-    e = apply_events(sched, 0, k0, pp, pa, pe, ps)  # every change of a step up to k0 (resumed: again, on new copies)
+    e = apply_events(sched, 0, k0, pp, pa)  # every change of a step up to k0 (resumed: again, on new copies)
     status, fail_index, fail_value = check_start(x, xc, bounds, na)
     row = 0
     k = k0
@@ -457,7 +534,7 @@ def _loop(plant, output, project, measure, actuator, update, environment, sensor
     while True:
         t = k * dt
         if e < n_ev and sched[e, EV_STEP] <= k:  # the step's scheduled changes, at its boundary
-            e = apply_events(sched, e, k, pp, pa, pe, ps)
+            e = apply_events(sched, e, k, pp, pa)
         y = x
         if has_output:
             y = yb
@@ -467,9 +544,9 @@ def _loop(plant, output, project, measure, actuator, update, environment, sensor
         if has_sensor:
             yc = ym
         if not (resume and k == k0):  # resumed: this step's top was computed before the pause
-            ref(t, pr, r)
+            call(ref, t, pr, r)
             if has_output:
-                output(x, pp, yb)
+                call(output, x, pp, yb)
                 for i in range(Y_SIZE):
                     if not math.isfinite(yb[i]):
                         if status == 0:
@@ -477,20 +554,20 @@ def _loop(plant, output, project, measure, actuator, update, environment, sensor
                             fail_index = i
                             fail_value = yb[i]
             if has_env:
-                environment(k, t, y, pe, se, env)
+                call(environment, k, t, y, pe, se, env)
                 for i in range(ENV_SIZE):
                     uin[CMD_SIZE + i] = env[i]
             if has_meas:
                 # the derivative at t_k under the input applied just before the new command
-                actuator(t, xa, cmd, pa, uin, dxam, sig_t)
-                plant(t, x, uin, pp, dxm)
-                measure(x, dxm, pp, mv)
+                call(actuator, t, xa, cmd, pa, uin, dxam, sig_t)
+                call(plant, t, x, uin, pp, dxm)
+                call(measure, x, dxm, pp, mv)
                 for i in range(Y_SIZE):
                     ye[i] = x[i] if not has_output else yb[i]
                 for i in range(n_meas):
                     ye[Y_SIZE + i] = mv[i]
             if has_sensor:
-                sensor(k, t, y, ps, ss, ym)
+                call(sensor, k, t, y, ps, ss, ym)
             if pause and k == k_pause and phase == 0 and status == 0:
                 ws[W_ROW] = row
                 ws[W_NEXT_LOG] = next_log
@@ -498,13 +575,13 @@ def _loop(plant, output, project, measure, actuator, update, environment, sensor
                 status = -1
                 break
         if phase == 0 and status != 3:
-            ctrl(t, yc, xc, r, pc, u, dxc, aux)
+            call(ctrl, t, yc, xc, r, pc, u, dxc, aux)
             for i in range(CMD_SIZE):
                 if not math.isfinite(u[i]):
                     finite_u = False
         if has_update:  # once per step: the actuator's discrete state (a delay line) takes the command
-            update(k, t, u, pa, sa, ud)
-        actuator(t, xa, cmd, pa, uin, a1, sig)
+            call(update, k, t, u, pa, sa, ud)
+        call(actuator, t, xa, cmd, pa, uin, a1, sig)
         if k == next_log or k == n_steps or not finite_u or status != 0:
             if k == next_log:
                 next_log += log_every
@@ -548,31 +625,31 @@ def _loop(plant, output, project, measure, actuator, update, environment, sensor
         if k == n_steps:
             break
         # RK4 of plant and actuator together, command and environment held over the step
-        plant(t, x, uin, pp, k1)
+        call(plant, t, x, uin, pp, k1)
         for j in range(nx):
             i = _ORDER[j]  # element by element on purpose (see _ORDER)
             xs[i] = x[i] + half * k1[i]
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + half * a1[i]
-            actuator(t + half, xas, cmd, pa, uin, a2, sig_t)
-        plant(t + half, xs, uin, pp, k2)
+            call(actuator, t + half, xas, cmd, pa, uin, a2, sig_t)
+        call(plant, t + half, xs, uin, pp, k2)
         for j in range(nx):
             i = _ORDER[j]
             xs[i] = x[i] + half * k2[i]
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + half * a2[i]
-            actuator(t + half, xas, cmd, pa, uin, a3, sig_t)
-        plant(t + half, xs, uin, pp, k3)
+            call(actuator, t + half, xas, cmd, pa, uin, a3, sig_t)
+        call(plant, t + half, xs, uin, pp, k3)
         for j in range(nx):
             i = _ORDER[j]
             xs[i] = x[i] + dt * k3[i]
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + dt * a3[i]
-            actuator(t + dt, xas, cmd, pa, uin, a4, sig_t)
-        plant(t + dt, xs, uin, pp, k4)
+            call(actuator, t + dt, xas, cmd, pa, uin, a4, sig_t)
+        call(plant, t + dt, xs, uin, pp, k4)
         k += 1
         # update, with the divergence check fused in: plant state first (the rest of x
         # is never used once a state failed), then actuator and controller state
@@ -585,7 +662,7 @@ def _loop(plant, output, project, measure, actuator, update, environment, sensor
                 fail_value = v
                 break
         if has_project and status == 0:
-            project(x, pp)
+            call(project, x, pp)
         for i in range(na):
             v = xa[i] + sixth * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
             xa[i] = v
@@ -768,14 +845,14 @@ def flight_arrays(flight) -> tuple:
 
 
 def event_schedule(flight) -> np.ndarray:
-    """The flight's scheduled changes by step index: the events of its plant, actuator, environment and sensor.
+    """The flight's scheduled changes by step index: the events of its plant and its actuator.
 
     Returns
     -------
     (n, EV_WIDTH) ndarray
         Rows ``(step, target, index, value)``, sorted by step (a block's own order kept within a
         step, plant first): from step ``step`` on (:func:`~fxtquad.blocks.first_step` of the
-        event's time), ``params[index] = value`` for the target block (:data:`E_PLANT` ...).
+        event's time), ``params[index] = value`` for the target block (:data:`E_PLANT`, :data:`E_ACTUATOR`).
 
     Raises
     ------
@@ -784,8 +861,11 @@ def event_schedule(flight) -> np.ndarray:
     """
     f = flight
     rows = []
-    for target, block in ((E_PLANT, f.plant), (E_ACTUATOR, f.actuator), (E_ENVIRONMENT, f.environment),
-                          (E_SENSOR, f.sensor)):
+    for block in (f.environment, f.sensor):
+        if block.events:
+            raise ValueError(f"{block.name}: events are for the plant and the actuator (the environment and the "
+                             "sensor change in time through their own once-per-step kernels)")
+    for target, block in ((E_PLANT, f.plant), (E_ACTUATOR, f.actuator)):
         for time, index, value in block.events:
             if not 0 <= int(index) < block.params.shape[0]:
                 raise ValueError(f"{block.name}: an event writes parameter {index} of {block.params.shape[0]}")
@@ -846,8 +926,7 @@ def allocate_log(n_steps: int, log_every: int, widths):
 def work_vector(flight) -> np.ndarray:
     """A working vector for the loop flying ``flight`` (:func:`work_size` entries)."""
     f = flight
-    blocks = (f.plant, f.actuator, f.environment, f.sensor)  # E_PLANT ... order: targeted_size, in Python
-    n_evp = sum(blocks[t].params.shape[0] for t in {int(t) for t in event_schedule(f)[:, EV_TARGET]})
+    n_evp = targeted_size.py_func(event_targets(event_schedule(f)), f.plant.params, f.actuator.params)
     return np.empty(work_size.py_func(f.x0.shape[0], f.actuator.state.shape[0], f.xc0.shape[0],
                                       f.environment.state.shape[0], f.sensor.state.shape[0],
                                       f.actuator.discrete.shape[0], f.ref_size, f.aux_size, len(f.signal_names),
