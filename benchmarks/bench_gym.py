@@ -112,25 +112,11 @@ def _actions(kind, hover, n, shape):
 
 def _old_advance_us(repeat):
     """Microseconds per 10-step Stepper.advance: the lean entry, and the kernels as function arguments."""
-    from numba.core.types import WrapperAddressProtocol
-    from numba.experimental.function_type import _get_wrapper_address
-
     from fxtquad.control.external import ExternalCommand
     from fxtquad.scenario import load_scenario
     from fxtquad.simulation import engine
     from fxtquad.simulation.flight import wire
     from fxtquad.simulation.stepper import Stepper
-
-    class Address(WrapperAddressProtocol):  # the old path: a kernel's address handed over per call
-        def __init__(self, d, fn_type):
-            self.d, self.sig = d, fn_type.signature
-            self.addr = _get_wrapper_address(d, self.sig)
-
-        def __wrapper_address__(self):
-            return self.addr
-
-        def signature(self):
-            return self.sig
 
     sc = load_scenario("hover").with_changes(scenario={"duration": 1000.0}, vehicle={"preset": "crazyflie"},
                                              controller={"rate": 100.0}).resolved()
@@ -143,7 +129,7 @@ def _old_advance_us(repeat):
 
     out["Stepper.advance (lean entry)"] = _call_us(lambda: st.advance(st.k + 10), n, repeat)
 
-    kernels = tuple(Address(d, t) for d, t in zip(f.kernels(True, loop=engine.run_loop), engine.BLOCK_FN_TYPES))
+    kernels = f.kernels(True, loop=engine.run_loop)  # the old path: dispatchers, their addresses looked up per call
     loop = engine.run_loop.dispatcher.overloads[engine._LOOP_SIG.args].entry_point
     x, xa, xc, se, ss = f.x0.copy(), f.actuator.state.copy(), f.xc0.copy(), f.environment.state.copy(), \
         f.sensor.state.copy()
@@ -152,10 +138,12 @@ def _old_advance_us(repeat):
     g = st.command.copy()
     state = {"k": 0}
 
+    args = engine.loop_args(f, sc.n_steps, 1, logs, mode=0, ws=ws, arrays=(
+        f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, g, f.reference.params, x, xa, xc,
+        se, ss, f.actuator.discrete.copy(), f.u0, f.bounds, engine.event_schedule(f)))
+
     def call(mode, k0, kp):
-        loop(*kernels, f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, g,
-             f.reference.params, x, xa, xc, se, ss, f.u0, f.bounds, f.flags, f.dt, sc.n_steps, 1, *logs, mode,
-             engine._NONE, engine._NONE, engine._NONE, k0, kp, ws)
+        loop(*kernels, *args._replace(mode=mode, k0=k0, k_pause=kp))
 
     call(engine.MODE_PAUSE, 0, 0)
 
