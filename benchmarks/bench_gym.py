@@ -22,10 +22,9 @@ included where the actions end episodes. Two rates are printed:
 * ``windy + sensors``: the random blocks on (Dryden turbulence, a noisy delayed sensor), whose
   numbers are drawn again at every reset.
 
-Baselines measured in the same run: Gymnasium's ``SyncVectorEnv`` over single environments
-(what the vector environment replaces), and one ``Stepper.advance`` of 10 steps through the
-loop's entry with its kernels as first-class function arguments (the path before the lean
-entry ``run_loop_at``). Targets: single >= 20,000 env steps/s, vector (256) >= 200,000.
+The baseline measured in the same run: Gymnasium's ``SyncVectorEnv`` over single environments
+(what the vector environment replaces). Targets: single >= 20,000 env steps/s, vector (256)
+>= 200,000 (``--record FILE`` stores the table, judged only at 256 vehicles).
 """
 
 from __future__ import annotations
@@ -39,6 +38,8 @@ import numpy as np
 
 TARGET_SINGLE = 20_000
 TARGET_VECTOR = 200_000
+#: The vector environment's size the vector target is set for.
+TARGET_VECTOR_SIZE = 256
 WINDY_SENSORS = {"wind": {"mean": [1.0, 0.0, 0.0], "turbulence": "dryden", "intensity": "light", "altitude": 10.0},
                  "aero": {"drag": [0.01, 0.01, 0.02]},
                  "sensors": {"rate": 200.0, "delay": 0.005, "position_noise": 0.002, "velocity_noise": 0.01,
@@ -110,62 +111,20 @@ def _actions(kind, hover, n, shape):
     return list(rng.uniform(-1.0, 1.0, (n, *shape)).astype(np.float32))
 
 
-def _old_advance_us(repeat):
-    """Microseconds per 10-step Stepper.advance: the lean entry, and the kernels as function arguments."""
-    from fxtquad.control.external import ExternalCommand
-    from fxtquad.scenario import load_scenario
-    from fxtquad.simulation import engine
-    from fxtquad.simulation.flight import wire
-    from fxtquad.simulation.stepper import Stepper
-
-    sc = load_scenario("hover").with_changes(scenario={"duration": 1000.0}, vehicle={"preset": "crazyflie"},
-                                             controller={"rate": 100.0}).resolved()
-    f = wire(sc, ExternalCommand())
-    n = 2000
-    out = {}
-    st = Stepper(f, sc.n_steps, log=False)
-    st.command[0] = f.vehicle.m * f.vehicle.g
-    st.advance(0)
-
-    out["Stepper.advance (lean entry)"] = _call_us(lambda: st.advance(st.k + 10), n, repeat)
-
-    kernels = f.kernels(True, loop=engine.run_loop)  # the old path: dispatchers, their addresses looked up per call
-    loop = engine.run_loop.dispatcher.overloads[engine._LOOP_SIG.args].entry_point
-    x, xa, xc, se, ss = f.x0.copy(), f.actuator.state.copy(), f.xc0.copy(), f.environment.state.copy(), \
-        f.sensor.state.copy()
-    ws = np.zeros(engine.workspace_layout(f.ref_size, int(f.flags[engine.F_MEAS]))["size"])
-    logs = [np.zeros((0, w)) for w in (1, 12, f.ref_size, 4, 0, f.aux_size, len(f.signal_names), 0)]
-    g = st.command.copy()
-    state = {"k": 0}
-
-    args = engine.loop_args(f, sc.n_steps, 1, logs, mode=0, ws=ws, arrays=(
-        f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, g, f.reference.params, x, xa, xc,
-        se, ss, f.actuator.discrete.copy(), f.u0, f.bounds, engine.event_schedule(f)))
-
-    def call(mode, k0, kp):
-        loop(*kernels, *args._replace(mode=mode, k0=k0, k_pause=kp))
-
-    call(engine.MODE_PAUSE, 0, 0)
-
-    def old():
-        k = state["k"]
-        call(engine.MODE_PAUSE | engine.MODE_RESUME, k, k + 10)
-        state["k"] = k + 10
-    out["the same, kernels as function arguments"] = _call_us(old, n, repeat)
-    return out
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--steps", type=int, default=3000, help="env steps per run")
     ap.add_argument("--vector", type=int, default=256, help="vehicles of the vector environment")
+    ap.add_argument("--record", metavar="JSON", help="store the table as the record 'gym' in this file "
+                    "(docs/data/benchmarks.json: the docs' table and its verdicts are generated from it)")
     args = ap.parse_args(argv)
     import gymnasium as gym
 
     import fxtquad.envs as E
 
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; {args.repeat} runs per case")
+    load0 = os.getloadavg()[0]
+    print(f"load average {load0:.2f} on {os.cpu_count()} cores; {args.repeat} runs per case")
     rows = []
     env = E.QuadEnv()
     hover = env.setup.hover_action
@@ -181,7 +140,8 @@ def main(argv=None) -> int:
         v = E.QuadVectorEnv(nv, **config)
         for kind in ("hover action", "random actions"):
             rate, whole = _vector(v, _actions(kind, v.setup.hover_action, m, (nv, 4)), args.repeat)
-            rows.append((f"vector {nv}, {kind}{label}", rate, whole, TARGET_VECTOR))
+            rows.append((f"vector of {nv}, {kind}{label}", rate, whole,
+                         TARGET_VECTOR if nv == TARGET_VECTOR_SIZE else None))
     # baseline: Gymnasium's own vectorisation of the single environment
     sync = gym.vector.SyncVectorEnv([lambda: E.QuadEnv()] * 16)
     acts = _actions("random actions", hover, m, (16, 4))
@@ -192,6 +152,19 @@ def main(argv=None) -> int:
     for name, rate, whole, target in rows:
         verdict = "" if target is None else (f">= {target:,}: " + ("met" if rate >= target else "NOT met"))
         print(f"{name:<58} {rate:>12,.0f} {whole:>11,.0f}  {verdict}")
+    if args.record:
+        from fxtquad.reporting.benchmarks import write_record
+
+        opts = {"--repeat": (args.repeat, 7), "--steps": (args.steps, 3000), "--vector": (args.vector, TARGET_VECTOR_SIZE)}
+        command = "python benchmarks/bench_gym.py" + "".join(f" {k} {v}" for k, (v, d) in opts.items() if v != d)
+        write_record(args.record, "gym", command=command, columns=["env steps/s", "whole runs"],
+                     load=[round(load0, 2), round(os.getloadavg()[0], 2)],
+                     note=("`fxtquad/Hover-v0`, crazyflie, thrust-rates, dt = 1 ms, control at 100 Hz; env steps/s from "
+                           "the median step and reset times, whole runs with preemptions included."),
+                     rows=[{"what": name, "values": [rate, whole], "spec": ",.0f",
+                            **({} if target is None else {"judge": "env steps/s", "target": target, "sense": ">=",
+                                                          "unit": "steps/s"})} for name, rate, whole, target in rows])
+        print(f"recorded in {args.record}")
 
     print("\nper episode start (reset), median [us]:")
     for config, label in (({}, "nominal"), ({"changes": WINDY_SENSORS}, "windy + sensors")):
@@ -199,12 +172,6 @@ def main(argv=None) -> int:
         e.reset(seed=0)
         print(f"  {label:<20} {_call_us(e.reset, 200, args.repeat):8.1f}")
 
-    print("\none pause of a flight flown in segments (10 engine steps), median [us]:")
-    adv = _old_advance_us(args.repeat)
-    for name, us in adv.items():
-        print(f"  {name:<44} {us:8.2f}")
-    lean, old = adv.values()
-    print(f"  ratio {old / lean:.1f}x")
     return 0
 
 

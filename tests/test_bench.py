@@ -578,6 +578,24 @@ def test_leaderboard_ranks_by_score(mini_bench, smc_bench, mini_file, tmp_path):
         out_of = not (lo <= rb[c] <= hi) or not (lo2 <= ra[c] <= hi2)
         assert out_of == any(m["controller"] == c for m in st["moved"])
     assert "Kendall's tau" in (tmp_path / "stab.md").read_text() and "Kendall's tau" in r.output
+    # only some controllers' rows under the second root: the stability says which, on that subset alone
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "-c", "smc", "--suite", str(mini_file),
+                                 "--gains", "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"),
+                                 "--out", str(tmp_path / "sub.md"), "--stability-seed", "8",
+                                 "--stability-controller", "smc"])
+    assert r.exit_code == 0, r.output
+    sub = json.loads((tmp_path / "sub.json").read_text())
+    assert sub["stability"]["controllers"] == ["smc"] and sub["stability"]["rows"] == 1 and len(sub["rows"]) == 2
+    assert "of `smc` (the others flown under one root only" in (tmp_path / "sub.md").read_text()
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
+                                 "default", "-q", "-j", "1", "--root", str(tmp_path / "lb2"), "--out",
+                                 str(tmp_path / "s.md"), "--stability-seed", "8", "--stability-controller", "smc"])
+    assert r.exit_code == 2 and "--stability-controller: no row in this leaderboard for smc" in r.output
+    assert not (tmp_path / "lb2").exists()
+    r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
+                                 "default", "-q", "-j", "1", "--root", str(tmp_path / "lb2"), "--out",
+                                 str(tmp_path / "s.md"), "--stability-controller", "pid"])
+    assert r.exit_code == 2 and "needs --stability-seed" in r.output and not (tmp_path / "lb2").exists()
     r = CliRunner().invoke(app, ["bench", "leaderboard", "-c", "pid", "--suite", str(mini_file), "--gains",
                                  "default", "-q", "-j", "1", "--root", str(tmp_path / "lb"), "--out",
                                  str(tmp_path / "s.md"), "--stability-seed", "7"])
@@ -704,3 +722,31 @@ def test_dask_gives_the_same_scorecard_bytes(mini_bench, mini_file, dask_cluster
     res = run_bench("pid", tmp_path / "dask", suite=str(mini_file), dask=dask_cluster)
     assert res.flown > 0
     assert (tmp_path / "dask" / "scorecard.json").read_bytes() == (mini_bench[0] / "scorecard.json").read_bytes()
+
+
+#: The digests of the presets each shipped suite flies (Suite.vehicles_digest). A preset edited in the
+#: package flies other vehicles under the same suite hash: give the suite a new version instead.
+VEHICLES_DIGESTS = {"fxtquad-1": "fc3b0b39a283779e195071d2b8823a9bc75525cbc0d294eb967654c79ea27615",
+                    "fxtquad-2": "b8e9a47f17dcfa89178cf88e0293fa21aea5ebe8e8eee2408dadca26eb3d5dfa"}
+
+
+@pytest.mark.parametrize("name", sorted(VEHICLES_DIGESTS))
+def test_a_shipped_suite_flies_the_vehicles_it_was_versioned_with(name):
+    from fxtquad.scenario.suite import load_suite
+
+    assert load_suite(name).vehicles_digest == VEHICLES_DIGESTS[name], (
+        f"a preset {name} flies changed: the suite's scorecards would rank other vehicles under one hash; "
+        "give the suite a new version (a new file and name)")
+
+
+def test_the_vehicles_digest_moves_with_a_preset_number(monkeypatch):
+    import dataclasses
+
+    from fxtquad.plant import vehicle
+    from fxtquad.scenario.suite import load_suite
+
+    fresh = lambda: dataclasses.replace(load_suite("fxtquad-2")).vehicles_digest  # noqa: E731 (a new object: no cached digest)
+    before = fresh()
+    p = vehicle.PRESETS["hummingbird"]
+    monkeypatch.setitem(vehicle.PRESETS, "hummingbird", p.model_copy(update={"m": p.m * (1 + 1e-12)}))
+    assert fresh() != before
