@@ -14,16 +14,25 @@ Step k (t_k = k dt; ``*_k`` held over the step)::
     y_k         += [measure(x_k, plant(t_k, x_k, uin_k-))]   only if the flight has measurements
     ym_k         = sensor(k, t_k, y_k)                 what the controller sees (or y_k)
     u, dxc       = controller(t_k, ym_k, xc, r_k)      every ``ctrl_every`` steps, else held
-    uin, dxa     = actuator(t_k, xa_k, u)              plant input [applied u, env_k]
-    (x, xa)_k+1  = RK4 of (plant, actuator) over [t_k, t_k + dt], u and env_k held
+    c_k          = update(k, t_k, u, sa)               the actuator's discrete state sa (a delay line;
+                                                       c_k = u without one), once per step
+    uin, dxa     = actuator(t_k, xa_k, c_k)            plant input [applied c_k, env_k]
+    (x, xa)_k+1  = RK4 of (plant, actuator) over [t_k, t_k + dt], c_k and env_k held
     x_k+1        = project(x_k+1)                      only for plants that need it (a quaternion)
     xc           += ctrl_every * dt * dxc              after the last step of a control period
+
+Scheduled changes (a rotor fault, a payload attached or released) are one event schedule by
+step index (:func:`event_schedule`, from the blocks' :attr:`~fxtquad.blocks.Block.events`):
+rows ``(step, target, index, value)``, sorted by step, applied at the boundary of their step
+(before its reference) as ``params[index] = value`` on the engine's working copy of the target
+block's parameters (:data:`E_PLANT`, :data:`E_ACTUATOR`). The loop never writes its callers' parameters; a call
+that starts at step ``k0`` (a resumed one included) applies every row of a step <= ``k0`` first.
 
 Plant measurements (``flags[F_MEAS]`` entries, 0 for most flights): outputs that depend on
 the state derivative, such as an accelerometer's specific force. When a flight has them
 the plant's right-hand side is evaluated once more per step, at ``x_k`` with the input
 the actuator applies just before the new command (``uin_k-``: the held command, through
-the actuator's state; the first step holds ``u0``), and the plant's measurement map appends
+the actuator's states; the first step holds ``u0``), and the plant's measurement map appends
 its outputs to y_k: the sensor and the controller then see ``Y_SIZE + flags[F_MEAS]``
 entries, and they are logged as signals after the environment's.
 
@@ -39,7 +48,7 @@ A flight can also be flown in segments (:data:`MODE_PAUSE`, :data:`MODE_RESUME`;
 :class:`~.stepper.Stepper` does for a learning environment or a controller written in
 Python): the loop returns :data:`STATUS_PAUSED` at a chosen control step, after the
 environment and the sensor have been advanced for it and before the controller is called,
-with its states written back and what it had computed for that step (reference, output,
+with its states (the actuator's discrete state included) written back and what it had computed for that step (reference, output,
 environment, measurement) in a workspace vector; resumed, it continues from the controller
 call of that step. The arithmetic of every step is the same as in one call.
 """
@@ -54,10 +63,12 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
+from numba.core.extending import _Intrinsic
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 from ..blocks import (ACTUATOR_FN, CONTROLLER_FN, DISCRETE_FN, MEASURE_FN, OPTIONS, OUTPUT_FN, PLANT_FN,
-                      PROJECT_FN, REFERENCE_FN, jit_helper, kernel)
+                      PROJECT_FN, REFERENCE_FN, first_step, jit_helper, kernel)
 from ..layout import ENV_SIZE, INPUT_SIZE, STATE_SIZE
 from ..lifeline import exit_refused
 from ..metrics.online import accumulate
@@ -87,9 +98,16 @@ MODE_PAUSE = 8
 #: left: with the controller call of step ``k0``.
 MODE_RESUME = 16
 
-#: Entries of the ``flags`` vector (``F_MEAS``: how many plant measurements follow y).
-F_OUTPUT, F_ENV, F_SENSOR, F_CTRL_EVERY, F_PROJECT, F_MEAS = range(6)
-N_FLAGS = 6
+#: Entries of the ``flags`` vector (``F_MEAS``: how many plant measurements follow y;
+#: ``F_UPDATE``: the actuator has a discrete update).
+F_OUTPUT, F_ENV, F_SENSOR, F_CTRL_EVERY, F_PROJECT, F_MEAS, F_UPDATE = range(7)
+N_FLAGS = 7
+#: Columns of an event schedule's rows, and its targets: whose parameters a row writes (the plant's
+#: or the actuator's; the environment's and the sensor's own changes in time, gusts or a force
+#: step, are functions of t_k their discrete kernels evaluate once per step).
+EV_STEP, EV_TARGET, EV_INDEX, EV_VALUE = range(4)
+EV_WIDTH = 4
+E_PLANT, E_ACTUATOR = range(2)
 #: Size of the eq. 7 state the controller sees, of the controller's command, and of
 #: the environment's output (wind 3, force 3, torque 3).
 Y_SIZE = STATE_SIZE
@@ -99,9 +117,9 @@ _vec = types.float64[::1]
 _ivec = types.int64[::1]
 _mat = types.float64[:, ::1]
 _LOOP_SIG = types.Tuple((types.int64, types.int64, types.int64, types.float64, types.int64))(
-    PLANT_FN, OUTPUT_FN, PROJECT_FN, MEASURE_FN, ACTUATOR_FN, DISCRETE_FN, DISCRETE_FN, CONTROLLER_FN, REFERENCE_FN,
-    _vec, _vec, _vec, _vec, _vec, _vec,
-    _vec, _vec, _vec, _vec, _vec, _vec, _vec, _ivec, types.float64, types.int64, types.int64,
+    PLANT_FN, OUTPUT_FN, PROJECT_FN, MEASURE_FN, ACTUATOR_FN, DISCRETE_FN, DISCRETE_FN, DISCRETE_FN, CONTROLLER_FN,
+    REFERENCE_FN, _vec, _vec, _vec, _vec, _vec, _vec,
+    _vec, _vec, _vec, _vec, _vec, _vec, _vec, _vec, _mat, _ivec, types.float64, types.int64, types.int64,
     _mat, _mat, _mat, _mat, _mat, _mat, _mat, _mat, types.int64, _vec, _vec, _vec, types.int64, types.int64, _vec, _vec)
 
 #: Largest continuous state (plant + actuator) the loop accepts.
@@ -115,8 +133,8 @@ _ORDER = np.arange(MAX_STATE_SIZE, dtype=np.int64)
 #: Workspace entries before the step's vectors: the log row and the next step to log.
 W_ROW, W_NEXT_LOG = 0, 1
 #: Number of kernel arguments of the loop (plant, output, projection, measurement, actuator,
-#: environment, sensor, controller, reference).
-N_KERNELS = 9
+#: actuator update, environment, sensor, controller, reference).
+N_KERNELS = 10
 
 
 def workspace_layout(ref_size: int, n_meas: int = 0) -> dict:
@@ -134,9 +152,104 @@ def workspace_layout(ref_size: int, n_meas: int = 0) -> dict:
     return out
 
 
+# --- calling a block: its compiled body, directly --------------------------------------------
+def _call_codegen(context, builder, sig, args):
+    """Call the first-class function ``args[0]`` through its compiled body (numba's calling convention)."""
+    fn_type = sig.args[0]
+    fsig = fn_type.signature
+    fn = cgutils.create_struct_proxy(fn_type)(context, builder, value=args[0])
+    given = cgutils.unpack_tuple(builder, args[1])  # the star arguments, cast to the kernel's own types
+    values = [context.cast(builder, v, ty, to) for v, ty, to in zip(given, sig.args[1], fsig.args, strict=True)]
+    ptr = builder.bitcast(fn.jit_addr, context.call_conv.get_function_type(fsig.return_type, fsig.args).as_pointer())
+    status, res = context.call_conv.call_function(builder, ptr, fsig.return_type, fsig.args, values)
+    with cgutils.if_unlikely(builder, status.is_error):
+        context.call_conv.return_status_propagate(builder, status)
+    return res
+
+
+def _call_typer(typingctx, fn, *args):
+    """``call(fn, *args)``: typed as ``fn``'s own signature (the arguments cast to it)."""
+    if not isinstance(fn, types.FunctionType) or len(args) != len(fn.signature.args):
+        return None
+    return fn.signature.return_type(fn, types.StarArgTuple(args)), _call_codegen
+
+
+class _Call(_Intrinsic):
+    """``call(fn, *args)``: ``fn(*args)``, in Python too (the uncompiled loop).
+
+    Compiled, a block kernel passed as a first-class function is called through its compiled
+    body only. Numba's own call of a first-class function also compiles, at every call site, a
+    call through the kernel's C wrapper and a look-up of its address in Python with the GIL
+    held, for a function value without a compiled body: 18 call sites in the loop, a fifth of
+    its code, and never taken (every block is a compiled kernel; :func:`has_body`). The
+    call itself, its arguments and what it computes are the same.
+    """
+
+    def __call__(self, fn, *args):
+        return fn(*args)
+
+
+call = _Call("call", _call_typer)
+call._register()
+
+
+def _jit_ok_codegen(context, builder, sig, args):
+    fn = cgutils.create_struct_proxy(sig.args[0])(context, builder, value=args[0])
+    return builder.not_(cgutils.is_null(builder, fn.jit_addr))
+
+
+def _has_body_typer(typingctx, fn):
+    if not isinstance(fn, types.FunctionType):
+        return None
+    return types.boolean(fn), _jit_ok_codegen
+
+
+class _HasBody(_Intrinsic):
+    """``has_body(fn)``: whether the first-class function ``fn`` has a compiled body (what :data:`call`
+    calls); True in Python."""
+
+    def __call__(self, fn):
+        return True
+
+
+has_body = _HasBody("has_body", _has_body_typer)
+has_body._register()
+
+
+def _view_codegen(context, builder, sig, args):
+    """The array ``buf[start:start + n]``, built directly: no slice clamping (the caller checked the bounds)."""
+    aryty = sig.args[0]
+    buf = context.make_array(aryty)(context, builder, value=args[0])
+    out = context.make_array(sig.return_type)(context, builder)
+    itemsize = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(aryty.dtype)))
+    populate_array(out, data=builder.gep(buf.data, [args[1]]), shape=[args[2]], strides=[itemsize],
+                   itemsize=itemsize, meminfo=buf.meminfo, parent=None)
+    return out._getvalue()
+
+
+def _view_typer(typingctx, buf, start, n):
+    if not (isinstance(buf, types.Array) and buf.ndim == 1 and buf.layout == "C"):
+        return None
+    return buf(buf, types.intp, types.intp), _view_codegen
+
+
+class _View(_Intrinsic):
+    """``view(buf, start, n)``: ``buf[start:start + n]`` of a 1-d contiguous array, for ``0 <= start``,
+    ``start + n <= len(buf)`` (in Python too). Compiled without the bounds clamping of a slice: the
+    loop cuts some thirty vectors out of its work vector once per call, and each slice's clamping
+    was code to compile, not time to run."""
+
+    def __call__(self, buf, start, n):
+        return buf[start:start + n]
+
+
+view = _View("view", _view_typer)
+view._register()
+
+
 # --- the loop's data movement, compiled apart (the loop's own compilation is the longest of a first flight)
-def _copy_states(x, xa, xc, se, ss, x_to, xa_to, xc_to, se_to, ss_to):
-    """Copy the five state vectors into the five ``*_to`` vectors (same lengths)."""
+def _copy_states(x, xa, xc, se, ss, sa, x_to, xa_to, xc_to, se_to, ss_to, sa_to):
+    """Copy the six state vectors into the six ``*_to`` vectors (same lengths)."""
     for i in range(x.shape[0]):
         x_to[i] = x[i]
     for i in range(xa.shape[0]):
@@ -147,6 +260,8 @@ def _copy_states(x, xa, xc, se, ss, x_to, xa_to, xc_to, se_to, ss_to):
         se_to[i] = se[i]
     for i in range(ss.shape[0]):
         ss_to[i] = ss[i]
+    for i in range(sa.shape[0]):
+        sa_to[i] = sa[i]
 
 
 def _pause_into(ws, r, y, ym, env):
@@ -180,6 +295,33 @@ def _resume_from(ws, r, yb, ye, ym, mv, env, uin):
         uin[CMD_SIZE + i] = env[i]
 
 
+def _apply_events(sched, e, k, pp, pa):
+    """Apply the rows of the event schedule ``sched`` from row ``e`` on whose step is <= ``k``; the next row."""
+    n = sched.shape[0]
+    while e < n and sched[e, EV_STEP] <= k:
+        i = int(sched[e, EV_INDEX])
+        if int(sched[e, EV_TARGET]) == E_PLANT:
+            pp[i] = sched[e, EV_VALUE]
+        else:
+            pa[i] = sched[e, EV_VALUE]
+        e += 1
+    return e
+
+
+def _event_targets(sched):
+    """Bit ``1 << target`` set for each target an event schedule writes (:data:`E_PLANT`, :data:`E_ACTUATOR`)."""
+    mask = 0
+    for e in range(sched.shape[0]):
+        mask |= 1 << int(sched[e, EV_TARGET])
+    return mask
+
+
+def _copy_into(a, b):
+    """``b[:] = a`` (same lengths)."""
+    for i in range(a.shape[0]):
+        b[i] = a[i]
+
+
 def _check_start(x, xc, bounds, na):
     """``(status, fail_index, fail_value)`` at t = 0: a state that starts outside its box has diverged."""
     nx = x.shape[0]
@@ -192,7 +334,10 @@ def _check_start(x, xc, bounds, na):
     return 0, -1, math.nan
 
 
-copy_states = kernel(_copy_states, types.void(*[_vec] * 10), _nrt=False, **OPTIONS)
+copy_states = kernel(_copy_states, types.void(*[_vec] * 12), _nrt=False, **OPTIONS)
+apply_events = kernel(_apply_events, types.int64(_mat, types.int64, types.int64, _vec, _vec), _nrt=False, **OPTIONS)
+event_targets = kernel(_event_targets, types.int64(_mat), _nrt=False, **OPTIONS)
+copy_into = kernel(_copy_into, types.void(_vec, _vec), _nrt=False, **OPTIONS)
 pause_into = kernel(_pause_into, types.void(*[_vec] * 5), _nrt=False, **OPTIONS)
 check_start = kernel(_check_start, types.Tuple((types.int64, types.int64, types.float64))(_vec, _vec, _vec, types.int64),
                      _nrt=False, **OPTIONS)
@@ -200,19 +345,27 @@ resume_from = kernel(_resume_from, types.void(*[_vec] * 8), _nrt=False, **OPTION
 
 
 @jit_helper
-def work_size(nx, na, nc, n_se, n_ss, ref_size, n_aux, n_sig, flags):
-    """Length of the loop's working vector ``work`` for these state, reference, aux and signal sizes and ``flags``."""
+def targeted_size(targets, pp, pa):
+    """Total length of the parameter vectors an event schedule writes (its :func:`event_targets` ``targets``):
+    the loop's working copies of them."""
+    return (pp.shape[0] if targets & (1 << E_PLANT) else 0) + (pa.shape[0] if targets & (1 << E_ACTUATOR) else 0)
+
+
+@jit_helper
+def work_size(nx, na, nc, n_se, n_ss, n_sa, ref_size, n_aux, n_sig, n_evp, flags):
+    """Length of the loop's working vector ``work`` for these state, reference, aux and signal sizes, the
+    size of the parameters the events write (:func:`targeted_size`) and ``flags``."""
     n_meas = flags[F_MEAS]
     ny = Y_SIZE + n_meas
     n_asig = n_sig - (ENV_SIZE if flags[F_ENV] != 0 else 0) - n_meas - (ny if flags[F_SENSOR] != 0 else 0)
     n_dx = (nx + na) if n_meas > 0 else 0
-    return (6 * nx + 6 * na + 2 * nc + n_se + n_ss + ref_size + 2 * CMD_SIZE + n_aux + 2 * ENV_SIZE + Y_SIZE
-            + 2 * ny + 2 * n_asig + n_meas + n_dx)
+    return (6 * nx + 6 * na + 2 * nc + n_se + n_ss + n_sa + ref_size + 3 * CMD_SIZE + n_aux + 2 * ENV_SIZE + Y_SIZE
+            + 2 * ny + 2 * n_asig + n_meas + n_dx + n_evp)
 
 
-def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, ref,
+def _loop(plant, output, project, measure, actuator, update, environment, sensor, ctrl, ref,
           pp, pa, pe, ps, pc, pr,
-          x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
+          x0, xa0, xc0, se0, ss0, sa0, u0, bounds, sched, flags, dt, n_steps, log_every,
           T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work):
     """Fly the steps, logging into the given arrays (rows of ``n_steps // log_every + 2``).
 
@@ -227,7 +380,9 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     the plant state itself (zero columns when it is y). ``S`` logs the signals: the
     actuator's, then the environment's (if any), then the plant's measurements (if any),
     then the sensor's (if any). ``u0`` is the command held before the first step (read
-    only for the measurements).
+    only for the measurements). ``sa0`` is the actuator's initial discrete state (advanced by
+    ``update`` once per step when ``flags[F_UPDATE]``), ``sched`` the event schedule
+    (:func:`event_schedule`; ``(0, EV_WIDTH)`` without events).
 
     ``k0`` is the first step (0 unless resuming), ``k_pause`` the step to pause at and
     ``ws`` the pause workspace (:func:`workspace_layout`; unused, may be empty, unless the
@@ -264,77 +419,105 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     n_ss = ss0.shape[0]
     n_dxm = nx if has_meas else 0
     n_dxam = na if has_meas else 0
+    has_update = flags[F_UPDATE] != 0
+    n_sa = sa0.shape[0]
+    n_ev = sched.shape[0]
     # every working vector of the call is a slice of the caller's one vector: a paused flight flies
     # short segments, and two dozen small allocations per call cost more than a few of its steps
-    n_work = work_size(nx, na, nc, n_se, n_ss, ref_size, n_aux, n_sig, flags)
-    if nx + na > MAX_STATE_SIZE or work.shape[0] < n_work:
-        raise ValueError("continuous state larger than engine.MAX_STATE_SIZE, or work shorter than engine.work_size")
+    targets = event_targets(sched)
+    n_work = work_size(nx, na, nc, n_se, n_ss, n_sa, ref_size, n_aux, n_sig, targeted_size(targets, pp, pa), flags)
+    if nx + na > MAX_STATE_SIZE or work.shape[0] < n_work or n_asig < 0:
+        raise ValueError("continuous state larger than engine.MAX_STATE_SIZE, work shorter than engine.work_size, "
+                         "or fewer signals than the flags say")
+    if not (has_body(plant) and has_body(output) and has_body(project) and has_body(measure) and has_body(actuator)
+            and has_body(update) and has_body(environment) and has_body(sensor) and has_body(ctrl) and has_body(ref)):
+        raise ValueError("a block kernel without a compiled body (a numba-compiled kernel of its signature)")
     buf = work
     for i in range(n_work):
         buf[i] = 0.0
     o = 0
-    x = buf[o:o + nx]
+    x = view(buf, o, nx)
     o += nx
-    xa = buf[o:o + na]
+    xa = view(buf, o, na)
     o += na
-    xc = buf[o:o + nc]
+    xc = view(buf, o, nc)
     o += nc
-    se = buf[o:o + n_se]
+    se = view(buf, o, n_se)
     o += n_se
-    ss = buf[o:o + n_ss]
+    ss = view(buf, o, n_ss)
     o += n_ss
-    copy_states(x0, xa0, xc0, se0, ss0, x, xa, xc, se, ss)
-    r = buf[o:o + ref_size]
+    sa = view(buf, o, n_sa)
+    o += n_sa
+    copy_states(x0, xa0, xc0, se0, ss0, sa0, x, xa, xc, se, ss, sa)
+    # the parameters the events write: working copies (the caller's are never written)
+    if targets & (1 << E_PLANT):
+        w = view(buf, o, pp.shape[0])
+        o += pp.shape[0]
+        copy_into(pp, w)
+        pp = w
+    if targets & (1 << E_ACTUATOR):
+        w = view(buf, o, pa.shape[0])
+        o += pa.shape[0]
+        copy_into(pa, w)
+        pa = w
+    r = view(buf, o, ref_size)
     o += ref_size
-    u = buf[o:o + CMD_SIZE]
+    u = view(buf, o, CMD_SIZE)
     o += CMD_SIZE
-    dxc = buf[o:o + nc]
+    ud = view(buf, o, CMD_SIZE)  # the actuator's command over the step: u through its discrete update
+    o += CMD_SIZE
+    cmd = u
+    if has_update:
+        cmd = ud
+    dxc = view(buf, o, nc)
     o += nc
-    aux = buf[o:o + n_aux]
+    aux = view(buf, o, n_aux)
     o += n_aux
-    uin = buf[o:o + CMD_SIZE + ENV_SIZE]
+    uin = view(buf, o, CMD_SIZE + ENV_SIZE)
     o += CMD_SIZE + ENV_SIZE
-    env = buf[o:o + ENV_SIZE]
+    env = view(buf, o, ENV_SIZE)
     o += ENV_SIZE
-    yb = buf[o:o + Y_SIZE]
+    yb = view(buf, o, Y_SIZE)
     o += Y_SIZE
-    ym = buf[o:o + ny]
+    ym = view(buf, o, ny)
     o += ny
-    sig = buf[o:o + n_asig]
+    sig = view(buf, o, n_asig)
     o += n_asig
-    sig_t = buf[o:o + n_asig]
+    sig_t = view(buf, o, n_asig)
     o += n_asig
-    ye = buf[o:o + ny]  # y and the plant's measurements
+    ye = view(buf, o, ny)  # y and the plant's measurements
     o += ny
-    mv = buf[o:o + n_meas]
+    mv = view(buf, o, n_meas)
     o += n_meas
-    dxm = buf[o:o + n_dxm]
+    dxm = view(buf, o, n_dxm)
     o += n_dxm
-    dxam = buf[o:o + n_dxam]
+    dxam = view(buf, o, n_dxam)
     o += n_dxam
     if has_meas:
         for i in range(CMD_SIZE):
             u[i] = u0[i]
-    k1 = buf[o:o + nx]
+            ud[i] = u0[i]  # a delay line starts full of u0
+    k1 = view(buf, o, nx)
     o += nx
-    k2 = buf[o:o + nx]
+    k2 = view(buf, o, nx)
     o += nx
-    k3 = buf[o:o + nx]
+    k3 = view(buf, o, nx)
     o += nx
-    k4 = buf[o:o + nx]
+    k4 = view(buf, o, nx)
     o += nx
-    xs = buf[o:o + nx]
+    xs = view(buf, o, nx)
     o += nx
-    a1 = buf[o:o + na]
+    a1 = view(buf, o, na)
     o += na
-    a2 = buf[o:o + na]
+    a2 = view(buf, o, na)
     o += na
-    a3 = buf[o:o + na]
+    a3 = view(buf, o, na)
     o += na
-    a4 = buf[o:o + na]
+    a4 = view(buf, o, na)
     o += na
-    xas = buf[o:o + na]
+    xas = view(buf, o, na)
     xc_bound = bounds[nx + na]
+    e = apply_events(sched, 0, k0, pp, pa)  # every change of a step up to k0 (resumed: again, on new copies)
     status, fail_index, fail_value = check_start(x, xc, bounds, na)
     row = 0
     k = k0
@@ -350,6 +533,8 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
     finite_u = True
     while True:
         t = k * dt
+        if e < n_ev and sched[e, EV_STEP] <= k:  # the step's scheduled changes, at its boundary
+            e = apply_events(sched, e, k, pp, pa)
         y = x
         if has_output:
             y = yb
@@ -359,9 +544,9 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if has_sensor:
             yc = ym
         if not (resume and k == k0):  # resumed: this step's top was computed before the pause
-            ref(t, pr, r)
+            call(ref, t, pr, r)
             if has_output:
-                output(x, pp, yb)
+                call(output, x, pp, yb)
                 for i in range(Y_SIZE):
                     if not math.isfinite(yb[i]):
                         if status == 0:
@@ -369,20 +554,20 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
                             fail_index = i
                             fail_value = yb[i]
             if has_env:
-                environment(k, t, y, pe, se, env)
+                call(environment, k, t, y, pe, se, env)
                 for i in range(ENV_SIZE):
                     uin[CMD_SIZE + i] = env[i]
             if has_meas:
                 # the derivative at t_k under the input applied just before the new command
-                actuator(t, xa, u, pa, uin, dxam, sig_t)
-                plant(t, x, uin, pp, dxm)
-                measure(x, dxm, pp, mv)
+                call(actuator, t, xa, cmd, pa, uin, dxam, sig_t)
+                call(plant, t, x, uin, pp, dxm)
+                call(measure, x, dxm, pp, mv)
                 for i in range(Y_SIZE):
                     ye[i] = x[i] if not has_output else yb[i]
                 for i in range(n_meas):
                     ye[Y_SIZE + i] = mv[i]
             if has_sensor:
-                sensor(k, t, y, ps, ss, ym)
+                call(sensor, k, t, y, ps, ss, ym)
             if pause and k == k_pause and phase == 0 and status == 0:
                 ws[W_ROW] = row
                 ws[W_NEXT_LOG] = next_log
@@ -390,11 +575,13 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
                 status = -1
                 break
         if phase == 0 and status != 3:
-            ctrl(t, yc, xc, r, pc, u, dxc, aux)
+            call(ctrl, t, yc, xc, r, pc, u, dxc, aux)
             for i in range(CMD_SIZE):
                 if not math.isfinite(u[i]):
                     finite_u = False
-        actuator(t, xa, u, pa, uin, a1, sig)
+        if has_update:  # once per step: the actuator's discrete state (a delay line) takes the command
+            call(update, k, t, u, pa, sa, ud)
+        call(actuator, t, xa, cmd, pa, uin, a1, sig)
         if k == next_log or k == n_steps or not finite_u or status != 0:
             if k == next_log:
                 next_log += log_every
@@ -438,31 +625,31 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if k == n_steps:
             break
         # RK4 of plant and actuator together, command and environment held over the step
-        plant(t, x, uin, pp, k1)
+        call(plant, t, x, uin, pp, k1)
         for j in range(nx):
             i = _ORDER[j]  # element by element on purpose (see _ORDER)
             xs[i] = x[i] + half * k1[i]
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + half * a1[i]
-            actuator(t + half, xas, u, pa, uin, a2, sig_t)
-        plant(t + half, xs, uin, pp, k2)
+            call(actuator, t + half, xas, cmd, pa, uin, a2, sig_t)
+        call(plant, t + half, xs, uin, pp, k2)
         for j in range(nx):
             i = _ORDER[j]
             xs[i] = x[i] + half * k2[i]
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + half * a2[i]
-            actuator(t + half, xas, u, pa, uin, a3, sig_t)
-        plant(t + half, xs, uin, pp, k3)
+            call(actuator, t + half, xas, cmd, pa, uin, a3, sig_t)
+        call(plant, t + half, xs, uin, pp, k3)
         for j in range(nx):
             i = _ORDER[j]
             xs[i] = x[i] + dt * k3[i]
         if na > 0:
             for i in range(na):
                 xas[i] = xa[i] + dt * a3[i]
-            actuator(t + dt, xas, u, pa, uin, a4, sig_t)
-        plant(t + dt, xs, uin, pp, k4)
+            call(actuator, t + dt, xas, cmd, pa, uin, a4, sig_t)
+        call(plant, t + dt, xs, uin, pp, k4)
         k += 1
         # update, with the divergence check fused in: plant state first (the rest of x
         # is never used once a state failed), then actuator and controller state
@@ -475,7 +662,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
                 fail_value = v
                 break
         if has_project and status == 0:
-            project(x, pp)
+            call(project, x, pp)
         for i in range(na):
             v = xa[i] + sixth * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
             xa[i] = v
@@ -496,7 +683,7 @@ def _loop(plant, output, project, measure, actuator, environment, sensor, ctrl, 
         if status != 0:
             break
     if pause:  # the states go back to the caller, to resume from (or to read at the end)
-        copy_states(x, xa, xc, se, ss, x0, xa0, xc0, se0, ss0)
+        copy_states(x, xa, xc, se, ss, sa, x0, xa0, xc0, se0, ss0, sa0)
     return status, k, fail_index, fail_value, row
 
 
@@ -566,14 +753,15 @@ def kernel_addresses(dispatchers) -> np.ndarray:
     return out
 
 
-def _loop_at(fns, pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
-             T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work):
+def _loop_at(fns, pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, sa0, u0, bounds, sched, flags, dt, n_steps,
+             log_every, T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work):
     """:func:`_loop` with its kernels given as :func:`kernel_addresses` ``fns``."""
     return run_loop(_PLANT_AT(fns[0], fns[1]), _OUTPUT_AT(fns[2], fns[3]), _PROJECT_AT(fns[4], fns[5]),
                     _MEASURE_AT(fns[6], fns[7]), _ACTUATOR_AT(fns[8], fns[9]), _DISCRETE_AT(fns[10], fns[11]),
-                    _DISCRETE_AT(fns[12], fns[13]), _CONTROLLER_AT(fns[14], fns[15]), _REFERENCE_AT(fns[16], fns[17]),
-                    pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, u0, bounds, flags, dt, n_steps, log_every,
-                    T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws, work)
+                    _DISCRETE_AT(fns[12], fns[13]), _DISCRETE_AT(fns[14], fns[15]), _CONTROLLER_AT(fns[16], fns[17]),
+                    _REFERENCE_AT(fns[18], fns[19]), pp, pa, pe, ps, pc, pr, x0, xa0, xc0, se0, ss0, sa0, u0, bounds,
+                    sched, flags, dt, n_steps, log_every, T, X, R, U, XC, A, S, XP, mode, mp, ev, acc, k0, k_pause, ws,
+                    work)
 
 
 #: :data:`run_loop` with the kernels as one address vector (``_LOOP_SIG`` otherwise).
@@ -619,8 +807,10 @@ class LoopArgs(NamedTuple):
     xc0: np.ndarray
     se0: np.ndarray
     ss0: np.ndarray
+    sa0: np.ndarray
     u0: np.ndarray
     bounds: np.ndarray
+    sched: np.ndarray
     flags: np.ndarray
     dt: float
     n_steps: int
@@ -645,11 +835,43 @@ class LoopArgs(NamedTuple):
 
 def flight_arrays(flight) -> tuple:
     """A flight's own arrays, in the loop's order: the six blocks' parameters (plant, actuator,
-    environment, sensor, controller, reference), the five initial states (plant, actuator, controller,
-    environment, sensor), the first command and the bounds."""
+    environment, sensor, controller, reference), the six initial states (plant, actuator, controller,
+    environment, sensor, the actuator's discrete state), the first command, the bounds and the event
+    schedule (:func:`event_schedule`)."""
     f = flight
     return (f.plant.params, f.actuator.params, f.environment.params, f.sensor.params, f.controller_params,
-            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state, f.u0, f.bounds)
+            f.reference.params, f.x0, f.actuator.state, f.xc0, f.environment.state, f.sensor.state,
+            f.actuator.discrete, f.u0, f.bounds, event_schedule(f))
+
+
+def event_schedule(flight) -> np.ndarray:
+    """The flight's scheduled changes by step index: the events of its plant and its actuator.
+
+    Returns
+    -------
+    (n, EV_WIDTH) ndarray
+        Rows ``(step, target, index, value)``, sorted by step (a block's own order kept within a
+        step, plant first): from step ``step`` on (:func:`~fxtquad.blocks.first_step` of the
+        event's time), ``params[index] = value`` for the target block (:data:`E_PLANT`, :data:`E_ACTUATOR`).
+
+    Raises
+    ------
+    ValueError
+        An event that names an index outside its block's parameters.
+    """
+    f = flight
+    rows = []
+    for block in (f.environment, f.sensor):
+        if block.events:
+            raise ValueError(f"{block.name}: events are for the plant and the actuator (the environment and the "
+                             "sensor change in time through their own once-per-step kernels)")
+    for target, block in ((E_PLANT, f.plant), (E_ACTUATOR, f.actuator)):
+        for time, index, value in block.events:
+            if not 0 <= int(index) < block.params.shape[0]:
+                raise ValueError(f"{block.name}: an event writes parameter {index} of {block.params.shape[0]}")
+            rows.append((float(first_step(time, f.dt)), float(target), float(index), float(value)))
+    rows.sort(key=lambda row: row[EV_STEP])
+    return np.array(rows, dtype=float).reshape(-1, EV_WIDTH)
 
 
 def log_widths(flight) -> tuple:
@@ -704,9 +926,11 @@ def allocate_log(n_steps: int, log_every: int, widths):
 def work_vector(flight) -> np.ndarray:
     """A working vector for the loop flying ``flight`` (:func:`work_size` entries)."""
     f = flight
+    n_evp = targeted_size.py_func(event_targets(event_schedule(f)), f.plant.params, f.actuator.params)
     return np.empty(work_size.py_func(f.x0.shape[0], f.actuator.state.shape[0], f.xc0.shape[0],
-                                      f.environment.state.shape[0], f.sensor.state.shape[0], f.ref_size, f.aux_size,
-                                      len(f.signal_names), f.flags))
+                                      f.environment.state.shape[0], f.sensor.state.shape[0],
+                                      f.actuator.discrete.shape[0], f.ref_size, f.aux_size, len(f.signal_names),
+                                      n_evp, f.flags))
 
 
 def run(flight, n_steps: int, log_every: int, compiled: bool = True, metrics=None) -> LoopOutput:
