@@ -730,6 +730,23 @@ def jit_helper(fn):
     return njit(inline="always", **OPTIONS)(fn)
 
 
+def jit_function(fn):
+    """A helper compiled on its own and called, not copied into its callers by numba (no fixed signature).
+
+    For a large helper called at several places or by several kernels (a channel of a law, a
+    whole law, an observer's update). numba's inlining (:func:`jit_helper`) copies a helper's
+    intermediate code into every call site, and the helpers it inlines into each copy: the
+    fixed-time laws, whose channels are called six times and inline three terms each, took
+    10-21 CPU s to compile each. Compiled once per argument types in a process and linked into
+    each caller (where LLVM still inlines it when it is worth it), the same law compiles in
+    about 3 s, with the same arithmetic (no fast-math: inlining moves no rounding). Not cached
+    on disk by itself: a kernel's cache holds the code of the functions it calls, stamped with
+    their sources (:func:`dependency_digest`); numba's own cache of a helper would be checked
+    against its file only.
+    """
+    return njit(**{k: v for k, v in OPTIONS.items() if k != "cache"})(fn)
+
+
 def pure_python(fn, _done=None):
     """A copy of ``fn`` that runs uncompiled all the way down.
 

@@ -57,7 +57,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._jit import jit_helper
+from .._jit import jit_function, jit_helper
 from ..params import segments, tunable
 from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA
 from ._common import M
@@ -193,7 +193,7 @@ def implicit_step(innov, g, b):
     return sgn * r, f1, f2
 
 
-@jit_helper
+@jit_function
 def fxo_channel(w, p, q, s, inv_s, g, b):
     """One channel's correction: ``(D_hat, dp_partial, dq)`` from the measured rate ``w``.
 
@@ -208,7 +208,7 @@ def fxo_channel(w, p, q, s, inv_s, g, b):
     return dh, dh * inv_s + f1 + g[b + FC.h] * f2, dq
 
 
-@jit_helper
+@jit_function
 def fxo_correct(x, xc, g, pf, xo, dxc):
     """Correct all six channels with the measured rates (first half of the kernel's observer).
 
@@ -232,7 +232,7 @@ def fxo_correct(x, xc, g, pf, xo, dxc):
     return d0, d1, d2, d3, d4, d5
 
 
-@jit_helper
+@jit_function
 def fxo_predict(x, xc, g, pf, xo, u, dxc):
     """Second half: the model accelerations of the input ``u`` the law commands, into ``dxc``."""
     pm = pf + FD.model

@@ -42,7 +42,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
-from .._jit import jit_controller, jit_helper
+from .._jit import jit_controller, jit_function, jit_helper
 from ._common import M, MODEL_SIZE, thrust_and_attitude, wrap
 from ..params import field_layout, segments, tunable
 from .base import KernelController
@@ -112,7 +112,7 @@ def fxt_phi(z, k1, k2, eps):
     return k1 * fa + k2 * fb, k1 * dfa + k2 * dfb, k1 * ddfa + k2 * ddfb
 
 
-@jit_helper
+@jit_function
 def fxt_channel(e, de, acc_ref, xi, k1, k2, ki1, ki2, eps, integral, band, cross):
     """One backstepping chain (module docstring): desired second derivative and xi'.
 
@@ -176,7 +176,7 @@ IBS, _ = state_layout(True)
 BS, _ = state_layout(False)
 
 
-@jit_helper
+@jit_function
 def fxt_law(x, xc, r, g, dax, day, daz, dm1, dm2, dm3, u, dxc, aux):
     """The fxt-ibs / fxt-bs law (module docstring): writes ``u``, ``aux`` and its states' ``dxc``.
 

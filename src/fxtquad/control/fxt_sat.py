@@ -39,7 +39,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
-from .._jit import jit_controller, jit_helper, sincos
+from .._jit import jit_controller, jit_function, jit_helper, sincos
 from ..errors import InputError
 from ..params import field_layout, pack_fields, segments, tunable
 from ._common import COS_TILT_FLOOR, M, MODEL_SIZE, limit_demand, model_vector, wrap
@@ -284,7 +284,7 @@ def bsat(p, inv_lim):
     return p * r, r * r * r
 
 
-@jit_helper
+@jit_function
 def sat_channel(e, de, acc_ref, xi, g, o, integral):
     """One saturated chain (module docstring); ``g[o + C.<key>]`` holds its :data:`CHANNEL_KEYS`.
 
@@ -367,7 +367,7 @@ def allocate(u1, u2, u3, u4, l, fmin, fmax):
     return u1, u2, u3, u4, cut_att, cut_thrust
 
 
-@jit_helper
+@jit_function
 def fxt_sat_law(x, xc, r, g, dax, day, daz, dm1, dm2, dm3, u, dxc, aux):
     """The fxt-ibs-sat / fxt-bs-sat law (module docstring): writes ``u``, ``aux`` and its states' ``dxc``.
 

@@ -49,7 +49,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._jit import jit_helper, sincos
+from .._jit import jit_function, jit_helper, sincos
 from ..actuators.motors import mix4, motor_forces4
 from ..params import segments, tunable
 from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA
@@ -163,7 +163,7 @@ def injection(e, ka, kb, eps):
     return e * (ka / r + kb * r)
 
 
-@jit_helper
+@jit_function
 def eso_channel(e, v, dh, dr, s, inv_s, g, b):
     """One channel: ``(w_hat', D_hat', D_hat'')`` for rate error ``e``, model acceleration ``v``,
     disturbance estimate ``dh`` (force/torque) and its rate ``dr``; ``s`` the mass or inertia,
@@ -233,7 +233,7 @@ def applied_input(u0, u1, u2, u3, b0, b1, b2, b3, g, pm):
     return c0, c1, c2, c3, 0.0, 0.0, 0.0, 0.0
 
 
-@jit_helper
+@jit_function
 def eso_update(x, xc, g, po, xo, u, dxc):
     """The observer's state derivatives: ``dxc[xo:xo + S.size]`` (module docstring).
 
