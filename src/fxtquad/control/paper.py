@@ -31,7 +31,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
-from .._jit import jit_controller, jit_helper, sincos
+from .._jit import jit_controller, jit_function, jit_helper, sincos
 from ._common import M, MODEL_SIZE
 from ..params import field_layout
 from .base import KernelController
@@ -94,7 +94,7 @@ def second_stage(e1, literal, eps):
     return sgn(e1) + e1 ** 3
 
 
-@jit_helper
+@jit_function
 def channel(e, integ, yd_dot, y_dot, alpha_f, k, literal, use_int, eps, tau):
     """One printed channel: virtual-control error, filtered alpha' and the second-stage term.
 

@@ -55,7 +55,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..layout import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
-from .._jit import jit_controller, jit_helper, sincos
+from .._jit import jit_controller, jit_function, jit_helper, sincos
 from ._common import M, MODEL_SIZE, cross, limit_demand
 from ..params import field_layout, tunable
 from .base import KernelController
@@ -126,7 +126,7 @@ def desired_force(ex0, ex1, ex2, ev0, ev1, ev2, a0, a1, a2, m, g, kx, kv, tilt_m
     return limit_demand(f0, f1, f2, m * fz_min, tilt_max)
 
 
-@jit_helper
+@jit_function
 def desired_attitude(F0, F1, F2, dF0, dF1, dF2, ddF0, ddF1, ddF2, psi, dpsi, ddpsi, c0, c1, c2):
     """Desired rotation and its body angular velocity and acceleration.
 
@@ -201,7 +201,7 @@ def desired_attitude(F0, F1, F2, dF0, dF1, dF2, ddF0, ddF1, ddF2, psi, dpsi, ddp
     return Rd, (w1, w2, w3), (dw1, dw2, dw3)
 
 
-@jit_helper
+@jit_function
 def attitude_error(R, Rd):
     """``eR = vee(Rd^T R - R^T Rd) / 2`` and ``E = Rd^T R`` (row-major 9-tuples)."""
     E00 = Rd[0] * R[0] + Rd[3] * R[3] + Rd[6] * R[6]
@@ -217,7 +217,7 @@ def attitude_error(R, Rd):
     return eR, (E00, E01, E02, E10, E11, E12, E20, E21, E22)
 
 
-@jit_helper
+@jit_function
 def attitude_reference(R, F0, F1, F2, dF0, dF1, dF2, ddF0, ddF1, ddF2, psi, dpsi, ddpsi, W0, W1, W2):
     """The attitude targets of a desired force, in the body frame (shared by se3, l1-se3 and indi).
 
@@ -249,7 +249,7 @@ def attitude_reference(R, F0, F1, F2, dF0, dF1, dF2, ddF0, ddF1, ddF2, psi, dpsi
     return Rd, eR, (wr0, wr1, wr2), (ar0, ar1, ar2), (c0, c1, c2)
 
 
-@jit_helper
+@jit_function
 def geometric_moment(eR, wr, ar, c, W0, W1, W2, jx, jy, jz, kR, kW):
     """Lee et al.'s moment ``-kR eR - kW (W - wr) + W x J W - J (c - ar)`` [N m] (see :func:`attitude_reference`)."""
     g0, g1, g2 = cross(W0, W1, W2, jx * W0, jy * W1, jz * W2)  # W x J W
