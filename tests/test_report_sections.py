@@ -271,3 +271,35 @@ def test_a_section_reading_flights_runs_in_their_process_and_flights_stay_there(
     sneaky = Section("s", "S", "s", run=reader, content=lambda r, a: [], needs=("f",))
     with pytest.raises(KeyError, match="flights_of"):
         sneaky.run(Inputs(sneaky, {"f": {}}, {"f": ["big"]}))
+
+
+
+def test_the_section_that_holds_up_the_longest_path_starts_first(tmp_path, monkeypatch):
+    """Of the sections that can start, the one heading the longest path of expected work starts first: a
+    cheap section that an expensive one needs goes before independent ones dearer than itself alone."""
+    import time
+
+    from fxtquad.experiments import concurrent
+    from fxtquad.experiments.progress import SilentProgress
+
+    monkeypatch.setattr(concurrent, "COST", {"gate": 2.0, "after": 50.0, "alone1": 10.0, "alone2": 10.0})
+
+    def sec(key, needs=()):
+        def run(inputs):
+            (tmp_path / key).write_text(repr(time.time()))
+            time.sleep(0.4 if key != "after" else 0.0)
+            return Outcome({"key": key})
+
+        return Section(key, key, key, run=run, content=lambda r, a: [], needs=needs)
+
+    order = [sec("alone1"), sec("alone2"), sec("gate"), sec("after", needs=("gate",))]
+    assert concurrent.critical_path(order) == {"after": 50.0, "gate": 52.0, "alone1": 10.0, "alone2": 10.0}
+    done = [s.key for s, *_ in concurrent.run_sections(order, lambda s, p: s.run(Inputs(s, {}, {}, p)),
+                                                         SilentProgress(), workers=2)]
+    assert sorted(done) == ["after", "alone1", "alone2", "gate"]
+
+    def start(key):
+        return float((tmp_path / key).read_text())
+
+    # two cores: the gate and the first independent section at once, the second one after either
+    assert start("alone2") - start("gate") > 0.3 and abs(start("gate") - start("alone1")) < 0.3

@@ -3,8 +3,10 @@
 :func:`run_sections` runs a list of sections, each after the sections it needs, in a process
 forked from this one when it can start: the process inherits every result and flight
 finished so far (nothing is pickled on the way in), runs the section, and sends back its
-:class:`~.base.Outcome` and its wall and CPU seconds. The longest sections (:data:`COST`) start
-first, so that the others fill the second core beside them; a section that reads another's
+:class:`~.base.Outcome` and its wall and CPU seconds. Of the sections that can start, the one
+heading the longest path of work (:func:`critical_path`: its own expected CPU seconds,
+:data:`COST`, and those of the sections waiting for it) starts first, so that the sections that
+wait for it start early and the others fill the second core beside them; a section that reads another's
 flights runs right after it in its process (flights, gigabytes, never travel). Each section compiles the
 kernels it needs when it first needs them; two processes needing the same kernel compile it
 once (a lock on its disk-cache entry, :mod:`fxtquad._jit`). A section computes exactly what it
@@ -98,6 +100,17 @@ def chain_of(s, pending, done) -> list:
     return chain
 
 
+def critical_path(order) -> dict:
+    """Each section's expected CPU seconds (:data:`COST`) plus those of the longest chain of sections
+    that need it, directly or not: the sections it holds up. ``order`` lists every section after those
+    it needs (:func:`~.base.run_order`)."""
+    tail: dict = {}
+    for s in reversed(list(order)):
+        after = [tail[f.key] for f in order if s.key in f.needs and f.key in tail]
+        tail[s.key] = COST.get(s.key, 1.0) + max(after, default=0.0)
+    return tail
+
+
 def run_sections(order, run, progress, workers: int | None = None):
     """Run ``order``'s sections ``workers`` processes at a time, each forked; yield each section as it ends.
 
@@ -137,6 +150,7 @@ def run_sections(order, run, progress, workers: int | None = None):
     from ..lifeline import deferred_interrupts
 
     ctx = multiprocessing.get_context("fork")
+    tail = critical_path(order)
     by_key = {s.key: s for s in order}
     pending, done = list(order), set()
     running: dict = {}  # connection -> (process, open bars, keys of its chain not done yet)
@@ -146,7 +160,7 @@ def run_sections(order, run, progress, workers: int | None = None):
                 ready = [s for s in pending if set(s.needs) <= done]
                 if not ready:
                     break
-                s = max(ready, key=lambda s: COST.get(s.key, 1.0))  # the longest first; list order on ties
+                s = max(ready, key=lambda s: tail[s.key])  # the longest path first; list order on ties
                 chain = chain_of(s, pending, done)
                 for c in chain:
                     pending.remove(c)
