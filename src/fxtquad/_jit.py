@@ -388,6 +388,26 @@ def _package_kernels() -> list:
     return [k for k in all_kernels() if k.__module__.startswith(__name__.rsplit(".", 1)[0] + ".")]
 
 
+_COMPILER_READY = False
+
+
+def _one(x):
+    return x + 1.0
+
+
+def ready_compiler() -> None:
+    """Initialise numba's compiler in this process now, once (about 0.4 CPU s), before forking workers.
+
+    numba builds its typing and target contexts on the first compilation or cache load of a
+    process. A process forked after that inherits them; one forked before builds its own: each
+    section of the reproduction, each compile worker and each flight worker paid it again.
+    """
+    global _COMPILER_READY
+    if not _COMPILER_READY:
+        njit(types.float64(types.float64))(_one)
+        _COMPILER_READY = True
+
+
 class _Background:
     """Kernels compiling in forked workers, into the disk cache, each once.
 
@@ -416,6 +436,7 @@ class _Background:
         self._urgent = 0
         self._on_done = on_done
         self.workers = max(1, min(workers, len(jobs)))
+        ready_compiler()  # in the workers, inherited: this process loads what they compile anyway
         self._pool = multiprocessing.get_context("fork").Pool(self.workers, initializer=child_init,
                                                               initargs=(os.getpid(),))
         with self._cond:

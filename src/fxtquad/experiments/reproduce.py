@@ -95,6 +95,10 @@ def run_all(progress=None, sections=SECTIONS, workers: int | None = None, figure
         return out, figs
 
     order = run_order(sections)
+    if workers != 1:
+        from .._jit import ready_compiler
+
+        ready_compiler()  # once here, not in every section's process and every worker they fork
     for s, (out, figs), wall, spent in run_sections(order, run, progress, workers):
         done.setdefault(s.key, out.result)  # (run here, one after the other: stored by run already)
         flights.setdefault(s.key, out.flights)
