@@ -31,12 +31,12 @@ from multiprocessing.connection import wait as _wait_any
 from .progress import SilentProgress
 
 #: Expected CPU seconds of the longest sections on a fresh install (their first kernels compiled
-#: included), the order they start in when several can: the longest first. Estimates from the
-#: sections' walls of earlier reproductions (results.json ``section_seconds``); to be replaced by
-#: ``section_cpu_seconds`` measured on an idle machine. A section not listed costs one second.
-COST = {"beyond_the_paper_motors": 60.0, "beyond_the_paper": 45.0, "beyond_the_paper_baselines": 25.0,
-        "beyond_the_paper_rigid_body": 20.0, "embedded": 15.0, "table2": 14.0, "fixed_time": 10.0,
-        "against_real_flights": 10.0, "equal_budget_tuning": 8.0, "table3": 6.0}
+#: included): results.json ``section_cpu_seconds`` of a reproduction from an empty cache
+#: (2026-12-25, rounded). With the sections that wait for them (:func:`critical_path`) they decide
+#: which section starts first. A section not listed costs one second.
+COST = {"table2": 60.0, "beyond_the_paper_motors": 55.0, "beyond_the_paper_baselines": 40.0, "beyond_the_paper": 40.0,
+        "embedded": 20.0, "beyond_the_paper_rigid_body": 20.0, "fixed_time": 12.0, "against_real_flights": 10.0,
+        "fixed_time_attitude": 9.0, "equal_budget_tuning": 5.0, "table3": 4.0}
 
 
 def cpu_seconds() -> float:
