@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from .._jit import end_async
 from .._parallel import fork_map
 from ..control import REGISTRY, builtin_names, make_controller
 from ..control.fxt import settling_bound
@@ -59,18 +60,39 @@ def _deg(v):
 
 
 # --------------------------------------------------------------------- Table 2
+def _compile_ahead(names):
+    """Start compiling the laws ``names`` fly (and the engine's loop) on every core, in flight order.
+
+    One after the other, each flight would compile its law alone, on one core, before it flies:
+    Table 2, which six sections wait for, was one core's compilation of 17 laws on a fresh install.
+    Compiled ahead, a flight waits only for its own law (:func:`fxtquad._jit.warm_async`); nothing
+    is started when every law is cached. Returns the background compilation (or None).
+    """
+    from .._jit import Kernel, warm_async
+    from ..simulation.engine import run_loop
+
+    laws = [k for k in (getattr(make_controller(n), "kernel", None) for n in names) if isinstance(k, Kernel)]
+    return warm_async(laws + [run_loop], first=laws[:1] + [run_loop] + laws[1:])
+
+
 def run_table2(progress, plant: str | None = None) -> tuple[dict, list]:
     """Table 2: the 100-s spiral with every registered controller (on ``[plant] model = plant``; None: the default)."""
     names = available(CONTROLLERS)
     rows, runs = [], []
     sc = "spiral" if plant is None else load_scenario("spiral").with_changes(plant={"model": plant})
-    with progress.task("Table 2: spiral, 100 s" + (f" ({plant})" if plant else ""), len(names)) as step:
-        for name in names:
-            r = simulate(sc, name)
-            rows.append({"controller": name, "status": r.status.value, "message": r.message,
-                         "fail_time": r.fail_time, "metrics": r.metrics})
-            runs.append(r)
-            step()
+    bg = _compile_ahead(names)
+    try:
+        with progress.task("Table 2: spiral, 100 s" + (f" ({plant})" if plant else ""), len(names)) as step:
+            for name in names:
+                r = simulate(sc, name)
+                rows.append({"controller": name, "status": r.status.value, "message": r.message,
+                             "fail_time": r.fail_time, "metrics": r.metrics})
+                runs.append(r)
+                step()
+    except BaseException:
+        end_async(bg, wait=False)
+        raise
+    end_async(bg)
     return {"scenario": "spiral", "paper": paper.TABLE2, "paper_row_for": paper.PAPER_ROW_FOR, "rows": rows,
             "interpretation": interpret_table2(rows)}, runs
 
