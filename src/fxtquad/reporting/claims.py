@@ -462,6 +462,184 @@ def leaderboard_claims(data: dict | None) -> list[Claim]:
                   "of their rank interval.", scope, judged=judged, numbers=numbers, paper=False)]
 
 
+# --------------------------------------------------------------------- the disturbance observer
+def observer_claims(wt: dict | None) -> list[Claim]:
+    """The observer's wind target, from the reproduction's ``beyond_the_paper.observer.wind_target``
+    (:func:`fxtquad.experiments.observer.wind_target`): the law with the observer flies every seed on the wind
+    condition, lowers its base law's median position RMS after 10 s by the required factor, and is lower than
+    every other law. The verdict is recomputed here from the medians (``rms_do``, ``rms_base``, ``others``: every
+    other law's median, NaN for one without a number, which counts as beaten) and the failures, not read from
+    the section's ``met``, ``ratio`` or ``beats_every_other``."""
+    claim = "a disturbance observer at least halves its base law's position error in strong wind and beats every other law"
+    if not wt or not _number(wt.get("rms_do")):
+        return [Claim(claim, "not flown", Verdict.NOT_TESTABLE, "The reproduction did not fly the wind condition.",
+                      paper=False)]
+    need = float(wt["required_ratio"])
+    judged = (f"{wt['do']} against {wt['base']} and every other law, default gains; the 100-s spiral on "
+              f"`{wt['condition']}`, median over the seeds of the position RMS after 10 s")
+    do, base = float(wt["rms_do"]), wt["rms_base"]
+    ratio = base / do if _number(base) and do > 0 else (math.inf if _number(base) else math.nan)
+    fails = int(wt["failures_do"])
+    others = {n: v for n, v in (wt.get("others") or {}).items() if n != wt["do"]}
+    lower = sorted((n for n, v in others.items() if _number(v) and v <= do), key=lambda n: others[n])
+    ok = fails == 0 and _number(ratio) and ratio >= need and not lower
+    why = []
+    if fails:
+        why.append(f"{wt['do']} fails {fails} seed(s)")
+    if not (_number(ratio) and ratio >= need):
+        why.append(f"{wt['base']} / {wt['do']} = {num(ratio, '.3g')} < {num(need, 'g')}")
+    if lower:
+        why.append("as low or lower: " + ", ".join(f"{n} {num(others[n], '.3g')} m" for n in lower))
+    return [Claim(claim, f"{wt['do']} {num(do, '.3g')} m, {wt['base']} {num(base, '.3g')} m "
+                  f"(x{num(ratio, '.3g')}); {wt['do']} fails {fails} seed(s)",
+                  Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
+                  ("; ".join(why) + ".") if why else f"x{num(ratio, '.3g')} >= x{num(need, 'g')}, every seed flown, "
+                  f"lower than the {len(others)} other laws.", judged=judged,
+                  numbers={"rms_do": do, "rms_base": base, "ratio": ratio, "required_ratio": need,
+                           "failures_do": fails, "as_low_or_lower": lower}, paper=False)]
+
+
+# --------------------------------------------------------------------- the benchmarks' targets
+def _judged_value(row: dict, columns: list):
+    return row["values"][columns.index(row["judge"])]
+
+
+def bound_text(v) -> str:
+    """A target's bound as text: whole numbers with thousands separators (``10,000,000``), others as ``g``."""
+    return num(v, ",.0f") if _finite(v) and float(v).is_integer() else num(v, "g")
+
+
+def benchmark_claims(name: str, rec: dict | None) -> list[Claim]:
+    """One claim per row of a benchmark record that names a target (:mod:`fxtquad.reporting.benchmarks`): the
+    judged column's value against the bound, "holds" or "does not hold" from the number and nothing else, "not
+    measured" when the value is missing. Timed: the verdict is the record's machine's and load's, which the
+    reason says with the command. A projected value (CPU seconds over cores, a sample scaled to the whole)
+    says so in the scope."""
+    if not rec:
+        return []
+    load = rec.get("load") or []
+    when = (f"`{rec['command']}` on {rec.get('date', 'an unknown date')}, load "
+            f"{'-'.join(num(x, '.1f') for x in load) or num(None)} on {num(rec.get('cores'), '.0f')} cores")
+    out = []
+    for row in rec["rows"]:
+        if row.get("target") is None:
+            continue
+        col, target, sense, unit = row["judge"], row["target"], row["sense"], row.get("unit", "")
+        value = _judged_value(row, rec["columns"])
+        u = f" {unit}" if unit else ""
+        claim = f"{row['what']}: {col} {sense} {bound_text(target)}{u}"
+        numbers = {"value": value, "target": target, "load": list(load)}
+        scope = "(projected)" if row.get("projected") else ""
+        if not _number(value):
+            out.append(Claim(claim, "not measured", Verdict.NOT_MEASURED, f"The record {name!r} has no value; {when}.",
+                             scope, judged=name, numbers=numbers, paper=False, timed=True))
+            continue
+        ok = value <= target if sense == "<=" else value >= target
+        out.append(Claim(claim, f"{num(value, '.4g')}{u}", Verdict.HOLDS if ok else Verdict.DOES_NOT_HOLD,
+                         f"{num(value, '.4g')}{u} against {sense} {bound_text(target)}{u}; {when}.", scope,
+                         judged=name, numbers=numbers, paper=False, timed=True))
+    return out
+
+
+def target_text(c: Claim) -> str:
+    """A claim on a target as a table cell: ``"met"`` / ``"not met"`` (bold) / ``"not measured"``, with its scope."""
+    word = {Verdict.HOLDS: "**met**", Verdict.DOES_NOT_HOLD: "**not met**"}.get(c.verdict, c.verdict.value)
+    return f"{word} {c.scope}".strip()
+
+
+# --------------------------------------------------------------------- the shipped tuned sets' targets
+#: Tuning one controller on an objective at the shipped budget, its studies' wall time summed [s].
+TUNING_WALL_TARGET = 600.0
+
+
+def tuning_claims(sets, converged_share: float | None = None) -> list[Claim]:
+    """The shipped tuned sets' targets, from their provenance only (``sets``: objects with ``objective``,
+    ``vehicle``, ``controller`` and ``provenance``, i.e. :func:`fxtquad.control.tuned.tuned_sets`):
+
+    * for each objective, tuning one controller at the shipped budget (its studies, one per vehicle) takes
+      at most :data:`TUNING_WALL_TARGET` [s]: the slowest controller's summed ``wall_time`` (timed);
+    * tuned beats default on the test split for every study (``test_tuned < test_default``), with the
+      studies where it does not named;
+    * every search converged: its best cost fell by less than ``converged_share`` (default: tuning's
+      :data:`fxtquad.control.tuned.LAST_THIRD_SHARE`) over the last third of its trials
+      (``last_third_gain``), with the studies still improving named.
+    """
+    if converged_share is None:
+        from ..control.tuned import LAST_THIRD_SHARE as converged_share
+    sets = list(sets)
+    out = []
+    for obj in dict.fromkeys(t.objective for t in sets):
+        mine = [t for t in sets if t.objective == obj]
+        budget = sorted({str(t.provenance.get("budget")) for t in mine})
+        judged = (f"the {len(mine)} shipped `{obj}` sets ({len({t.controller for t in mine})} controllers on "
+                  f"{', '.join(dict.fromkeys(t.vehicle for t in mine))}), budget {', '.join(budget)}")
+        out += [_tuning_wall_claim(obj, mine, judged), _tuning_better_claim(obj, mine, judged),
+                _tuning_converged_claim(obj, mine, judged, converged_share)]
+    return out
+
+
+def _study(t) -> str:
+    return f"{t.controller}@{t.vehicle}"
+
+
+def _unmeasured(what: str, names: list) -> str:
+    return f" Not measured ({what} missing): {', '.join(f'`{n}`' for n in names)}." if names else ""
+
+
+def _tuning_wall_claim(obj, mine, judged) -> Claim:
+    claim = (f"tuning one controller on `{obj}` at the shipped budget (every vehicle, one core per study) takes at "
+             f"most {num(TUNING_WALL_TARGET / 60, 'g')} min")
+    walls: dict = {}
+    for t in mine:
+        w = t.provenance.get("wall_time")
+        walls[t.controller] = walls.get(t.controller, 0.0) + (float(w) if _number(w) else math.nan)
+    known = {k: v for k, v in walls.items() if _finite(v)}
+    untimed = sorted(set(walls) - set(known))
+    if not known or untimed:
+        return Claim(claim, f"{len(known)} of {len(walls)} controllers timed", Verdict.NOT_MEASURED,
+                     "A controller's verdict needs every one of its studies timed." + _unmeasured("wall_time", untimed),
+                     judged=judged, numbers={"untimed": untimed}, paper=False, timed=True)
+    slow = max(known, key=known.get)
+    return Claim(claim, f"slowest `{slow}` {num(known[slow], '.0f')} s; median "
+                 f"{num(_median(sorted(known.values())), '.0f')} s",
+                 Verdict.HOLDS if known[slow] <= TUNING_WALL_TARGET else Verdict.DOES_NOT_HOLD,
+                 f"The studies' wall times summed per controller, as each set's provenance records them (the "
+                 f"regeneration's machine and load), against {num(TUNING_WALL_TARGET, 'g')} s.", judged=judged,
+                 numbers={"slowest": slow, "slowest_s": known[slow], "target_s": TUNING_WALL_TARGET},
+                 paper=False, timed=True)
+
+
+def _tuning_better_claim(obj, mine, judged) -> Claim:
+    claim = f"tuned beats default on the test split for every `{obj}` study"
+    costs = {_study(t): (t.provenance.get("test_default"), t.provenance.get("test_tuned")) for t in mine}
+    missing = sorted(k for k, (d, t) in costs.items() if not (_number(d) and _number(t)))
+    worse = [k for k, (d, t) in costs.items() if k not in missing and not t < d]
+    names = "; ".join(f"`{k}` ({num(costs[k][0], '.3g')} default, {num(costs[k][1], '.3g')} tuned)" for k in worse)
+    verdict = (Verdict.DOES_NOT_HOLD if worse else Verdict.NOT_MEASURED if missing else Verdict.HOLDS)
+    reason = (("Not better: " + names + ".") if worse else "Every study's tuned test cost is below its default's."
+              if not missing else "No study is worse, but not every study has both costs.")
+    return Claim(claim, f"{len(costs) - len(worse) - len(missing)} of {len(costs)} studies",
+                 verdict, reason + _unmeasured("test costs", missing), judged=judged,
+                 numbers={"studies": len(costs), "not_better": worse, "not_measured": missing}, paper=False)
+
+
+def _tuning_converged_claim(obj, mine, judged, share) -> Claim:
+    claim = (f"every `{obj}` search converged within its budget (its best cost fell by less than "
+             f"{num(100 * share, 'g')} % over the last third of the trials)")
+    gains = {_study(t): t.provenance.get("last_third_gain") for t in mine}
+    missing = sorted(k for k, v in gains.items() if not _number(v))
+    moving = {k: v for k, v in gains.items() if k not in missing and not v < share}
+    top = sorted(moving, key=lambda k: -moving[k])
+    verdict = (Verdict.DOES_NOT_HOLD if moving else Verdict.NOT_MEASURED if missing else Verdict.HOLDS)
+    reason = (("Still improving: " + ", ".join(f"`{k}` {num(100 * moving[k], '.3g')} %" for k in top) + "; the sets are "
+               "the best found at this budget, not converged ones.") if moving else
+              "Every study flattened before the last third of its budget." if not missing else
+              "No study is still improving, but not every study records its convergence.")
+    return Claim(claim, f"{len(gains) - len(moving) - len(missing)} of {len(gains)} converged", verdict,
+                 reason + _unmeasured("last_third_gain", missing), judged=judged,
+                 numbers={"still_improving": len(moving), "share": share, "not_measured": missing}, paper=False)
+
+
 def claims_rows(claims) -> list[list[str]]:
     """Claim rows for a Markdown table: the claim, what it judges, what was measured, the verdict (bold, with
     its scope; a timed one says so) and why."""
@@ -474,5 +652,5 @@ def claims_rows(claims) -> list[list[str]]:
     return rows
 
 
-__all__ = ["Claim", "Verdict", "leaderboard_claims", "mpc_claims", "position_rms_after", "real_flight_claims",
+__all__ = ["Claim", "Verdict", "benchmark_claims", "bound_text", "leaderboard_claims", "target_text", "tuning_claims", "mpc_claims", "observer_claims", "position_rms_after", "real_flight_claims",
            "real_flight_numbers", "solving_claims", "claims_rows"]
