@@ -388,6 +388,26 @@ def _package_kernels() -> list:
     return [k for k in all_kernels() if k.__module__.startswith(__name__.rsplit(".", 1)[0] + ".")]
 
 
+_COMPILER_READY = False
+
+
+def _one(x):
+    return x + 1.0
+
+
+def ready_compiler() -> None:
+    """Initialise numba's compiler in this process now, once (about 0.4 CPU s), before forking workers.
+
+    numba builds its typing and target contexts on the first compilation or cache load of a
+    process. A process forked after that inherits them; one forked before builds its own: each
+    section of the reproduction, each compile worker and each flight worker paid it again.
+    """
+    global _COMPILER_READY
+    if not _COMPILER_READY:
+        njit(types.float64(types.float64))(_one)
+        _COMPILER_READY = True
+
+
 class _Background:
     """Kernels compiling in forked workers, into the disk cache, each once.
 
@@ -416,6 +436,7 @@ class _Background:
         self._urgent = 0
         self._on_done = on_done
         self.workers = max(1, min(workers, len(jobs)))
+        ready_compiler()  # in the workers, inherited: this process loads what they compile anyway
         self._pool = multiprocessing.get_context("fork").Pool(self.workers, initializer=child_init,
                                                               initargs=(os.getpid(),))
         with self._cond:
@@ -728,6 +749,23 @@ def jit_reference(fn):
 def jit_helper(fn):
     """An inlinable scalar helper (no fixed signature; compiled inside the kernels that call it)."""
     return njit(inline="always", **OPTIONS)(fn)
+
+
+def jit_function(fn):
+    """A helper compiled on its own and called, not copied into its callers by numba (no fixed signature).
+
+    For a large helper called at several places or by several kernels (a channel of a law, a
+    whole law, an observer's update). numba's inlining (:func:`jit_helper`) copies a helper's
+    intermediate code into every call site, and the helpers it inlines into each copy: the
+    fixed-time laws, whose channels are called six times and inline three terms each, took
+    10-21 CPU s to compile each. Compiled once per argument types in a process and linked into
+    each caller (where LLVM still inlines it when it is worth it), the same law compiles in
+    about 3 s, with the same arithmetic (no fast-math: inlining moves no rounding). Not cached
+    on disk by itself: a kernel's cache holds the code of the functions it calls, stamped with
+    their sources (:func:`dependency_digest`); numba's own cache of a helper would be checked
+    against its file only.
+    """
+    return njit(**{k: v for k, v in OPTIONS.items() if k != "cache"})(fn)
 
 
 def pure_python(fn, _done=None):
