@@ -121,18 +121,18 @@ class MPCGains(BaseModel):
     q_xy: float = Field(5.0, **_F, json_schema_extra=_tun(0.1, 1e3))  # 1/m^2
     q_z: float = Field(10.0, **_F, json_schema_extra=_tun(0.1, 1e3))  # 1/m^2
     q_vel: float = Field(2.0, **_F, json_schema_extra=_tun(0.01, 100.0))  # s^2/m^2
-    q_att: float = Field(2.0, **_F, json_schema_extra=_tun(0.01, 100.0))  # 1/rad^2
+    q_att: float = Field(20.0, **_F, json_schema_extra=_tun(0.01, 100.0))  # 1/rad^2
     q_yaw: float = Field(10.0, **_F, json_schema_extra=_tun(0.01, 1e3))  # 1/rad^2
-    q_rate: float = Field(0.1, **_F, json_schema_extra=_tun(1e-3, 10.0))  # s^2/rad^2
+    q_rate: float = Field(2.0, **_F, json_schema_extra=_tun(1e-3, 10.0))  # s^2/rad^2
     r_force: float = Field(0.5, **_F, json_schema_extra=_tun(1e-3, 100.0))  # 1
-    tilt_max: float = Field(math.radians(35.0), gt=0, lt=math.pi / 2, allow_inf_nan=False,
+    tilt_max: float = Field(0.25, gt=0, lt=math.pi / 2, allow_inf_nan=False,
                             json_schema_extra={"tune": {"low": 0.17, "high": 1.2, "log": False, "limit": True}})  # rad
     q_tilt_slack: float = Field(1e4, **_F, json_schema_extra=_tun(1e2, 1e6))  # 1/rad^2
     # the solver's own numbers: declared ranges, searched only when an objective names them (as limits are)
     max_iter: int = Field(200, ge=1, le=100_000, json_schema_extra=_tun(20, 2000, limit=True))
     tolerance: float = Field(1e-3, gt=0, le=1.0, allow_inf_nan=False,
                              json_schema_extra=_tun(1e-5, 1e-1, limit=True))
-    rho: float = Field(0.1, gt=0, le=1e6, allow_inf_nan=False, json_schema_extra=_tun(1e-3, 10.0, limit=True))
+    rho: float = Field(10.0, gt=0, le=1e6, allow_inf_nan=False, json_schema_extra=_tun(1e-3, 10.0, limit=True))
 
 
 def bounds_of(vehicle) -> tuple[float, float]:
@@ -261,9 +261,19 @@ def _tilt(x, r, g, aux):
 
 
 class _HeldPlan:
-    """What both MPC laws share: the declared state (the plan of motor forces and the motor-force
-    estimate), the solve times, the hold in between, the first solve's motor tie, and one solver per
-    vehicle (built by :meth:`_make_solver`, never pickled: a worker builds its own)."""
+    """What both MPC laws share: the declared state (the plan of motor forces, the motor-force
+    estimate and the command held before the last solve), the solve times, the hold in between, the
+    first solve's motor tie, the actuator delay, and one solver per vehicle (built by
+    :meth:`_make_solver`, never pickled: a worker builds its own).
+
+    The nominal model's input delay ``d`` (``actuators.delay``) is known: a command reaches the motors
+    ``d`` after it is issued. The estimate is of the forces the motors make now, driven by the command
+    that reaches them (the held one once ``d`` has passed since the last solve, the one held before
+    until then), and a solve plans from the state predicted over ``d`` under the commands already in
+    flight (the held one) by the solver's own model: its first force is what the motors make from
+    ``t + d`` on. Commands issued before the last solve but one are not kept: a delay beyond ``Ts``
+    is predicted with the held command throughout (exact for ``d <= Ts``).
+    """
 
     def __init__(self, gains=None, period: float = 1e-3):
         self.gains = self.make_gains(gains)
@@ -272,9 +282,10 @@ class _HeldPlan:
         self.state_names = self._layout(self.gains.horizon)
         self._solvers = {}
         self._vehicle_numbers = {}
+        self._last = None
 
     def __getstate__(self):
-        return {**self.__dict__, "_solvers": {}, "_vehicle_numbers": {}}
+        return {**self.__dict__, "_solvers": {}, "_vehicle_numbers": {}, "_last": None}
 
     @property
     def period(self) -> float:
@@ -286,60 +297,78 @@ class _HeldPlan:
         return self if float(period) == self._period else type(self)(self.gains, period)
 
     def initial_state(self, x0, r0, vehicle):
-        """Hover forces: the plan and the motor estimate."""
-        return np.full(4 * self.gains.horizon + 4, hover_force(vehicle))
+        """Hover forces: the plan, the motor estimate and the command held before."""
+        return np.full(4 * self.gains.horizon + 8, hover_force(vehicle))
 
     def solver(self, vehicle):
         """The solver of ``vehicle`` (set up on first use, then reused)."""
+        return self._of(vehicle)[1]
+
+    def _of(self, vehicle) -> tuple:
+        """``(vehicle, solver, numbers)`` of ``vehicle``; the last one by identity (hashing a model is ~10 us)."""
+        last = self._last
+        if last is not None and last[0] is vehicle:
+            return last
         s = self._solvers.get(vehicle)
         if s is None:
             s = self._solvers[vehicle] = self._make_solver(vehicle)
-        return s
-
-    @staticmethod
-    def _layout(horizon: int) -> tuple:
-        names = tuple(f"plan_F{j + 1}_{k}" for k in range(horizon) for j in range(4))
-        return names + tuple(f"motor_F{j + 1}" for j in range(4))
-
-    def _numbers(self, vehicle) -> np.ndarray:
-        """``F_h, m g, l, g, force_floor, force_limit, tau`` of ``vehicle`` (computed once per vehicle)."""
         v = self._vehicle_numbers.get(vehicle)
         if v is None:
             lo, hi = bounds_of(vehicle)
             v = self._vehicle_numbers[vehicle] = np.array([hover_force(vehicle), vehicle.m * vehicle.g, vehicle.l,
-                                                           vehicle.g, lo, hi, vehicle.actuators.time_constant])
-        return v
+                                                           vehicle.g, lo, hi, vehicle.actuators.time_constant,
+                                                           vehicle.actuators.delay, self.sample_time])
+        self._last = (vehicle, s, v)
+        return self._last
+
+    @staticmethod
+    def _layout(horizon: int) -> tuple:
+        names = tuple(f"plan_F{j + 1}_{k}" for k in range(horizon) for j in range(4))
+        return names + tuple(f"motor_F{j + 1}" for j in range(4)) + tuple(f"held_before_F{j + 1}" for j in range(4))
+
+    def _numbers(self, vehicle) -> np.ndarray:
+        """``F_h, m g, l, g, force_floor, force_limit, tau, delay, Ts`` of ``vehicle`` (computed once per vehicle)."""
+        return self._of(vehicle)[2]
 
     def law(self, t, x, xc, r, vehicle):
         n = 4 * self.gains.horizon
-        dxc = np.zeros(n + 4)
+        dxc = np.zeros(n + 8)
         u, aux = np.empty(4), np.empty(2)
+        _, solver, nums = self._of(vehicle)
         if solve_due(t, self._period, self.sample_time):
             first = t <= 0.0
-            new = self.solver(vehicle).solve(x, xc[:n], xc[n:n + 4], r, first)
+            new = solver.solve(x, xc[:n], xc[n:n + 4], r, first)
             dxc[:n] = (new - xc[:n]) / self._period
-            _outputs(new, xc[n:], x, r, self._numbers(vehicle), self._period, first, False, u, dxc[n:], aux)
+            # the command held before this solve (in flight for d more); the first solve's is its own
+            dxc[n + 4:] = ((new[:4] if first else xc[:4]) - xc[n + 4:]) / self._period
+            _outputs(t, new, xc[n:n + 4], new[:4] if first else xc[:4], x, r, nums, self._period, first, False, u,
+                     dxc[n:n + 4], aux)
         else:
-            _outputs(xc, xc[n:], x, r, self._numbers(vehicle), self._period, False, True, u, dxc[n:], aux)
+            _outputs(t, xc, xc[n:n + 4], xc[n + 4:], x, r, nums, self._period, False, True, u, dxc[n:n + 4], aux)
         return u, dxc, aux
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _outputs(plan, est, x, r, vp, period, first, hold, u, dest, aux):
+def _outputs(t, plan, est, before, x, r, vp, period, first, hold, u, dest, aux):
     """The command ``u`` (4,) of the plan's first forces (held: projected on the box), the motor estimate's
     derivative ``dest`` (4,) and the desired tilt ``aux`` (2,) (:func:`command`, :func:`desired_tilt`).
 
     The first solve sets the estimate to its command in one period (the motors start there:
-    actuator_block); else the estimate follows the command through the lag ``tau`` (none: stays).
+    actuator_block); else the estimate follows, through the lag ``tau`` (none: stays), the command
+    that reaches the motors: the plan's first force once the delay has passed since the last solve,
+    ``before`` (the one held before it) until then.
     """
-    fh, mg, l, g, lo, hi, tau = vp[0], vp[1], vp[2], vp[3], vp[4], vp[5], vp[6]
+    fh, mg, l, g, lo, hi, tau, delay, ts = vp[0], vp[1], vp[2], vp[3], vp[4], vp[5], vp[6], vp[7], vp[8]
+    since = t - ts * math.floor(t / ts + SOLVE_SLACK)  # time since the last solve [s]
+    arrived = since >= delay - SOLVE_SLACK * ts
     f = np.empty(4)
     for j in range(4):
         f[j] = min(max(plan[j], lo), hi) if hold else plan[j]
+        a = f[j] if arrived else min(max(before[j], lo), hi)
         if first:
             dest[j] = (f[j] - est[j]) / period
         elif tau > 0:
-            dest[j] = (f[j] - est[j]) / tau
+            dest[j] = (a - est[j]) / tau
         else:
             dest[j] = 0.0
     _command(f, fh, mg, l, u)
@@ -412,6 +441,9 @@ class _LinearQP:
         e = sla.expm(big * ts)
         self.A = A = e[:nx, :nx]
         self.B = B = e[:nx, nx:] * self.fh  # the QP's inputs are force deviations in units of F_h
+        self.delay = float(vehicle.actuators.delay)
+        ed = sla.expm(big * self.delay)  # the prediction over the input delay (identity without one)
+        self.Ad, self.Bd = ed[:nx, :nx], ed[:nx, nx:] * self.fh
         qd = np.zeros(nx)
         qd[LIN_POS:LIN_POS + 2] = gains.q_xy
         qd[LIN_POS + 2] = gains.q_z
@@ -466,6 +498,7 @@ class _LinearQP:
         self.warm = np.zeros(self.n_var)
         self.rho = gains.rho
         self.taus = ts * np.arange(N + 1)
+        self.taus_delayed = self.delay + self.taus  # the plan starts when its first force reaches the motors
         self.W = inverse_mixer(l)
         self.par = np.array([g, self.fh, self.lo, self.hi, self.tilt, m, vehicle.Jx / k, vehicle.Jy / k,
                              vehicle.Jz / k])
@@ -477,11 +510,15 @@ class _LinearQP:
         """The new plan (4 N,) of absolute motor forces [N] (NaN when OSQP fails: the flight stops).
 
         ``first``: the first solve of a flight, whose motors start at its first command (the
-        motor-force states of step 0 are tied to the first input instead of the estimate).
+        motor-force states of step 0 are tied to the first input instead of the estimate; with a
+        delay, the motors' delay line holds that command too, so nothing is in flight). Otherwise,
+        with an input delay ``d``, the initial state is the model's prediction ``A_d dx + B_d du``
+        over ``d`` under the held command ``plan[:4]`` (in flight), and the reference starts at ``t + d``.
         """
         N, nx = self.N, self.nx
-        fr = _qp_vectors(x, r, plan, estimate, first, self.lag, self.A, self.B, self.taus, self.W, self.par,
-                         self.l, self.u, self.warm)
+        predict = self.delay > 0.0 and not first
+        fr = _qp_vectors(x, r, plan, estimate, first, self.lag, self.A, self.B, self.taus_delayed if predict else
+                         self.taus, self.W, self.par, self.l, self.u, self.warm, predict, self.Ad, self.Bd)
         ext = self.ext
         ext.update_data_vec(q=None, l=self.l, u=self.u)
         ext.warm_start(self.warm, self.y0)
@@ -501,7 +538,7 @@ def _wrap_angle(a):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _qp_vectors(x, r, plan, est, first, lag, A, B, taus, W, par, lo_v, up_v, warm):
+def _qp_vectors(x, r, plan, est, first, lag, A, B, taus, W, par, lo_v, up_v, warm, predict, Ad, Bd):
     """The solve's data, compiled: the QP's bounds ``l, u`` and OSQP's warm start, in place; returns ``F_r``
     (4 N,) [N] of steps 0 .. N-1.
 
@@ -509,7 +546,8 @@ def _qp_vectors(x, r, plan, est, first, lag, A, B, taus, W, par, lo_v, up_v, war
     the flat outputs, ``F_r`` by eq. 5 inverted), the initial deviation, the defects ``d_k``, the
     motor box and the tilt bounds, and the warm start: the last plan shifted by one step, rolled out
     through the model. ``par``: ``g, F_h, force_floor, force_limit, tilt_max, m, Jx/k, Jy/k, Jz/k``;
-    ``W`` the inverse mixer (:func:`inverse_mixer`).
+    ``W`` the inverse mixer (:func:`inverse_mixer`). ``predict``: the initial state is the model's
+    over the input delay (``Ad``, ``Bd``) under the held command ``plan[:4]``, ``taus`` from ``t + d``.
     """
     g, fh, lo, hi, tilt, m = par[0], par[1], par[2], par[3], par[4], par[5]
     nx = A.shape[0]
@@ -560,6 +598,11 @@ def _qp_vectors(x, r, plan, est, first, lag, A, B, taus, W, par, lo_v, up_v, war
     if lag:
         for j in range(4):
             dx0[LIN_FORCE + j] = est[j] - fh
+    if predict:  # the state when the plan's first force reaches the motors (the held one in flight)
+        held = np.empty((1, 4))
+        for j in range(4):
+            held[0, j] = (min(max(plan[j], lo), hi) - fh) / fh
+        dx0 = _roll_out(Ad, Bd, dx0, held, np.zeros((1, nx)))[nx:]
     for i in range(nx):
         dx0[i] -= xr[0, i]
     ub = (fr - fh) / fh

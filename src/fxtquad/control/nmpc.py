@@ -104,11 +104,11 @@ class NMPCGains(BaseModel):
 
     horizon: int = Field(25, ge=2, le=100, json_schema_extra=_tun(5, 40))
     sample_time: float = Field(0.05, gt=0, le=1.0, allow_inf_nan=False, json_schema_extra=_tun(0.01, 0.1))  # s
-    q_xy: float = Field(5.0, **_F, json_schema_extra=_tun(0.1, 1e3))  # 1/m^2
+    q_xy: float = Field(2.0, **_F, json_schema_extra=_tun(0.1, 1e3))  # 1/m^2
     q_z: float = Field(10.0, **_F, json_schema_extra=_tun(0.1, 1e3))  # 1/m^2
-    q_vel: float = Field(2.0, **_F, json_schema_extra=_tun(0.01, 100.0))  # s^2/m^2
+    q_vel: float = Field(1.0, **_F, json_schema_extra=_tun(0.01, 100.0))  # s^2/m^2
     q_att: float = Field(8.0, **_F, json_schema_extra=_tun(0.01, 1e3))  # 1
-    q_rate: float = Field(0.1, **_F, json_schema_extra=_tun(1e-3, 10.0))  # s^2/rad^2
+    q_rate: float = Field(1.0, **_F, json_schema_extra=_tun(1e-3, 10.0))  # s^2/rad^2
     r_force: float = Field(0.5, **_F, json_schema_extra=_tun(1e-3, 100.0))  # 1
 
 
@@ -341,6 +341,9 @@ class _RTI:
         self.par = np.array([nums["m"], nums["g"], nums["kl"], nums["Jx"], nums["Jy"], nums["Jz"], fh,
                              1.0 / nums["tau"] if self.lag else 0.0])
         self.taus = ts * np.arange(N + 1)
+        self.delay = float(vehicle.actuators.delay)
+        self.taus_delayed = self.delay + self.taus  # the plan starts when its first force reaches the motors
+        self.delay_steps = max(1, math.ceil(self.delay * self.steps / ts - 1e-9))  # steps no longer than the ERK's
         lib, model = _solver_library(N, ts, self.steps, nums)
         self._bind(lib, model)
         w = np.concatenate([[gains.q_xy, gains.q_xy, gains.q_z], np.full(4, gains.q_att), np.full(3, gains.q_vel),
@@ -355,6 +358,14 @@ class _RTI:
         self._ye = np.empty(N_BODY)
         self._tie = (np.zeros(4), np.zeros(4))
         self._untied = (np.full(4, -LOOSE), np.full(4, LOOSE))
+        self._X, self._U = np.empty((N + 1, self.nx)), np.empty((N, 4))
+        self._x0_box = (np.empty(self.nx), np.empty(self.nx))
+        # the buffers' row addresses, once (``a.ctypes.data`` costs ~1 us a call, ~100 calls a solve)
+        rows = lambda a: [a.ctypes.data + k * a.strides[0] for k in range(a.shape[0])]  # noqa: E731
+        self._aX, self._aU, self._ay, self._au = rows(self._X), rows(self._U), rows(self._yref), rows(self._u)
+        self._a_box = tuple(_ptr(b) for b in self._x0_box)
+        self._a_tie, self._a_untied = tuple(_ptr(b) for b in self._tie), tuple(_ptr(b) for b in self._untied)
+        self.status = 0
         self.set_weights_and_box()
 
     def _bind(self, lib, model):
@@ -391,15 +402,17 @@ class _RTI:
                 self._free(cap)
                 self._free_capsule(cap)
 
-    def reference(self, s0, r):
-        """``yref`` (N, 17): ``p_r - p_r(t), q_r, v_r, 0, F_r`` per stage, and the terminal (13,)."""
+    def reference(self, s0, r, taus=None):
+        """``yref`` (N + 1, 17): ``p_r - p_r(t), q_r, v_r, 0, F_r`` at ``t + taus`` [s] (default: the solve's
+        sample times ``k Ts``); the last row's first 13 are the terminal's."""
         veh = self.vehicle
-        pv = preview(r, self.taus)
+        taus = self.taus if taus is None else taus
+        pv = preview(r, taus)
         qr = flat_attitude(pv["acc"], pv["yaw"], veh.g)  # one sign along the horizon, and the measured q's
         if qr[0] @ s0[3:7] < 0.0:
             qr = -qr
-        fr = reference_forces(pv["acc"][:, 2], np.zeros((len(self.taus), 3)), veh)
-        y = np.zeros((len(self.taus), N_BODY + 4))
+        fr = reference_forces(pv["acc"][:, 2], np.zeros((len(taus), 3)), veh)
+        y = np.zeros((len(taus), N_BODY + 4))
         y[:, 0:3] = pv["pos"] - r[POS]
         y[:, 3:7] = qr
         y[:, 7:10] = pv["vel"]
@@ -421,7 +434,10 @@ class _RTI:
         """The new plan (4 N,) of motor forces [N] after one real-time iteration (NaN if it fails).
 
         ``first``: the first solve of a flight, whose motors start at its first command: the initial
-        motor forces are free in the box and tied to it (``f_0 = F_0``, a linear constraint of stage 0).
+        motor forces are free in the box and tied to it (``f_0 = F_0``, a linear constraint of stage 0;
+        the motors' delay line holds that command too). Otherwise, with an input delay ``d``, the
+        initial state is the model's prediction over ``d`` under the held command ``plan[:4]`` (in
+        flight; the same roll-out), and the reference starts at ``t + d``.
         """
         N = self.N
         cfg, dims = self._ctx
@@ -429,31 +445,39 @@ class _RTI:
         ptr = _ptr
         guess = np.clip(np.concatenate([plan[4:], plan[-4:]]), self.lo, self.hi)
         s0 = self.state(x, r, estimate, guess, first)
-        y = self.reference(s0, r)
-        U = guess.reshape(N, 4) / self.fh
-        X = _roll_out(s0, U, self.ts, self.steps, self.par)
+        predict = self.delay > 0.0 and not first
+        if predict:
+            held = np.clip(plan[:4], self.lo, self.hi).reshape(1, 4) / self.fh
+            s0 = _roll_out(s0, held, self.delay, self.delay_steps, self.par)[1]
+        y = self.reference(s0, r, self.taus_delayed if predict else self.taus)
+        U, X = self._U, self._X
+        U[:] = guess.reshape(N, 4) / self.fh
+        X[:] = _roll_out(s0, U, self.ts, self.steps, self.par)
         self._reset(self.capsule, 1)
-        lo, hi = s0.copy(), s0.copy()
+        lo, hi = self._x0_box
+        lo[:] = s0
+        hi[:] = s0
         if self.lag:  # the first solve: the initial motor forces free in the box, tied to F_0 (C s_0 + D F_0 = 0)
             lo[N_BODY:], hi[N_BODY:] = (self._lo, self._hi) if first else (s0[N_BODY:], s0[N_BODY:])
-            tie = self._tie if first else self._untied
-            self._con_set(cfg, dims, nin, 0, b"lg", ptr(tie[0]))
-            self._con_set(cfg, dims, nin, 0, b"ug", ptr(tie[1]))
-        self._con_set(cfg, dims, nin, 0, b"lbx", ptr(lo))
-        self._con_set(cfg, dims, nin, 0, b"ubx", ptr(hi))
-        yk = self._yref
-        yk[:] = y[:N]
+            tie = self._a_tie if first else self._a_untied
+            self._con_set(cfg, dims, nin, 0, b"lg", tie[0])
+            self._con_set(cfg, dims, nin, 0, b"ug", tie[1])
+        self._con_set(cfg, dims, nin, 0, b"lbx", self._a_box[0])
+        self._con_set(cfg, dims, nin, 0, b"ubx", self._a_box[1])
+        self._yref[:] = y[:N]
+        out_set, cost_set, aX, aU, ay = self._out_set, self._cost_set, self._aX, self._aU, self._ay
         for k in range(N):
-            self._out_set(cfg, dims, nout, k, b"x", ptr(X[k]))
-            self._out_set(cfg, dims, nout, k, b"u", ptr(U[k]))
-            self._cost_set(cfg, dims, nin, k, b"yref", ptr(yk[k]))
-        self._out_set(cfg, dims, nout, N, b"x", ptr(X[N]))
+            out_set(cfg, dims, nout, k, b"x", aX[k])
+            out_set(cfg, dims, nout, k, b"u", aU[k])
+            cost_set(cfg, dims, nin, k, b"yref", ay[k])
+        out_set(cfg, dims, nout, N, b"x", aX[N])
         self._ye[:] = y[N, :N_BODY]
-        self._cost_set(cfg, dims, nin, N, b"yref", ptr(self._ye))
-        status = self._solve(self.capsule)
+        cost_set(cfg, dims, nin, N, b"yref", ptr(self._ye))
+        status = self.status = _quietly(self._solve, self.capsule)
         u = self._u
+        out_get, au = self._out_get, self._au
         for k in range(N):
-            self._out_get(cfg, dims, nout, k, b"u", ptr(u[k]))
+            out_get(cfg, dims, nout, k, b"u", au[k])
         if status != 0 or not np.all(np.isfinite(u)):
             return np.full(4 * N, np.nan)
         return np.clip(u.ravel() * self.fh, self.lo, self.hi)
@@ -470,6 +494,33 @@ class _RTI:
 
 def _ptr(a):
     return a.ctypes.data
+
+
+_LIBC = ctypes.CDLL(None)
+
+
+def _quietly(fn, arg) -> int:
+    """``fn(arg)`` with the process's C ``stdout`` sent to the null device (acados prints a failed QP's
+    status there, "QP solver returned error status 3", whatever its print level): the status is what
+    ``fn`` returns, and a failed solve still ends the flight ``control-non-finite``. About 5 us."""
+    _LIBC.fflush(None)  # what C code printed before stays printed
+    saved = os.dup(1)
+    try:
+        os.dup2(_devnull(), 1)
+        return fn(arg)
+    finally:
+        _LIBC.fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+_NULL = []
+
+
+def _devnull() -> int:
+    if not _NULL:
+        _NULL.append(os.open(os.devnull, os.O_WRONLY))
+    return _NULL[0]
 
 
 _LOADED = []
