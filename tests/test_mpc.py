@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 import fxtquad
 from fxtquad.cli import app
 from fxtquad.control import make_controller
-from fxtquad.control.mpc import LIN_ANG, LIN_POS, LIN_RATE, LIN_VEL, MPC, command, hover_force, solve_due
+from fxtquad.control.mpc import LIN_ANG, LIN_POS, LIN_RATE, LIN_VEL, MPC, command, hover_force, inverse_mixer, solve_due
 from fxtquad.control.nmpc import MISSING_ACADOS, body_rates, acados_available, quaternion_of
 from fxtquad.errors import InputError
 from fxtquad.plant.quadrotor import DPHI, DPSI, DTHETA, DX, DY, DZ, PHI, PSI, THETA, X, Y, Z, quadrotor_rhs, \
@@ -84,10 +84,10 @@ def test_mpc_motor_commands_stay_inside_the_box_on_every_step(preset):
     res = fxtquad.simulate(_spiral(preset), "mpc")
     assert res.status.value == "completed", res.message
     assert _in_box(res) <= ROUNDING * res.vehicle.force_limit
-    # the box binds: some command sits on a bound (the law is saturation-aware, not timid)
-    f = res.motor_commands
-    assert np.isclose(f, res.vehicle.force_limit, rtol=1e-9).any() or np.isclose(f, res.vehicle.force_floor,
-                                                                                 atol=1e-12).any()
+    if preset == "paper-limited":  # the box binds (a 1-cm arm: its roll needs whole motors; the law is not timid)
+        f = res.motor_commands
+        assert np.isclose(f, res.vehicle.force_limit, rtol=1e-9).any() and np.isclose(f, res.vehicle.force_floor,
+                                                                                      atol=1e-12).any()
     assert np.degrees(res.metrics["max_tilt"]) < 60.0
 
 
@@ -193,35 +193,82 @@ def _nominal_jobs(name, task=None, vehicle=None):
             and (task is None or j.task == task) and (vehicle is None or j.vehicle == vehicle)]
 
 
+#: The one nominal cell beyond the motors: the fast eight on paper-limited (see the test below).
+BEYOND_THE_MOTORS = ("paper-limited", "eight-fast")
+
+
 def _fly_nominal(name, jobs):
     for job in jobs:
         res = fxtquad.simulate(job.scenario.with_changes(output={"log_every": 1}), name)
         assert res.status.value == "completed", (job.id, res.message)
-        assert res.metrics["max_position_error"] < 2.0, job.id  # the suite's success rule (FAIL_DISTANCE)
         assert _in_box(res) <= ROUNDING * res.vehicle.force_limit, job.id  # every step, every motor
+        if (job.vehicle, job.task) != BEYOND_THE_MOTORS:
+            assert res.metrics["max_position_error"] < 2.0, job.id  # the suite's success rule (FAIL_DISTANCE)
 
 
-#: Neither meets the suite's 2 m rule on every nominal cell yet (measured, sample 0, default gains):
-#: on paper-limited the fast eight strays 22 m (mpc) and 9.2 m (nmpc); on crazyflie-nb (its 15 ms
-#: delay in neither model, a 20 Hz plan) nmpc ends control-non-finite on 6 of 7 tasks, mpc flies all 7.
-MPC_ALL = pytest.param("mpc", marks=pytest.mark.xfail(strict=True, reason="mpc strays 22 m on the fast eight on paper-limited"))
-NMPC_NOMINAL = pytest.param("nmpc", marks=[needs_acados, pytest.mark.xfail(
-    strict=True, reason="nmpc strays beyond 2 m on the fast eight (paper-limited) and diverges on crazyflie-nb")])
+def test_the_fast_eight_needs_more_roll_acceleration_than_paper_limited_s_motors_give():
+    """Why no law is held to the 2 m rule there: the lemniscate's roll ``phi_r = -a_y / g`` has the peak
+    acceleration ``(R/2) (2w)^4 / g``; the motors give at most ``k l (force_limit - force_floor) / Jx``."""
+    job = _nominal_jobs("fxt-ibs-sat", BEYOND_THE_MOTORS[1], BEYOND_THE_MOTORS[0])[0]
+    ref = job.scenario.reference
+    veh = PRESETS["paper-limited"]
+    w = 2 * math.pi / ref.period
+    needed = (ref.radius / 2) * (2 * w) ** 4 / veh.g
+    available = veh.moment_gain * veh.l * (veh.force_limit - veh.force_floor) / veh.Jx
+    assert needed > 5 * available  # 7.4 against 1.3 rad/s^2
+    medium = _nominal_jobs("fxt-ibs-sat", "eight-medium", "paper-limited")[0].scenario.reference
+    assert (medium.radius / 2) * (4 * math.pi / medium.period) ** 4 / veh.g < 1.2 * available  # the medium one: ~x1.1
 
 
-@pytest.mark.parametrize("name", ["mpc", NMPC_NOMINAL])
+@pytest.mark.parametrize("name", ["mpc", pytest.param("nmpc", marks=needs_acados)])
 def test_the_slow_nominal_eight_on_the_crazyflie_completes_inside_the_box(name):
     _fly_nominal(name, _nominal_jobs(name, "eight-slow", "crazyflie-nb"))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [MPC_ALL, NMPC_NOMINAL])
+@pytest.mark.parametrize("name", ["mpc", pytest.param("nmpc", marks=needs_acados)])
 def test_every_nominal_suite_task_on_every_vehicle_completes_inside_the_box(name):
+    """Sample 0 of all 21 nominal cells: completed, every motor command in the box on every step, and
+    within the suite's 2 m of the reference on all but the fast eight on paper-limited (beyond its motors)."""
     from fxtquad.bench.suite import load_suite
 
     jobs = _nominal_jobs(name)
     assert {j.vehicle for j in jobs} == set(load_suite().vehicles) and len({j.task for j in jobs}) == 7
     _fly_nominal(name, jobs)
+
+
+@pytest.mark.parametrize("name", ["mpc", pytest.param("nmpc", marks=needs_acados)])
+def test_the_motor_estimate_is_the_force_the_delayed_lagged_motors_make(name):
+    """With an input delay and a lag in the nominal model, the declared estimate follows the command that
+    reaches the motors (the one issued ``d`` before), so it matches the logged motor forces; the lag of the
+    undelayed commands (what the estimate would be without the delay) does not."""
+    sc = _spiral("paper-limited", 2.0).with_changes(actuators={"delay": 0.02})
+    res = fxtquad.simulate(sc, name)
+    assert res.status.value == "completed" and res.vehicle.actuators.delay == 0.02
+    names = res.controller_state_names
+    est = res.controller_states[:, [names.index(f"motor_F{j + 1}") for j in range(4)]]
+    motors = res.motor_forces
+    err = np.abs(est - motors)[2:].max()  # (the first logged row is before the first solve set it)
+    assert err < 0.01 * res.vehicle.force_limit
+    issued = res.inputs @ inverse_mixer(res.vehicle.l).T  # the law's commands as it issued them (eq. 5 inverted)
+    tau, dt = res.vehicle.actuators.time_constant, res.dt
+    undelayed = np.empty_like(issued)
+    undelayed[0] = issued[0]
+    for k in range(len(issued) - 1):
+        undelayed[k + 1] = undelayed[k] + dt / tau * (issued[k] - undelayed[k])
+    assert np.abs(undelayed - motors)[2:].max() > 5 * err
+
+
+@needs_acados
+def test_a_failed_nmpc_solve_is_quiet_on_stdout_and_still_a_non_finite_command(capfd):
+    veh = PRESETS["crazyflie"]
+    c = make_controller("nmpc").with_period(1e-3)
+    x = np.zeros(12)
+    x[X] = np.nan
+    u, _, _ = c.compute(0.05, x, c.initial_state(np.zeros(12), np.zeros(18), veh), np.zeros(18), veh)
+    assert np.isnan(u).all() and c.rti(veh).status != 0  # acados' own status kept
+    out = capfd.readouterr().out
+    assert "QP solver returned error" not in out and out == ""
 
 
 @needs_acados

@@ -334,18 +334,29 @@ class _HeldPlan:
         n = 4 * self.gains.horizon
         dxc = np.zeros(n + 8)
         u, aux = np.empty(4), np.empty(2)
-        _, solver, nums = self._of(vehicle)
-        if solve_due(t, self._period, self.sample_time):
-            first = t <= 0.0
-            new = solver.solve(x, xc[:n], xc[n:n + 4], r, first)
-            dxc[:n] = (new - xc[:n]) / self._period
-            # the command held before this solve (in flight for d more); the first solve's is its own
-            dxc[n + 4:] = ((new[:4] if first else xc[:4]) - xc[n + 4:]) / self._period
-            _outputs(t, new, xc[n:n + 4], new[:4] if first else xc[:4], x, r, nums, self._period, first, False, u,
-                     dxc[n:n + 4], aux)
-        else:
-            _outputs(t, xc, xc[n:n + 4], xc[n + 4:], x, r, nums, self._period, False, True, u, dxc[n:n + 4], aux)
+        last = self._last
+        nums = last[2] if last is not None and last[0] is vehicle else self._of(vehicle)[2]
+        if _held_step(t, xc, n, x, r, nums, self._period, u, dxc, aux):  # a held step: all done, compiled
+            return u, dxc, aux
+        first = t <= 0.0
+        new = self._last[1].solve(x, xc[:n], xc[n:n + 4], r, first)
+        dxc[:n] = (new - xc[:n]) / self._period
+        # the command held before this solve (in flight for d more); the first solve's is its own
+        dxc[n + 4:] = ((new[:4] if first else xc[:4]) - xc[n + 4:]) / self._period
+        _outputs(t, new, xc[n:n + 4], new[:4] if first else xc[:4], x, r, nums, self._period, first, False, u,
+                 dxc[n:n + 4], aux)
         return u, dxc, aux
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _held_step(t, xc, n, x, r, vp, period, u, dxc, aux):
+    """False at a solve time (:func:`solve_due` with ``Ts = vp[8]``); else the held step's outputs, in place
+    (:func:`_outputs` of the declared plan ``xc[:n]``, estimate ``xc[n:n+4]``, command before ``xc[n+4:]``)."""
+    ts = vp[8]
+    if math.floor(t / ts + SOLVE_SLACK) > math.floor((t - period) / ts + SOLVE_SLACK):
+        return False
+    _outputs(t, xc[:4], xc[n:n + 4], xc[n + 4:n + 8], x, r, vp, period, False, True, u, dxc[n:n + 4], aux)
+    return True
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -74,7 +74,7 @@ ACADOS_DIST = "comma-deps-acados"
 #: Rigid-body states (position, quaternion, velocity, body rates) before the four motor forces.
 N_BODY = 13
 #: Bumped when the generated formulation changes in a way the hash of the builder's source misses.
-FORMULATION = 3
+FORMULATION = 4
 #: The bound of a constraint that is off [F_h] (the first solve's motor tie at every other solve).
 LOOSE = 1e4
 
@@ -315,7 +315,7 @@ class NMPC(_HeldPlan, PythonController):
 
 
 def _model_numbers(vehicle) -> dict:
-    """The vehicle's numbers the generated model holds (the rest is set at run time)."""
+    """The vehicle's numbers in the model (the generated solver's run-time parameters, :attr:`_RTI.par`)."""
     tau = float(vehicle.actuators.time_constant)
     return {"m": float(vehicle.m), "g": float(vehicle.g), "kl": float(vehicle.moment_gain * vehicle.l),
             "Jx": float(vehicle.Jx), "Jy": float(vehicle.Jy), "Jz": float(vehicle.Jz),
@@ -344,8 +344,10 @@ class _RTI:
         self.delay = float(vehicle.actuators.delay)
         self.taus_delayed = self.delay + self.taus  # the plan starts when its first force reaches the motors
         self.delay_steps = max(1, math.ceil(self.delay * self.steps / ts - 1e-9))  # steps no longer than the ERK's
-        lib, model = _solver_library(N, ts, self.steps, nums)
+        lib, model = _solver_library(N, ts, self.steps, self.lag)
         self._bind(lib, model)
+        for k in range(N + 1):  # the vehicle's numbers: parameters of one solver per structure, not compiled in
+            self._update_params(self.capsule, k, _ptr(self.par), len(self.par))
         w = np.concatenate([[gains.q_xy, gains.q_xy, gains.q_z], np.full(4, gains.q_att), np.full(3, gains.q_vel),
                             np.full(3, gains.q_rate)])
         W = np.diag(np.concatenate([w, np.full(4, gains.r_force)]))
@@ -382,6 +384,7 @@ class _RTI:
         self._free_capsule = fn(f"{model}_acados_free_capsule", c_int, c_void_p)
         self._reset = fn(f"{model}_acados_reset", c_int, c_void_p, c_int)
         self._solve = fn(f"{model}_acados_solve", c_int, c_void_p)
+        self._update_params = fn(f"{model}_acados_update_params", c_int, c_void_p, c_int, c_void_p, c_int)
         self.capsule = self._create_capsule()
         if self._create(self.capsule) != 0:
             raise InputError("controller 'nmpc': the acados solver could not be created")
@@ -536,22 +539,23 @@ def _load_acados_libraries(acados) -> None:
             _LOADED.append(ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL))
 
 
-def _key(N, ts, steps, nums) -> str:
-    """The cache key: the formulation (this module's builder), its sizes and numbers, the acados build."""
+def _key(N, ts, steps, lag) -> str:
+    """The cache key: the formulation (this module's builder), its sizes, the acados build (the vehicle's
+    numbers are parameters: one solver serves every vehicle of the same structure)."""
     try:
         build = importlib.metadata.version(ACADOS_DIST)
     except importlib.metadata.PackageNotFoundError:
         build = "unknown"
     text = repr((FORMULATION, inspect.getsource(_generate), inspect.getsource(rigid_body_rhs), N, float(ts), steps,
-                 sorted(nums.items()), _RTI.QP_COND_BLOCK, build))
+                 bool(lag), _RTI.QP_COND_BLOCK, build))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _solver_library(N, ts, steps, nums) -> tuple[Path, str]:
+def _solver_library(N, ts, steps, lag) -> tuple[Path, str]:
     """The compiled solver (its shared library and model name), generated and built on first use."""
     acados = _acados()
     _load_acados_libraries(acados)
-    digest = _key(N, ts, steps, nums)
+    digest = _key(N, ts, steps, lag)
     model = f"fxq_nmpc_{digest}"
     final = cache_dir() / f"acados_{digest}"
     lib = final / f"libacados_ocp_solver_{model}.so"
@@ -564,7 +568,7 @@ def _solver_library(N, ts, steps, nums) -> tuple[Path, str]:
         final.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f"build_{digest}_", dir=final.parent))
         try:
-            _generate(acados, tmp, model, N, ts, steps, nums)
+            _generate(acados, tmp, model, N, ts, steps, lag)
             if not (tmp / lib.name).exists():
                 raise InputError("controller 'nmpc': compiling the generated acados solver failed")
             try:
@@ -576,7 +580,7 @@ def _solver_library(N, ts, steps, nums) -> tuple[Path, str]:
     return lib, model
 
 
-def _generate(acados, where: Path, model_name: str, N: int, ts: float, steps: int, nums: dict) -> None:
+def _generate(acados, where: Path, model_name: str, N: int, ts: float, steps: int, lag: bool) -> None:
     """Render and compile the solver into ``where`` (acados_template, the build's own renderer; no network)."""
     env = {"ACADOS_SOURCE_DIR": acados.DIR, "TERA_PATH": acados.TERA_PATH,
            "ACADOS_PYTHON_INTERFACE_PATH": acados.TEMPLATE_DIR}
@@ -587,21 +591,21 @@ def _generate(acados, where: Path, model_name: str, N: int, ts: float, steps: in
             import casadi as ca
             from acados.acados_template import AcadosModel, AcadosOcp, AcadosOcpSolver
 
-            lag = nums["tau"] > 0
             nx = N_BODY + (4 if lag else 0)
             s, F = ca.SX.sym("s", nx), ca.SX.sym("F", 4)
             f = s[N_BODY:] if lag else F
-            body = rigid_body_rhs(s, nums["fh"] * f, nums["m"], nums["g"], nums["kl"], nums["Jx"], nums["Jy"], nums["Jz"],
-                                  nums["fh"])
-            rhs = ca.vertcat(*body, (F - f) / nums["tau"]) if lag else ca.vertcat(*body)
+            p = ca.SX.sym("p", 8)  # m, g, k l, Jx, Jy, Jz, F_h, 1/tau: the vehicle's numbers (_RTI.par)
+            body = rigid_body_rhs(s, p[6] * f, p[0], p[1], p[2], p[3], p[4], p[5], p[6])
+            rhs = ca.vertcat(*body, (F - f) * p[7]) if lag else ca.vertcat(*body)
             m = AcadosModel()
-            m.name, m.x, m.u = model_name, s, F
+            m.name, m.x, m.u, m.p = model_name, s, F, p
             m.xdot = ca.SX.sym("sdot", nx)
             m.f_expl_expr = rhs
             m.f_impl_expr = m.xdot - rhs
             ocp = AcadosOcp(acados_path=acados.DIR)
             ocp.model = m
             ocp.dims.N = N
+            ocp.parameter_values = np.ones(8)  # written per vehicle at run time
             ny = N_BODY + 4
             Vx = np.zeros((ny, nx))
             Vx[:N_BODY, :N_BODY] = np.eye(N_BODY)
