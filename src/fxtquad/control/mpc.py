@@ -569,6 +569,7 @@ def _qp_vectors(x, r, plan, est, first, lag, A, B, taus, W, par, lo_v, up_v, war
     d, yaw = _preview(r, taus)
     xr = np.zeros((n, nx))
     fr = np.empty((n, 4))
+    sag = np.empty(n)
     ud = np.empty(4)
     yaw0 = _wrap_angle(r[YAW] - psi)
     for k in range(n):
@@ -588,7 +589,11 @@ def _qp_vectors(x, r, plan, est, first, lag, A, B, taus, W, par, lo_v, up_v, war
         xr[k, LIN_RATE] = -jy / g
         xr[k, LIN_RATE + 1] = jx / g
         xr[k, LIN_RATE + 2] = yaw[1, k]
-        ud[0] = m * (g + d[2, k, 2])
+        # the thrust along the reference's tilted axis, |a_r + g e3| (the vertical share of the hover
+        # model's thrust is whole: sag[k] is the vertical acceleration it then misses, a known defect)
+        thrust = math.sqrt(d[2, k, 0] ** 2 + d[2, k, 1] ** 2 + (g + d[2, k, 2]) ** 2)
+        sag[k] = thrust - (g + d[2, k, 2])
+        ud[0] = m * thrust
         ud[1] = par[6] * (-sy / g)
         ud[2] = par[7] * (sx / g)
         ud[3] = par[8] * yaw[2, k]
@@ -618,6 +623,10 @@ def _qp_vectors(x, r, plan, est, first, lag, A, B, taus, W, par, lo_v, up_v, war
         dx0[i] -= xr[0, i]
     ub = (fr - fh) / fh
     dk = _defects(A, B, xr, ub)
+    ts = taus[1] - taus[0]
+    for k in range(N):  # the plant's tilted thrust rises sag[k] less than the model's over the step
+        dk[k, LIN_POS + 2] -= 0.5 * sag[k] * ts * ts
+        dk[k, LIN_VEL + 2] -= sag[k] * ts
     n_eq = n * nx
     n_box = n_eq + 4 * N
     n_tie = n_box + 2 * N
