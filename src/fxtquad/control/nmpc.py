@@ -12,8 +12,9 @@ open-source framework for fast embedded optimal control", Math. Prog. Comp. 14, 
 
 (``mix`` the moments of eq. 5, ``k`` the moment gain of the controller's model; ``p`` relative to
 the reference's position at the solve, for conditioning). acados integrates it by its explicit
-Runge-Kutta integrator (ERK, 4 stages, :func:`erk_steps` steps per ``Ts``: a motor lag much
-faster than ``Ts`` gets steps of at most ``2 tau``) over ``N`` shooting intervals. The cost is
+Runge-Kutta integrator (ERK, 4 stages, :func:`erk_steps` steps per ``Ts``: steps of at most
+``2 tau`` for a lag ``tau``; a lag of at most :data:`FAST_LAG` ``Ts`` is no states but a dead time
+``tau``, its mean delay, added to the input delay) over ``N`` shooting intervals. The cost is
 linear least squares (Gauss-Newton Hessian)::
 
     sum_k |p_k - p_r,k|^2_Qp + |q_k - q_r,k|^2_Qq + |v_k - v_r,k|^2_Qv + |w_k|^2_Qw
@@ -75,6 +76,9 @@ ACADOS_DIST = "comma-deps-acados"
 N_BODY = 13
 #: Bumped when the generated formulation changes in a way the hash of the builder's source misses.
 FORMULATION = 4
+#: A motor lag ``tau`` at most this share of ``Ts`` is modelled as a dead time ``tau`` (the lag's mean delay)
+#: added to the input delay, not as four states integrated in steps of ``2 tau`` [1].
+FAST_LAG = 0.2
 #: The bound of a constraint that is off [F_h] (the first solve's motor tie at every other solve).
 LOOSE = 1e4
 
@@ -335,13 +339,14 @@ class _RTI:
         self.lo, self.hi = bounds_of(vehicle)
         self.fh = fh = hover_force(vehicle)
         nums = _model_numbers(vehicle)
-        self.lag = nums["tau"] > 0
+        # a lag much faster than Ts is modelled as the dead time of its first moment (tau), not as states
+        self.lag = nums["tau"] > FAST_LAG * ts
         self.nx = N_BODY + (4 if self.lag else 0)
-        self.steps = erk_steps(ts, nums["tau"])
+        self.steps = erk_steps(ts, nums["tau"] if self.lag else 0.0)
         self.par = np.array([nums["m"], nums["g"], nums["kl"], nums["Jx"], nums["Jy"], nums["Jz"], fh,
                              1.0 / nums["tau"] if self.lag else 0.0])
         self.taus = ts * np.arange(N + 1)
-        self.delay = float(vehicle.actuators.delay)
+        self.delay = float(vehicle.actuators.delay) + (0.0 if self.lag else nums["tau"])
         self.taus_delayed = self.delay + self.taus  # the plan starts when its first force reaches the motors
         self.delay_steps = max(1, math.ceil(self.delay * self.steps / ts - 1e-9))  # steps no longer than the ERK's
         lib, model = _solver_library(N, ts, self.steps, self.lag)
