@@ -33,7 +33,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._jit import jit_controller, jit_helper, sincos
+from .._jit import jit_controller, jit_function, jit_helper, sincos
 from ..params import field_layout, pack_fields, segments, tunable
 from ..layout import DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
@@ -128,7 +128,7 @@ def _set(xc, dxc, k, new, h):
     dxc[k] = (new - xc[k]) / h
 
 
-@jit_helper
+@jit_function  # the whole 500 Hz tick: compiled once, not copied into the kernel
 def _law(x, xc, r, g, dxc, aux, wp, wq, wr, h):
     """One 500 Hz tick of the law: the new held outputs ``(thrust count, roll, pitch, yaw)``, the state's step."""
     dt = ATT_DIVIDER * TICK

@@ -33,7 +33,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._jit import jit_controller, jit_helper, sincos
+from .._jit import jit_controller, jit_function, jit_helper, sincos
 from ..params import field_layout, pack_fields, segments, tunable
 from ..layout import DX, DY, DZ, PHI, PSI, REF, THETA, X, Y, Z
 from ._common import M, MODEL_SIZE, model_vector
@@ -169,7 +169,7 @@ def wrap180(a):
     return a - 360.0 * math.floor((a + 180.0) / 360.0)
 
 
-@jit_helper
+@jit_function  # called 13 times: compiled once, not copied into each call site
 def pid_element(ref, meas, xc, dxc, k, g, p):
     """One firmware PID element (``pid.c:58-145``; sheet 2.1): its output, and its state's step in ``dxc``.
 
