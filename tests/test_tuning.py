@@ -533,7 +533,8 @@ def test_gains_tuned_takes_the_set_for_the_vehicle():
         make_controller("paper-literal", "tuned")
 
 
-@pytest.mark.parametrize("study", [("track-real", "hummingbird", "pid"), ("track-ideal", "paper", "l1-se3")])
+@pytest.mark.parametrize("study", [("track-real", "hummingbird", "pid"), ("track-ideal", "paper", "l1-se3"),
+                                   ("track-real", "crazyflie-nb", "indi")])  # a delayed vehicle, a law that reads the IMU
 def test_a_shipped_sets_recorded_costs_are_what_this_code_computes(study):
     """The provenance's default and tuned test costs, flown again now, bit for bit: a change that
     moves a flight's numbers makes the shipped sets stale, and this fails
