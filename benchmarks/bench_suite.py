@@ -90,6 +90,8 @@ def cpu_main(args) -> None:
         entries = [(args.controller, args.gains)]
     load0 = os.getloadavg()[0]
     print(f"load average before: {load0:.2f}")
+    if entries:  # the first row's sample once untimed: every kernel its flights need compiled (not only the first's)
+        cpu_row(*entries[0], args.cpu_sample, args.suite)
     for c, g in entries:
         r = cpu_row(c, g, args.cpu_sample, args.suite)
         rows.append(r)
