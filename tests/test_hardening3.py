@@ -318,7 +318,7 @@ def test_workers_forked_while_ctrl_c_arrives_do_not_print_tracebacks(tmp_path):
     script = tmp_path / "fm.py"
     script.write_text(
         "import sys, time\nfrom fxtquad import lifeline\nfrom fxtquad._parallel import fork_map\n"
-        "def f(i):\n    time.sleep(0.3)\n    return i\n"
+        "def f(i):\n    time.sleep(2.0)\n    return i\n"  # long enough that a loaded machine's pgrep finds a worker in time
         "try:\n    fork_map(f, range(6), workers=3)\nexcept KeyboardInterrupt:\n    sys.exit(130)\n")
     for delay in (0.0, 0.001, 0.003, 0.01):
         p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

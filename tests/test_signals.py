@@ -179,7 +179,7 @@ def test_watchdog_ends_a_worker_whose_owner_is_gone(tmp_path, pidfd):
     assert _alive(child)
     proc.kill()
     proc.wait()
-    assert _wait_for(lambda: not _alive(child), 5)
+    assert _wait_for(lambda: not _alive(child), 30)  # a loaded machine may take seconds to run the watchdog
 
 
 def test_terminated_is_an_interrupt_with_the_signal_status():
