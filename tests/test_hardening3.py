@@ -317,7 +317,10 @@ def test_workers_forked_while_ctrl_c_arrives_do_not_print_tracebacks(tmp_path):
     """fork_map forks its pool with Ctrl-C deferred: a worker cannot die of it before its initializer."""
     script = tmp_path / "fm.py"
     script.write_text(
-        "import sys, time\nfrom fxtquad import lifeline\nfrom fxtquad._parallel import fork_map\n"
+        "import signal, sys, time\nfrom fxtquad import lifeline\nfrom fxtquad._parallel import fork_map\n"
+        # a shell starts a command with Ctrl-C's default; an xdist worker may start it with SIGINT ignored
+        # (inherited across exec, seen in a clean-clone CI run), which would make this script deaf to it
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "def f(i):\n    time.sleep(2.0)\n    return i\n"  # long enough that a loaded machine's pgrep finds a worker in time
         "try:\n    fork_map(f, range(6), workers=3)\nexcept KeyboardInterrupt:\n    sys.exit(130)\n")
     for delay in (0.0, 0.001, 0.003, 0.01):
